@@ -1,0 +1,3 @@
+"""jaxrtg.aa (being built)."""
+
+__all__: list[str] = []

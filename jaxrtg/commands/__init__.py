@@ -1,0 +1,1 @@
+"""One module per ``jaxrtg`` subcommand; each defines ``register(subparsers)``."""

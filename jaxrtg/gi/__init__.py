@@ -1,0 +1,3 @@
+"""jaxrtg.gi (being built)."""
+
+__all__: list[str] = []

@@ -1,0 +1,3 @@
+"""jaxrtg.image (being built)."""
+
+__all__: list[str] = []

@@ -1,0 +1,3 @@
+"""jaxrtg.lod (being built)."""
+
+__all__: list[str] = []

@@ -1,0 +1,3 @@
+"""jaxrtg.mesh (being built)."""
+
+__all__: list[str] = []

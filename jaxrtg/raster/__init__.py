@@ -1,0 +1,3 @@
+"""jaxrtg.raster (being built)."""
+
+__all__: list[str] = []

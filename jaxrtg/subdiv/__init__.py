@@ -1,0 +1,3 @@
+"""jaxrtg.subdiv (being built)."""
+
+__all__: list[str] = []

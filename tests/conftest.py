@@ -1,0 +1,61 @@
+"""Shared test set-up: hypothesis profiles, x64 for reference comparisons, the shared data path.
+
+- Hypothesis profile ``ci`` (derandomized, ``deadline=None``, bounded examples) is selected when
+  ``CI=true``; ``dev`` (random, more examples) otherwise. ``HYPOTHESIS_PROFILE`` overrides both.
+- ``x64``: a fixture that turns on ``jax_enable_x64`` for the duration of one test.
+- ``shared_data``: the ``../shared/data`` folder beside the repository; a test that needs it fails
+  with a clear message when it is missing (it never skips).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import jax
+import pytest
+from hypothesis import HealthCheck, settings
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = (REPO / ".." / "shared" / "data").resolve()
+
+# Compile once per machine: the persistent cache cuts repeated XLA compiles across test runs.
+jax.config.update("jax_compilation_cache_dir", str(REPO / ".jax_cache"))
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+settings.register_profile(
+    "ci", derandomize=True, deadline=None, max_examples=12, print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+settings.register_profile(
+    "dev", deadline=None, max_examples=40, print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev"))
+
+
+def shared_path(*parts: str) -> Path:
+    """Path inside ../shared/data; fails loudly (never skips) when the data is missing."""
+    path = SHARED_DATA.joinpath(*parts)
+    if not path.exists():
+        pytest.fail(f"shared test data missing: {path} (tests read ../shared/data beside the repository)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    return shared_path()
+
+
+@pytest.fixture
+def x64():
+    """Enable float64 in JAX for one test (reference comparisons)."""
+    with jax.enable_x64(True):
+        yield
+
+
+@pytest.fixture
+def strict_promotion():
+    """Strict dtype promotion and rank promotion errors for one test."""
+    with jax.numpy_dtype_promotion("strict"), jax.numpy_rank_promotion("raise"):
+        yield

@@ -1,0 +1,1 @@
+"""Hypothesis strategies shared across the test suite: meshes, cameras, trees, G-buffers."""
