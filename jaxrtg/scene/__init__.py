@@ -5,6 +5,7 @@ from jaxrtg.scene.lights import DirectionalLight, LightArrays, PointLight, pack_
 from jaxrtg.scene.material import Material
 from jaxrtg.scene.scene import Scene
 from jaxrtg.scene.builtin import checker_texture, cornell_box
+from jaxrtg.scene.load import default_camera, from_srgb, lights_from_emitters, load, read_texture
 
 __all__ = [
     "Camera",
@@ -17,4 +18,9 @@ __all__ = [
     "Scene",
     "cornell_box",
     "checker_texture",
+    "load",
+    "default_camera",
+    "lights_from_emitters",
+    "read_texture",
+    "from_srgb",
 ]
