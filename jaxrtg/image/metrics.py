@@ -25,6 +25,7 @@ def _pair(reference, test, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def mse(reference, test) -> float:
+    """Mean squared error over all pixels and channels."""
     ref, tst = _pair(reference, test, "mse")
     return float(np.mean((ref - tst) ** 2))
 
