@@ -1,3 +1,0 @@
-"""jaxrtg.gi (being built)."""
-
-__all__: list[str] = []
