@@ -1,3 +1,6 @@
 """jaxrtg.aa (being built)."""
 
+from jaxrtg.aa.texture import MipMap, build_mipmap, represented_footprint, sample, widen_footprint
+
 __all__: list[str] = []
+__all__ += ["MipMap", "build_mipmap", "sample", "widen_footprint", "represented_footprint"]
