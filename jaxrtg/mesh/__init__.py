@@ -1,3 +1,48 @@
-"""jaxrtg.mesh (being built)."""
+"""jaxrtg.mesh: host-side polygon meshes, built-ins, topology (NumPy + libigl).
 
-__all__: list[str] = []
+Example:
+    >>> import jaxrtg as rtg
+    >>> m = rtg.mesh.torus(quads=True)
+    >>> rings = rtg.mesh.one_rings(m.faces)
+    >>> int(rings.valence.max()), rtg.mesh.edges(m.faces).num_edges
+    (4, 256)
+"""
+
+from jaxrtg.mesh.builtin import BUILTINS, cube, grid, icosahedron, irregular, octahedron, tetrahedron, torus
+from jaxrtg.mesh.mesh import Mesh, pack_polygons, triangle_fans
+from jaxrtg.mesh.topology import (
+    Edges,
+    OneRings,
+    boundary_loops,
+    boundary_vertices,
+    connected_components,
+    edges,
+    extraordinary_vertices,
+    one_rings,
+    valences,
+    vertex_faces,
+)
+
+__all__ = [
+    "Mesh",
+    "pack_polygons",
+    "triangle_fans",
+    "BUILTINS",
+    "tetrahedron",
+    "octahedron",
+    "icosahedron",
+    "cube",
+    "torus",
+    "grid",
+    "irregular",
+    "Edges",
+    "OneRings",
+    "edges",
+    "one_rings",
+    "valences",
+    "vertex_faces",
+    "boundary_vertices",
+    "boundary_loops",
+    "connected_components",
+    "extraordinary_vertices",
+]

@@ -1,0 +1,438 @@
+"""Mesh topology on the host: unique edges, edge-face adjacency, ordered one-rings, valences,
+boundary loops, connected components, extraordinary vertices.
+
+Every function takes a faces array, (F, k) int32, plus ``face_sizes`` (F,) for -1 padded polygon
+faces (see :class:`jaxrtg.mesh.Mesh`), or a :class:`~jaxrtg.mesh.Mesh` directly. One NumPy code
+path serves triangles, quads and polygons so that every consumer sees the same conventions;
+libigl computes the triangle case where it has the routine (``unique_edge_map``,
+``vertex_triangle_adjacency``, ``facet_components``) and is the test oracle for the rest.
+
+Conventions:
+    * Side ``i`` of a face goes from corner ``i`` to corner ``(i + 1) % size``.
+    * Edges are sorted lexicographically by ``(v0, v1)`` with ``v0 < v1``.
+    * Faces are counter-clockwise seen from outside; a vertex's one-ring is ordered
+      counter-clockwise around the outward normal (right-hand rule). In a face with corners
+      ``(..., p, v, n, ...)`` the ring of ``v`` visits ``n`` then ``p``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import igl
+import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
+
+from jaxrtg.errors import InputError
+
+
+# ----------------------------------------------------------------------------------------------
+# Inputs and corners
+# ----------------------------------------------------------------------------------------------
+
+def _as_faces(faces, face_sizes=None, num_vertices=None) -> tuple[np.ndarray, np.ndarray, int]:
+    """(faces (F,k) int32, sizes (F,) int32, V) from an array or a Mesh."""
+    if hasattr(faces, "face_sizes") and hasattr(faces, "vertices"):  # a Mesh
+        mesh = faces
+        return mesh.faces, mesh.face_sizes, mesh.num_vertices if num_vertices is None else num_vertices
+    f = np.asarray(faces)
+    if f.ndim != 2:
+        raise InputError(f"faces must be (F, k), got shape {f.shape}")
+    f = f.astype(np.int32)
+    if face_sizes is None:
+        s = np.full(len(f), f.shape[1], dtype=np.int32)
+    else:
+        s = np.asarray(face_sizes).astype(np.int32).reshape(-1)
+        if s.shape != (len(f),):
+            raise InputError(f"face_sizes must be ({len(f)},), got {s.shape}")
+    valid = np.arange(f.shape[1])[None, :] < s[:, None]
+    if np.any(f[valid] < 0):
+        bad = int(np.argwhere(valid & (f < 0))[0, 0])
+        raise InputError(f"face {bad} has a negative vertex index")
+    top = int(f[valid].max()) + 1 if valid.any() else 0
+    v = top if num_vertices is None else int(num_vertices)
+    if v < top:
+        raise InputError(f"faces index vertex {top - 1} but num_vertices is {v}")
+    return f, s, v
+
+
+@dataclasses.dataclass(frozen=True)
+class _Corners:
+    """Every (face, corner) pair, face-major: its vertex and the face's next/previous vertex."""
+
+    face: np.ndarray
+    slot: np.ndarray
+    vertex: np.ndarray
+    next: np.ndarray
+    prev: np.ndarray
+
+
+def _corners(f: np.ndarray, s: np.ndarray) -> _Corners:
+    k = f.shape[1]
+    fi, si = np.nonzero(np.arange(k)[None, :] < s[:, None])
+    nxt = np.where(si + 1 < s[fi], si + 1, 0)
+    prv = np.where(si > 0, si - 1, s[fi] - 1)
+    return _Corners(fi.astype(np.int64), si.astype(np.int64), f[fi, si].astype(np.int64),
+                    f[fi, nxt].astype(np.int64), f[fi, prv].astype(np.int64))
+
+
+def _is_triangles(f, s) -> bool:
+    return f.shape[1] == 3 and bool(np.all(s == 3)) and len(f) > 0
+
+
+# ----------------------------------------------------------------------------------------------
+# Edges
+# ----------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Edges:
+    """Unique undirected edges and their incident faces.
+
+    Attributes:
+        vertices: (E, 2) int32 endpoints, ``v0 < v1``, rows sorted lexicographically.
+        faces: (E, 2) int32 the first two incident faces (ascending face order); -1 when the edge
+            has a single face. Non-manifold edges (more than two faces) list the first two and
+            are flagged in ``nonmanifold``.
+        face_edges: (F, k) int32 edge index of face side ``i`` (corner i -> corner i+1); -1 in
+            padding slots of polygon faces.
+        count: (E,) int32 number of incident face sides.
+        boundary: (E,) bool, ``count == 1``.
+        nonmanifold: (E,) bool, ``count > 2``.
+
+    Example:
+        >>> from jaxrtg.mesh import tetrahedron
+        >>> e = edges(tetrahedron().faces)
+        >>> len(e.vertices), int(e.boundary.sum())
+        (6, 0)
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_edges: np.ndarray
+    count: np.ndarray
+    boundary: np.ndarray
+    nonmanifold: np.ndarray
+
+    @property
+    def num_edges(self) -> int:
+        return int(len(self.vertices))
+
+
+def _edge_ids_numpy(c: _Corners, nv: int) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = np.minimum(c.vertex, c.next), np.maximum(c.vertex, c.next)
+    keys, inv = np.unique(lo * max(nv, 1) + hi, return_inverse=True)
+    uv = np.stack([keys // max(nv, 1), keys % max(nv, 1)], axis=1)
+    return uv, inv.reshape(-1)
+
+
+def _edge_ids_igl(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """libigl's unique edges, renumbered into the lexicographic order of the NumPy path."""
+    nf = len(f)
+    _, ue, emap = igl.unique_edge_map(f.astype(np.int64))[:3]
+    ue = np.sort(ue, axis=1)
+    order = np.lexsort((ue[:, 1], ue[:, 0]))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    # libigl's directed edge f + F*c is the side opposite corner c; side i (corner i -> i+1) is
+    # opposite corner (i + 2) % 3.
+    opposite = np.array([2, 0, 1])
+    ids = rank[emap[np.arange(nf)[:, None] + nf * opposite[None, :]]]
+    return ue[order], ids.reshape(-1)
+
+
+def edges(faces, face_sizes=None, *, _backend: str = "auto") -> Edges:
+    """Unique edges, edge-face adjacency and face-to-edge map.
+
+    Args:
+        faces: (F, k) int32 faces (or a Mesh).
+        face_sizes: (F,) int32 for -1 padded polygon faces.
+
+    Returns:
+        :class:`Edges`.
+    """
+    f, s, nv = _as_faces(faces, face_sizes)
+    c = _corners(f, s)
+    if _backend == "igl" or (_backend == "auto" and _is_triangles(f, s)):
+        uv, eid = _edge_ids_igl(f)
+    else:
+        uv, eid = _edge_ids_numpy(c, nv)
+    ne = len(uv)
+    count = np.bincount(eid, minlength=ne)
+    order = np.argsort(eid, kind="stable")  # face-major within each edge: ascending faces
+    start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    inc = np.full((ne, 2), -1, dtype=np.int32)
+    if ne:
+        inc[:, 0] = c.face[order[start]]
+        two = count >= 2
+        inc[two, 1] = c.face[order[start[two] + 1]]
+    face_edges = np.full(f.shape, -1, dtype=np.int32)
+    face_edges[c.face, c.slot] = eid
+    return Edges(vertices=uv.astype(np.int32), faces=inc, face_edges=face_edges,
+                 count=count.astype(np.int32), boundary=count == 1, nonmanifold=count > 2)
+
+
+# ----------------------------------------------------------------------------------------------
+# One-rings
+# ----------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class OneRings:
+    """Vertex one-rings, ordered counter-clockwise around each vertex (seen from outside).
+
+    CSR layout: the ring of vertex ``v`` is ``indices[offsets[v]:offsets[v + 1]]``.
+
+    Attributes:
+        offsets: (V + 1,) int64 ring offsets.
+        indices: (sum valence,) int32 edge-neighbours in CCW order. An interior ring is cyclic
+            and starts at the ``next`` vertex of the lowest-numbered incident face. A boundary
+            ring starts at the neighbour across the boundary edge that comes first CCW and ends
+            at the neighbour across the other boundary edge.
+        boundary: (V,) bool, the vertex lies on a boundary edge.
+        valence: (V,) int32 ring length (faces + 1 on the boundary, 0 for unused vertices).
+        ring_face_offsets: (V + 1,) int64 offsets into ``ring_faces``.
+        ring_faces: (sum faces,) int32 incident faces in the same CCW order: face ``j`` of the
+            ring lies between neighbours ``j`` and ``j + 1`` (cyclically for interior rings).
+        ring_corners: (sum faces,) int32 position of the vertex inside each ring face.
+
+    Example:
+        >>> from jaxrtg.mesh import octahedron
+        >>> r = one_rings(octahedron().faces)
+        >>> r.valence.tolist()
+        [4, 4, 4, 4, 4, 4]
+    """
+
+    offsets: np.ndarray
+    indices: np.ndarray
+    boundary: np.ndarray
+    valence: np.ndarray
+    ring_face_offsets: np.ndarray
+    ring_faces: np.ndarray
+    ring_corners: np.ndarray
+
+    def ring(self, v: int) -> np.ndarray:
+        """The CCW neighbours of vertex ``v``."""
+        return self.indices[self.offsets[v]:self.offsets[v + 1]]
+
+    def faces_of(self, v: int) -> np.ndarray:
+        """The incident faces of vertex ``v`` in CCW order."""
+        return self.ring_faces[self.ring_face_offsets[v]:self.ring_face_offsets[v + 1]]
+
+
+def _list_rank(succ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance of every node to the tail of its list by pointer jumping.
+
+    Args:
+        succ: (N,) successor index or -1 for tails.
+
+    Returns:
+        dist: (N,) steps to the tail.
+        on_cycle: (N,) bool, the node never reaches a tail.
+    """
+    n = len(succ)
+    is_tail = succ < 0
+    nxt = np.where(is_tail, np.arange(n), succ)
+    dist = (~is_tail).astype(np.int64)
+    for _ in range(int(np.ceil(np.log2(max(n, 2)))) + 1):
+        dist = dist + dist[nxt]
+        nxt = nxt[nxt]
+    return dist, ~is_tail[nxt]
+
+
+def one_rings(faces, face_sizes=None, *, num_vertices: int | None = None) -> OneRings:
+    """Counter-clockwise ordered one-rings of every vertex.
+
+    Args:
+        faces: (F, k) int32 consistently oriented faces (or a Mesh).
+        face_sizes: (F,) int32 for -1 padded polygon faces.
+        num_vertices: V, to include trailing unused vertices (default: max index + 1).
+
+    Returns:
+        :class:`OneRings`.
+
+    Raises:
+        InputError: a half-edge used twice (non-manifold edge or inconsistent orientation), or
+            a non-manifold vertex (its faces form more than one fan).
+    """
+    f, s, nv = _as_faces(faces, face_sizes, num_vertices)
+    c = _corners(f, s)
+    h = len(c.vertex)
+    key_out = c.vertex * max(nv, 1) + c.next    # half-edge v -> next
+    key_in = c.vertex * max(nv, 1) + c.prev     # the CCW-next face around v leaves along v -> prev
+    order = np.argsort(key_out, kind="stable")
+    sorted_out = key_out[order]
+    dup = np.flatnonzero(sorted_out[1:] == sorted_out[:-1])
+    if len(dup):
+        a, b = order[dup[0]], order[dup[0] + 1]
+        raise InputError(
+            f"half-edge ({int(c.vertex[a])} -> {int(c.next[a])}) is used by faces {int(c.face[a])} "
+            f"and {int(c.face[b])}: non-manifold edge or inconsistent orientation")
+    pos = np.searchsorted(sorted_out, key_in)
+    pos_c = np.minimum(pos, max(h - 1, 0))
+    found = (pos < h) & (sorted_out[pos_c] == key_in) if h else np.zeros(0, bool)
+    succ = np.where(found, order[pos_c], -1)
+
+    corners_per_v = np.bincount(c.vertex, minlength=nv)
+    has_pred = np.zeros(h, bool)
+    has_pred[succ[succ >= 0]] = True
+    heads_per_v = np.bincount(c.vertex[~has_pred], minlength=nv)
+    if np.any(heads_per_v > 1):
+        v = int(np.flatnonzero(heads_per_v > 1)[0])
+        raise InputError(f"vertex {v} is non-manifold: its faces form {int(heads_per_v[v])} "
+                         "separate fans")
+    boundary = heads_per_v == 1
+    # Interior vertices: cut each cycle before the vertex's first (lowest face) corner.
+    first = np.full(nv, -1, np.int64)
+    used_v, first_corner = np.unique(c.vertex, return_index=True)  # corners are face-major
+    first[used_v] = first_corner
+    interior_head = first[c.vertex] == np.arange(h)
+    interior_head &= ~boundary[c.vertex]
+    cut = (succ >= 0) & interior_head[np.maximum(succ, 0)]
+    succ = np.where(cut, -1, succ)
+    dist, on_cycle = _list_rank(succ)
+    if np.any(on_cycle):
+        v = int(c.vertex[np.flatnonzero(on_cycle)[0]])
+        raise InputError(f"vertex {v} is non-manifold: its faces form more than one fan")
+
+    face_off = np.concatenate([[0], np.cumsum(corners_per_v)]).astype(np.int64)
+    slot = face_off[c.vertex] + (corners_per_v[c.vertex] - 1 - dist)
+    ring_faces = np.empty(h, np.int32)
+    ring_corners = np.empty(h, np.int32)
+    ring_faces[slot] = c.face
+    ring_corners[slot] = c.slot
+
+    valence = (corners_per_v + boundary).astype(np.int32)
+    offsets = np.concatenate([[0], np.cumsum(valence)]).astype(np.int64)
+    indices = np.empty(int(offsets[-1]), np.int32)
+    pos_in_ring = corners_per_v[c.vertex] - 1 - dist
+    indices[offsets[c.vertex] + pos_in_ring] = c.next
+    tails = dist == 0
+    tb = tails & boundary[c.vertex]
+    indices[offsets[c.vertex[tb]] + corners_per_v[c.vertex[tb]]] = c.prev[tb]
+    return OneRings(offsets=offsets, indices=indices, boundary=boundary, valence=valence,
+                    ring_face_offsets=face_off, ring_faces=ring_faces, ring_corners=ring_corners)
+
+
+# ----------------------------------------------------------------------------------------------
+# Vertex-face incidence, valences, boundaries, components
+# ----------------------------------------------------------------------------------------------
+
+def vertex_faces(faces, face_sizes=None, *, num_vertices: int | None = None,
+                 _backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+    """Faces incident to each vertex, CSR, ascending face index (no orientation needed).
+
+    Returns:
+        offsets: (V + 1,) int64.
+        faces: (sum,) int32; the faces of ``v`` are ``faces[offsets[v]:offsets[v + 1]]``. A face
+            that uses a vertex twice is listed twice.
+    """
+    f, s, nv = _as_faces(faces, face_sizes, num_vertices)
+    if _backend == "igl" or (_backend == "auto" and _is_triangles(f, s)):
+        vf, ni = igl.vertex_triangle_adjacency(f.astype(np.int64), nv)
+        return ni.astype(np.int64), vf.astype(np.int32)
+    c = _corners(f, s)
+    order = np.argsort(c.vertex, kind="stable")
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(c.vertex, minlength=nv))]).astype(np.int64)
+    return offsets, c.face[order].astype(np.int32)
+
+
+def valences(faces, face_sizes=None, *, num_vertices: int | None = None) -> np.ndarray:
+    """(V,) int32 number of distinct edge-neighbours of every vertex (0 when unused)."""
+    f, s, nv = _as_faces(faces, face_sizes, num_vertices)
+    e = edges(f, s)
+    return np.bincount(e.vertices.reshape(-1), minlength=nv).astype(np.int32)
+
+
+def boundary_vertices(faces, face_sizes=None, *, num_vertices: int | None = None) -> np.ndarray:
+    """(V,) bool: the vertex is an endpoint of a boundary edge (an edge with one face)."""
+    f, s, nv = _as_faces(faces, face_sizes, num_vertices)
+    e = edges(f, s)
+    out = np.zeros(nv, bool)
+    out[e.vertices[e.boundary].reshape(-1)] = True
+    return out
+
+
+def extraordinary_vertices(faces, face_sizes=None, *, num_vertices: int | None = None) -> np.ndarray:
+    """Vertices whose valence is not the regular one, sorted int32 indices.
+
+    Regular valence: 6 interior / 4 boundary for pure triangle meshes, 4 interior / 3 boundary
+    for quad and mixed meshes. Unused vertices are never extraordinary. Split the result with
+    :func:`boundary_vertices`.
+    """
+    f, s, nv = _as_faces(faces, face_sizes, num_vertices)
+    val = valences(f, s, num_vertices=nv)
+    bnd = boundary_vertices(f, s, num_vertices=nv)
+    tri = bool(np.all(s == 3))
+    regular = np.where(bnd, 4 if tri else 3, 6 if tri else 4)
+    return np.flatnonzero((val > 0) & (val != regular)).astype(np.int32)
+
+
+def boundary_loops(faces, face_sizes=None) -> list[np.ndarray]:
+    """Closed boundary loops, each following the face orientation (boundary on the right of
+    the outward normal's CCW sense, as ``igl.boundary_loop``), starting at its smallest vertex;
+    loops sorted by that vertex.
+
+    At a non-manifold boundary vertex (more than one outgoing boundary edge) the walk takes the
+    smallest unused outgoing edge, so every boundary edge is in exactly one loop.
+
+    Returns:
+        list of (n_i,) int32 vertex loops.
+    """
+    f, s, _ = _as_faces(faces, face_sizes)
+    c = _corners(f, s)
+    e = edges(f, s)
+    eid = e.face_edges[c.face, c.slot]
+    on = e.boundary[eid]
+    start, end = c.vertex[on], c.next[on]
+    order = np.lexsort((end, start))
+    start, end = start[order], end[order]
+    used = np.zeros(len(start), bool)
+    first_out = {}
+    for i in range(len(start) - 1, -1, -1):
+        first_out[int(start[i])] = i
+    loops = []
+    for i0 in range(len(start)):
+        if used[i0]:
+            continue
+        loop, i = [], i0
+        while not used[i]:
+            used[i] = True
+            loop.append(int(start[i]))
+            j = first_out.get(int(end[i]))
+            if j is None:
+                break
+            while j < len(start) and start[j] == end[i] and used[j]:
+                j += 1
+            if j >= len(start) or start[j] != end[i]:
+                break
+            i = j
+        loop = np.asarray(loop, np.int32)
+        loops.append(np.roll(loop, -int(np.argmin(loop))))
+    return sorted(loops, key=lambda lp: int(lp[0]))
+
+
+def connected_components(faces, face_sizes=None, *, _backend: str = "auto") -> tuple[np.ndarray, int]:
+    """Faces connected through shared edges.
+
+    Returns:
+        labels: (F,) int32 component of every face, numbered in order of first appearance.
+        count: number of components.
+    """
+    f, s, nv = _as_faces(faces, face_sizes)
+    if len(f) == 0:
+        return np.zeros(0, np.int32), 0
+    if _backend == "igl" or (_backend == "auto" and _is_triangles(f, s)):
+        _, labels = igl.facet_components(f.astype(np.int64))
+    else:
+        c = _corners(f, s)
+        e = edges(f, s)
+        eid = e.face_edges[c.face, c.slot]
+        # Bipartite face-edge graph: faces 0..F-1, edges F..F+E-1.
+        n = len(f) + e.num_edges
+        adj = scipy.sparse.coo_matrix((np.ones(len(eid)), (c.face, len(f) + eid)), shape=(n, n))
+        _, labels = scipy.sparse.csgraph.connected_components(adj, directed=False)
+        labels = labels[: len(f)]
+    _, first, inv = np.unique(labels, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
+    return rank[inv.reshape(-1)].astype(np.int32), int(len(first))
