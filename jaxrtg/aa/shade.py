@@ -1,0 +1,267 @@
+"""Deferred shading of G-buffer samples under many lights, and per-sample material lookup.
+
+Radiometry (the same in ``reference/aa_shade.py``):
+
+- A point light with ``LightArrays.colors = I`` (radiant intensity × colour, W/sr) at distance d
+  gives irradiance ``E = I * max(n·l, 0) / d²``; a directional light gives ``E = I * max(n·l, 0)``.
+- Outgoing radiance ``L = ambient * albedo + emission + Σ_lights (f_d + f_s) * E`` with the
+  Lambert term ``f_d = albedo / π``. So a white Lambert surface facing a point light head-on at
+  distance d returns ``albedo * I / (π d²)``.
+- ``"blinn_phong"``: ``f_s = specular * (s + 8) / (8π) * max(n·h, 0)**s`` with shininess s and the
+  half vector h = normalize(l + v). The (s + 8)/(8π) factor normalizes the lobe so that the
+  reflected energy stays roughly constant as s changes (Akenine-Möller et al., Real-Time
+  Rendering), instead of the highlight dimming as it sharpens.
+- ``"ggx"``: Cook–Torrance ``f_s = D G F / (4 n·l n·v)`` with the GGX distribution
+  ``D = α² / (π ((n·h)² (α² - 1) + 1)²)``, ``α = sqrt(2 / (s + 2))`` (as in
+  :class:`jaxrtg.scene.Material`), separable Smith masking ``G = G1(n·l) G1(n·v)``,
+  ``G1(x) = 2x / (x + sqrt(α² + (1 - α²) x²))`` and Schlick's Fresnel
+  ``F = F0 + (1 - F0)(1 - v·h)⁵`` with F0 = specular. A material with specular = 0 has no
+  specular lobe at all (Schlick's grazing term is gated off), so diffuse-only materials stay
+  diffuse under both models.
+- Lights behind the surface (n·l <= 0) contribute nothing. Normals are taken as given (unit,
+  facing the viewer); flipping back-facing normals is the caller's job.
+
+Cost is linear in the number of lights: they are processed ``light_block`` at a time under
+``lax.scan``, so memory stays at a few arrays the size of the sample batch whatever the light count.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrtg.aa.texture import MipMap, sample
+from jaxrtg.errors import InputError
+
+MODELS = ("blinn_phong", "ggx")
+
+
+def _unit(x):
+    return x * jax.lax.rsqrt(jnp.maximum(jnp.sum(x * x, axis=-1, keepdims=True), jnp.finfo(x.dtype).tiny))
+
+
+def _dot(a, b):
+    return jnp.sum(a * b, axis=-1)
+
+
+def _specular(model, n, l, v, specular, shininess):
+    """f_s for every (sample, light) pair: n, v, specular (..., 1, 3), l (..., B, 3),
+    shininess (..., 1); returns (..., B, 3)."""
+    h = _unit(l + v)
+    ndh = jnp.maximum(_dot(n, h), 0.0)
+    if model == "blinn_phong":
+        lobe = (shininess + 8.0) / (8.0 * np.pi) * jnp.power(ndh, shininess)
+        return specular * lobe[..., None]
+    eps = jnp.finfo(n.dtype).eps
+    a2 = 2.0 / (shininess + 2.0)
+    ndl = jnp.maximum(_dot(n, l), eps)
+    ndv = jnp.maximum(_dot(n, v), eps)
+    d = a2 / (np.pi * (ndh * ndh * (a2 - 1.0) + 1.0) ** 2)
+
+    def g1(x):
+        return 2.0 * x / (x + jnp.sqrt(a2 + (1.0 - a2) * x * x))
+
+    grazing = (1.0 - jnp.clip(_dot(v, h), 0.0, 1.0)) ** 5
+    has_lobe = jnp.any(specular > 0, axis=-1, keepdims=True)
+    f = specular + jnp.where(has_lobe, (1.0 - specular) * grazing[..., None], 0.0)
+    return f * (d * g1(ndl) * g1(ndv) / (4.0 * ndl * ndv))[..., None]
+
+
+def _check_shade_args(position, normal, eye, albedo, specular, shininess, lights, model, light_block):
+    if model not in MODELS:
+        raise InputError(f"shade: model must be one of {MODELS}, got {model!r}")
+    if not isinstance(light_block, (int, np.integer)) or light_block < 1:
+        raise InputError(f"shade: light_block must be an integer >= 1, got {light_block!r}")
+    for name, a in (("position", position), ("normal", normal), ("eye", eye), ("albedo", albedo),
+                    ("specular", specular)):
+        if jnp.shape(a)[-1:] != (3,):
+            raise InputError(f"shade: {name} must have shape (..., 3), got {jnp.shape(a)}")
+    for attr in ("positions", "colors", "directional"):
+        if not hasattr(lights, attr):
+            raise InputError(f"shade: lights must be a LightArrays (see jaxrtg.scene.pack_lights), "
+                             f"got {type(lights).__name__} without .{attr}")
+    count = jnp.shape(lights.positions)[0] if jnp.ndim(lights.positions) else -1
+    if (jnp.shape(lights.positions) != (count, 3) or jnp.shape(lights.colors) != (count, 3)
+            or jnp.shape(lights.directional) != (count,)):
+        raise InputError(f"shade: lights must hold positions (L, 3), colors (L, 3), directional (L,); got "
+                         f"{jnp.shape(lights.positions)}, {jnp.shape(lights.colors)}, {jnp.shape(lights.directional)}")
+    shapes = [jnp.shape(a)[:-1] for a in (position, normal, eye, albedo, specular)] + [jnp.shape(shininess)]
+    try:
+        np.broadcast_shapes(*shapes)
+    except ValueError:
+        raise InputError(f"shade: per-sample inputs do not broadcast: leading shapes {shapes}") from None
+
+
+def _blocked_lights(lights, block, dtype):
+    """Lights padded to a multiple of ``block`` and reshaped (K, block, ...). Padding lights are
+    directional with zero colour, so they add exactly 0."""
+    pos = jnp.asarray(lights.positions, dtype)
+    col = jnp.asarray(lights.colors, dtype)
+    dirl = jnp.asarray(lights.directional, bool)
+    count = pos.shape[0]
+    pad = (-count) % block
+    if pad:
+        pos = jnp.concatenate([pos, jnp.tile(jnp.asarray([[0.0, 0.0, 1.0]], dtype), (pad, 1))])
+        col = jnp.concatenate([col, jnp.zeros((pad, 3), dtype)])
+        dirl = jnp.concatenate([dirl, jnp.ones((pad,), bool)])
+    k = pos.shape[0] // block
+    return pos.reshape(k, block, 3), col.reshape(k, block, 3), dirl.reshape(k, block)
+
+
+def shade(position, normal, eye, albedo, specular, shininess, lights, *, model: str = "blinn_phong",
+          ambient=0.0, emission=None, light_block: int = 8) -> jax.Array:
+    """Radiance leaving each sample towards the eye (see the module docstring for the model).
+
+    Args:
+        position: (..., 3) world positions of the samples.
+        normal: (..., 3) unit shading normals.
+        eye: (3,) camera position, or (..., 3) per-sample eye points (for given view directions
+            pass ``position + view_dir``).
+        albedo: (..., 3) diffuse albedo (linear RGB).
+        specular: (..., 3) specular colour (Blinn–Phong weight, GGX F0).
+        shininess: (...,) Blinn–Phong exponent (GGX: ``α = sqrt(2 / (s + 2))``).
+        lights: :class:`jaxrtg.scene.LightArrays` (NumPy or JAX arrays); cost is linear in its count.
+        model: ``"blinn_phong"`` or ``"ggx"``.
+        ambient: scalar or (3,) ambient radiance, multiplied by albedo.
+        emission: optional (..., 3) emitted radiance added as is.
+        light_block: lights evaluated together per ``lax.scan`` step (static).
+
+    Returns:
+        (..., 3) radiance in the dtype of position (float32 by default).
+
+    Raises:
+        InputError: unknown model, bad light_block, shapes that are not (..., 3) or do not
+            broadcast, lights that are not (L, 3)/(L, 3)/(L,).
+
+    Example:
+        >>> from jaxrtg.scene import PointLight, pack_lights
+        >>> lights = pack_lights([PointLight([0.0, 0.0, 2.0], intensity=np.pi * 4.0)])
+        >>> L = shade(jnp.zeros((1, 3)), jnp.array([[0.0, 0.0, 1.0]]), jnp.array([0.0, 0.0, 5.0]),
+        ...           jnp.full((1, 3), 0.5), jnp.zeros((1, 3)), jnp.ones(1), lights)
+        >>> np.round(np.asarray(L), 4)   # 0.5 * 4π / (π * 2²)
+        array([[0.5, 0.5, 0.5]], dtype=float32)
+    """
+    _check_shade_args(position, normal, eye, albedo, specular, shininess, lights, model, light_block)
+    position = jnp.asarray(position)
+    if not jnp.issubdtype(position.dtype, jnp.floating):
+        position = position.astype(jnp.float32)
+    dt = position.dtype
+    n = jnp.asarray(normal, dt)
+    albedo = jnp.asarray(albedo, dt)
+    specular = jnp.asarray(specular, dt)
+    shininess = jnp.asarray(shininess, dt)
+    v = _unit(jnp.asarray(eye, dt) - position)
+    shape = jnp.broadcast_shapes(position.shape, n.shape, v.shape, albedo.shape, specular.shape,
+                                 shininess.shape + (3,))
+    out = jnp.broadcast_to(jnp.asarray(ambient, dt) * albedo, shape)
+    if emission is not None:
+        out = out + jnp.asarray(emission, dt)
+    if lights.positions.shape[0] == 0:
+        return out
+
+    # Per-sample values get a light axis at -2 so each scan step sees (..., B, 3).
+    p1, n1, v1 = position[..., None, :], n[..., None, :], v[..., None, :]
+    spec1, shin1 = specular[..., None, :], shininess[..., None]
+    diffuse = albedo[..., None, :] / np.pi
+
+    def step(acc, blk):
+        lpos, lcol, ldir = blk
+        to_light = lpos - p1
+        dist2 = jnp.maximum(jnp.sum(to_light * to_light, axis=-1), jnp.finfo(dt).tiny)
+        l = jnp.where(ldir[:, None], jnp.broadcast_to(lpos, to_light.shape), to_light)
+        l = _unit(l)
+        atten = jnp.where(ldir, 1.0, 1.0 / dist2)
+        ndl = jnp.maximum(_dot(n1, l), 0.0)
+        irradiance = lcol * (ndl * atten)[..., None]
+        brdf = diffuse + _specular(model, n1, l, v1, spec1, shin1)
+        return acc + jnp.sum(brdf * irradiance, axis=-2), None
+
+    acc, _ = jax.lax.scan(step, jnp.zeros(shape, dt), _blocked_lights(lights, int(light_block), dt))
+    return out + acc
+
+
+class Surface(NamedTuple):
+    """Per-sample material values from :func:`material_lookup` (all (..., k) in the uv dtype).
+
+    Attributes:
+        albedo: (..., 3) diffuse albedo, textured where the material has a texture.
+        specular: (..., 3) specular colour.
+        shininess: (...,) Blinn–Phong exponent.
+        emission: (..., 3) emitted radiance.
+        valid: (...,) bool, False for background samples (material id -1); their values are 0.
+    """
+
+    albedo: jax.Array
+    specular: jax.Array
+    shininess: jax.Array
+    emission: jax.Array
+    valid: jax.Array
+
+
+TABLE_KEYS = ("diffuse", "specular", "shininess", "emission", "texture_id")
+
+
+def _check_table(table, mipmaps):
+    missing = [k for k in TABLE_KEYS if k not in table]
+    if missing:
+        raise InputError(f"material_lookup: material table lacks {missing} (use Scene.material_table())")
+    tid = np.asarray(table["texture_id"])
+    needed = int(tid.max()) + 1 if tid.size else 0
+    if len(mipmaps) < needed:
+        raise InputError(f"material_lookup: materials use texture ids up to {needed - 1} but only "
+                         f"{len(mipmaps)} mipmaps were given (build them from Scene.textures())")
+    for i, m in enumerate(mipmaps):
+        if not isinstance(m, MipMap):
+            raise InputError(f"material_lookup: mipmaps[{i}] is {type(m).__name__}, not a MipMap")
+
+
+def material_lookup(table, material_id, uv, duv_dx, duv_dy, mipmaps, *, mode: str = "aniso",
+                    max_aniso: int = 16, wrap: str = "periodic") -> Surface:
+    """Look up each sample's material, filtering textured albedo through :func:`sample`.
+
+    Args:
+        table: ``Scene.material_table()`` (NumPy arrays; static).
+        material_id: (...,) int material index per sample, -1 for background.
+        uv, duv_dx, duv_dy: (..., 2) texture coordinates and their per-pixel derivatives (widen
+            them with :func:`jaxrtg.aa.widen_footprint` for samples that stand for several).
+        mipmaps: ``[build_mipmap(t) for t in scene.textures()]``, in texture_id order.
+        mode, max_aniso, wrap: texture filtering options of :func:`sample`.
+
+    Returns:
+        :class:`Surface`. Textures with one channel scale all of RGB; with 4 the alpha is ignored.
+        Every lookup filters every bound texture and keeps its own (cost ∝ number of textures).
+
+    Raises:
+        InputError: a table key is missing, or fewer mipmaps than the materials' texture ids.
+
+    Example:
+        >>> from jaxrtg.aa import build_mipmap
+        >>> from jaxrtg.scene import cornell_box
+        >>> scene = cornell_box(floor_texture="checker")
+        >>> mips = [build_mipmap(t) for t in scene.textures()]
+        >>> s = material_lookup(scene.material_table(), jnp.array([-1, 0]), jnp.full((2, 2), 0.5),
+        ...                     jnp.zeros((2, 2)), jnp.zeros((2, 2)), mips)
+        >>> s.albedo.shape, s.valid.tolist()
+        ((2, 3), [False, True])
+    """
+    _check_table(table, mipmaps)
+    uv = jnp.asarray(uv)
+    dt = uv.dtype if jnp.issubdtype(uv.dtype, jnp.floating) else jnp.float32
+    mid = jnp.asarray(material_id, jnp.int32)
+    valid = mid >= 0
+    m = jnp.where(valid, mid, 0)
+
+    def gather(key):
+        return jnp.where(valid[..., None] if np.ndim(table[key]) == 2 else valid,
+                         jnp.asarray(np.asarray(table[key]), dt)[m], 0.0)
+
+    albedo = gather("diffuse")
+    tex_id = jnp.asarray(np.asarray(table["texture_id"], np.int32))[m]
+    for k, mip in enumerate(mipmaps[: int(np.max(table["texture_id"], initial=-1)) + 1]):
+        texel = sample(mip, uv.astype(dt), duv_dx, duv_dy, mode=mode, max_aniso=max_aniso, wrap=wrap)
+        rgb = jnp.broadcast_to(texel[..., :1], texel.shape[:-1] + (3,)) if texel.shape[-1] < 3 else texel[..., :3]
+        albedo = jnp.where((tex_id == k)[..., None], albedo * rgb, albedo)
+    return Surface(albedo, gather("specular"), gather("shininess"), gather("emission"), valid)
