@@ -9,6 +9,7 @@ Example:
 """
 
 from jaxrtg.mesh.builtin import BUILTINS, cube, grid, icosahedron, irregular, octahedron, tetrahedron, torus
+from jaxrtg.mesh.io import load, save
 from jaxrtg.mesh.mesh import Mesh, pack_polygons, triangle_fans
 from jaxrtg.mesh.topology import (
     Edges,
@@ -25,6 +26,8 @@ from jaxrtg.mesh.topology import (
 
 __all__ = [
     "Mesh",
+    "load",
+    "save",
     "pack_polygons",
     "triangle_fans",
     "BUILTINS",

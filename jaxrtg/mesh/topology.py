@@ -5,7 +5,7 @@ Every function takes a faces array, (F, k) int32, plus ``face_sizes`` (F,) for -
 faces (see :class:`jaxrtg.mesh.Mesh`), or a :class:`~jaxrtg.mesh.Mesh` directly. One NumPy code
 path serves triangles, quads and polygons so that every consumer sees the same conventions;
 libigl computes the triangle case where it has the routine (``unique_edge_map``,
-``vertex_triangle_adjacency``, ``facet_components``) and is the test oracle for the rest.
+``vertex_triangle_adjacency``, ``vertex_components``) and is the test oracle for the rest.
 
 Conventions:
     * Side ``i`` of a face goes from corner ``i`` to corner ``(i + 1) % size``.
@@ -144,6 +144,9 @@ def _edge_ids_igl(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def edges(faces, face_sizes=None, *, _backend: str = "auto") -> Edges:
     """Unique edges, edge-face adjacency and face-to-edge map.
 
+    A degenerate side whose two corners are the same vertex (a face that repeats an index, see
+    :func:`jaxrtg.mesh.validate`) is not an edge: its ``face_edges`` entry is -1.
+
     Args:
         faces: (F, k) int32 faces (or a Mesh).
         face_sizes: (F,) int32 for -1 padded polygon faces.
@@ -153,21 +156,23 @@ def edges(faces, face_sizes=None, *, _backend: str = "auto") -> Edges:
     """
     f, s, nv = _as_faces(faces, face_sizes)
     c = _corners(f, s)
-    if _backend == "igl" or (_backend == "auto" and _is_triangles(f, s)):
+    real = c.vertex != c.next
+    if _backend == "igl" or (_backend == "auto" and _is_triangles(f, s) and real.all()):
         uv, eid = _edge_ids_igl(f)
     else:
-        uv, eid = _edge_ids_numpy(c, nv)
+        uv, eid = _edge_ids_numpy(_Corners(*(getattr(c, k)[real] for k in _Corners.__dataclass_fields__)), nv)
+    face, slot = c.face[real], c.slot[real]
     ne = len(uv)
     count = np.bincount(eid, minlength=ne)
     order = np.argsort(eid, kind="stable")  # face-major within each edge: ascending faces
     start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
     inc = np.full((ne, 2), -1, dtype=np.int32)
     if ne:
-        inc[:, 0] = c.face[order[start]]
+        inc[:, 0] = face[order[start]]
         two = count >= 2
-        inc[two, 1] = c.face[order[start[two] + 1]]
+        inc[two, 1] = face[order[start[two] + 1]]
     face_edges = np.full(f.shape, -1, dtype=np.int32)
-    face_edges[c.face, c.slot] = eid
+    face_edges[face, slot] = eid
     return Edges(vertices=uv.astype(np.int32), faces=inc, face_edges=face_edges,
                  count=count.astype(np.int32), boundary=count == 1, nonmanifold=count > 2)
 
@@ -356,7 +361,8 @@ def extraordinary_vertices(faces, face_sizes=None, *, num_vertices: int | None =
     """Vertices whose valence is not the regular one, sorted int32 indices.
 
     Regular valence: 6 interior / 4 boundary for pure triangle meshes, 4 interior / 3 boundary
-    for quad and mixed meshes. Unused vertices are never extraordinary. Split the result with
+    for quad and mixed meshes. Vertices no face uses are never extraordinary (a vertex used only
+    by degenerate sides has valence 0 and is). Split the result with
     :func:`boundary_vertices`.
     """
     f, s, nv = _as_faces(faces, face_sizes, num_vertices)
@@ -364,7 +370,9 @@ def extraordinary_vertices(faces, face_sizes=None, *, num_vertices: int | None =
     bnd = boundary_vertices(f, s, num_vertices=nv)
     tri = bool(np.all(s == 3))
     regular = np.where(bnd, 4 if tri else 3, 6 if tri else 4)
-    return np.flatnonzero((val > 0) & (val != regular)).astype(np.int32)
+    used = np.zeros(nv, bool)
+    used[_corners(f, s).vertex] = True
+    return np.flatnonzero(used & (val != regular)).astype(np.int32)
 
 
 def boundary_loops(faces, face_sizes=None) -> list[np.ndarray]:
@@ -382,7 +390,7 @@ def boundary_loops(faces, face_sizes=None) -> list[np.ndarray]:
     c = _corners(f, s)
     e = edges(f, s)
     eid = e.face_edges[c.face, c.slot]
-    on = e.boundary[eid]
+    on = (eid >= 0) & e.boundary[np.maximum(eid, 0)]
     start, end = c.vertex[on], c.next[on]
     order = np.lexsort((end, start))
     start, end = start[order], end[order]
@@ -412,7 +420,8 @@ def boundary_loops(faces, face_sizes=None) -> list[np.ndarray]:
 
 
 def connected_components(faces, face_sizes=None, *, _backend: str = "auto") -> tuple[np.ndarray, int]:
-    """Faces connected through shared edges.
+    """Faces connected through shared vertices (two faces touching at one vertex are one
+    component, as in ``igl.vertex_components``).
 
     Returns:
         labels: (F,) int32 component of every face, numbered in order of first appearance.
@@ -422,14 +431,12 @@ def connected_components(faces, face_sizes=None, *, _backend: str = "auto") -> t
     if len(f) == 0:
         return np.zeros(0, np.int32), 0
     if _backend == "igl" or (_backend == "auto" and _is_triangles(f, s)):
-        _, labels = igl.facet_components(f.astype(np.int64))
+        labels = igl.vertex_components(f.astype(np.int64))[f[:, 0]]
     else:
         c = _corners(f, s)
-        e = edges(f, s)
-        eid = e.face_edges[c.face, c.slot]
-        # Bipartite face-edge graph: faces 0..F-1, edges F..F+E-1.
-        n = len(f) + e.num_edges
-        adj = scipy.sparse.coo_matrix((np.ones(len(eid)), (c.face, len(f) + eid)), shape=(n, n))
+        # Bipartite face-vertex graph: faces 0..F-1, vertices F..F+V-1.
+        n = len(f) + nv
+        adj = scipy.sparse.coo_matrix((np.ones(len(c.face)), (c.face, len(f) + c.vertex)), shape=(n, n))
         _, labels = scipy.sparse.csgraph.connected_components(adj, directed=False)
         labels = labels[: len(f)]
     _, first, inv = np.unique(labels, return_index=True, return_inverse=True)

@@ -1,0 +1,167 @@
+"""Wavefront OBJ reading and writing, with OpenSubdiv tag lines.
+
+trimesh triangulates OBJ polygons and splits vertices at uv/normal seams, so OBJ is parsed here:
+faces keep their polygons and their *position* indices, vertex order is the file's.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from jaxrtg.errors import InputError
+from jaxrtg.mesh.mesh import Mesh, pack_polygons
+
+
+def parse_tag(tokens: list[str], *, where: str) -> tuple[str, tuple, tuple, tuple]:
+    """Parse an OpenSubdiv tag ``t name nints/nfloats/nstrings ints... floats... strings...``.
+
+    Args:
+        tokens: the line split on whitespace, without the leading ``t``.
+        where: ``"file:line"`` for error messages.
+
+    Returns:
+        ``(name, ints, floats, strings)`` with tuples of int, float and str.
+    """
+    try:
+        name, counts = tokens[0], tokens[1]
+        ni, nf, ns = (int(x) for x in counts.split("/"))
+        args = tokens[2:]
+        if len(args) < ni + nf + ns:
+            raise ValueError("too few arguments")
+        ints = tuple(int(x) for x in args[:ni])
+        floats = tuple(float(x) for x in args[ni:ni + nf])
+        strings = tuple(args[ni + nf:ni + nf + ns])
+    except (IndexError, ValueError) as e:
+        raise InputError(f"{where}: malformed tag line 't {' '.join(tokens)}' ({e})") from None
+    return name, ints, floats, strings
+
+
+def split_tags(tags, *, where: str) -> dict:
+    """Turn raw tags into Mesh fields: ``crease`` chains become creases (one sharpness for all
+    edges of the chain or one per edge), ``corner`` lists become corners; the rest stay raw."""
+    creases, crease_s, corners, corner_s, other = [], [], [], [], []
+    for name, ints, floats, strings in tags:
+        if name == "crease":
+            n_edges = len(ints) - 1
+            if n_edges < 1 or len(floats) not in (1, n_edges):
+                raise InputError(f"{where}: crease tag needs >= 2 vertices and 1 or {max(n_edges, 1)} "
+                                 f"sharpness values, got {len(ints)} and {len(floats)}")
+            for i in range(n_edges):
+                creases.append((ints[i], ints[i + 1]))
+                crease_s.append(floats[0] if len(floats) == 1 else floats[i])
+        elif name == "corner":
+            if len(ints) < 1 or len(floats) not in (1, len(ints)):
+                raise InputError(f"{where}: corner tag needs 1 or {len(ints)} sharpness values, "
+                                 f"got {len(floats)}")
+            for i, v in enumerate(ints):
+                corners.append(v)
+                corner_s.append(floats[0] if len(floats) == 1 else floats[i])
+        else:
+            other.append((name, ints, floats, strings))
+    return dict(creases=np.array(creases, np.int32).reshape(-1, 2), crease_sharpness=np.array(crease_s),
+                corners=np.array(corners, np.int32), corner_sharpness=np.array(corner_s), tags=tuple(other))
+
+
+def _per_vertex(corner_pos: np.ndarray, corner_attr: np.ndarray, values: list, nv: int):
+    """Per-vertex attribute when every corner of a vertex uses the same attribute index."""
+    if not values or len(corner_attr) == 0 or np.any(corner_attr < 0):
+        return None
+    table = np.full(nv, -1, np.int64)
+    table[corner_pos] = corner_attr
+    if np.any(table[corner_pos] != corner_attr):  # a vertex with two uv (a seam)
+        return None
+    vals = np.asarray(values, np.float64)
+    if np.any(table >= len(vals)):
+        return None
+    out = np.zeros((nv, vals.shape[1]))
+    used = table >= 0
+    out[used] = vals[table[used]]
+    return out
+
+
+def _index(token: str, count: int, *, where: str, kind: str) -> int:
+    i = int(token)
+    i = i - 1 if i > 0 else count + i  # OBJ is 1-based; negative counts back from the last one
+    if i < 0:  # forward references are checked once the whole file is read
+        raise InputError(f"{where}: {kind} index {token} out of range (have {count})")
+    return i
+
+
+def read_obj(path: Path) -> Mesh:
+    """Read an OBJ: polygons as stored (position indices), per-vertex uv/normals when there are
+    no seams (else None), OpenSubdiv ``t`` tags. ``o``/``g``/``usemtl``/``l`` lines are ignored."""
+    vs, vts, vns, polys, uv_idx, vn_idx, tags = [], [], [], [], [], [], []
+    text = Path(path).read_text(errors="replace").replace("\\\n", " ")
+    for lineno, line in enumerate(text.splitlines(), 1):
+        tok = line.split("#", 1)[0].split()
+        if not tok:
+            continue
+        where, head = f"{path}:{lineno}", tok[0]
+        try:
+            if head == "v":
+                vs.append([float(x) for x in tok[1:4]])
+            elif head == "vt":
+                vts.append([float(x) for x in (tok[1:3] + ["0"])[:2]])
+            elif head == "vn":
+                vns.append([float(x) for x in tok[1:4]])
+            elif head == "f":
+                poly, ti, ni = [], [], []
+                for corner in tok[1:]:
+                    parts = corner.split("/")
+                    poly.append(_index(parts[0], len(vs), where=where, kind="v"))
+                    ti.append(_index(parts[1], len(vts), where=where, kind="vt")
+                              if len(parts) > 1 and parts[1] else -1)
+                    ni.append(_index(parts[2], len(vns), where=where, kind="vn")
+                              if len(parts) > 2 and parts[2] else -1)
+                if len(poly) < 3:
+                    raise InputError(f"{where}: face with {len(poly)} corners (need >= 3)")
+                polys.append(poly)
+                uv_idx += ti
+                vn_idx += ni
+            elif head == "t":
+                tags.append(parse_tag(tok[1:], where=where))
+        except ValueError as e:
+            if isinstance(e, InputError):
+                raise
+            raise InputError(f"{where}: cannot parse '{line.strip()}' ({e})") from None
+    if not vs:
+        raise InputError(f"{path}: no vertices ('v' lines)")
+    nv = len(vs)
+    if any(len(v) != 3 for v in vs):
+        bad = next(i for i, v in enumerate(vs) if len(v) != 3)
+        raise InputError(f"{path}: vertex {bad} has {len(vs[bad])} coordinates (need 3)")
+    flat = np.array([i for p in polys for i in p], np.int64)
+    if len(flat) and flat.max() >= nv:
+        raise InputError(f"{path}: a face uses vertex {int(flat.max())} but the file has {nv}")
+    faces, sizes = pack_polygons(polys)
+    uv = _per_vertex(flat, np.array(uv_idx, np.int64), vts, nv)
+    normals = _per_vertex(flat, np.array(vn_idx, np.int64), vns, nv)
+    uniform = len(sizes) == 0 or bool(np.all(sizes == sizes[0]))
+    return Mesh(vertices=np.array(vs), faces=faces, face_sizes=None if uniform else sizes, uv=uv,
+                normals=normals, name=Path(path).stem, **split_tags(tags, where=str(path)))
+
+
+def _tag_lines(mesh: Mesh) -> list[str]:
+    lines = [f"t crease 2/1/0 {a} {b} {s!r}" for (a, b), s in zip(mesh.creases.tolist(), mesh.crease_sharpness.tolist())]
+    lines += [f"t corner 1/1/0 {v} {s!r}" for v, s in zip(mesh.corners.tolist(), mesh.corner_sharpness.tolist())]
+    for name, ints, floats, strings in mesh.tags:
+        args = [str(int(x)) for x in ints] + [repr(float(x)) for x in floats] + [str(x) for x in strings]
+        lines.append(f"t {name} {len(ints)}/{len(floats)}/{len(strings)} " + " ".join(args))
+    return lines
+
+
+def write_obj(path: Path, mesh: Mesh) -> None:
+    """Write an OBJ with full float64 precision; uv/normals share the position index."""
+    out = [f"# {mesh.name}: written by jaxrtg", f"o {mesh.name}"]
+    out += ["v %r %r %r" % tuple(p) for p in mesh.vertices.tolist()]
+    if mesh.uv is not None:
+        out += ["vt %r %r" % tuple(t) for t in mesh.uv.tolist()]
+    if mesh.normals is not None:
+        out += ["vn %r %r %r" % tuple(n) for n in mesh.normals.tolist()]
+    fmt = {(False, False): "{0}", (True, False): "{0}/{0}", (False, True): "{0}//{0}",
+           (True, True): "{0}/{0}/{0}"}[(mesh.uv is not None, mesh.normals is not None)]
+    out += ["f " + " ".join(fmt.format(i + 1) for i in poly.tolist()) for poly in mesh.polygons()]
+    out += _tag_lines(mesh)
+    Path(path).write_text("\n".join(out) + "\n")
