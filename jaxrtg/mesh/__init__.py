@@ -11,6 +11,7 @@ Example:
 from jaxrtg.mesh.builtin import BUILTINS, cube, grid, icosahedron, irregular, octahedron, tetrahedron, torus
 from jaxrtg.mesh.io import load, save
 from jaxrtg.mesh.mesh import Mesh, pack_polygons, triangle_fans
+from jaxrtg.mesh.validate import SCHEMES, polygon_areas, validate
 from jaxrtg.mesh.topology import (
     Edges,
     OneRings,
@@ -28,6 +29,9 @@ __all__ = [
     "Mesh",
     "load",
     "save",
+    "validate",
+    "SCHEMES",
+    "polygon_areas",
     "pack_polygons",
     "triangle_fans",
     "BUILTINS",
