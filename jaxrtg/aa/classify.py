@@ -1,0 +1,204 @@
+"""Discontinuity analysis: group each pixel's samples into clusters that one shading sample can stand for.
+
+Clustering is greedy and per pixel, in sample order: sample 0 leads the first cluster; each later
+sample joins the first *leader* it is compatible with, or leads a new cluster. Two samples are
+compatible when
+
+- they hit the same primitive and the same material (background samples, ``tri_id < 0``, are
+  compatible with each other only);
+- their relative depth jump ``|z_a - z_b| / min(z_a, z_b)`` is below ``depth_tol``;
+- the angle between their normals is below ``normal_tol_deg``;
+- (``specular``) the Blinn–Phong lobe does not change much between their normals:
+  ``shininess * (1 - cos angle) < specular_tol`` on materials with a specular colour (the lobe
+  ``cos^n`` falls by a factor ``exp(-n (1 - cos))`` for a normal tilt, so this bounds the change of the
+  highlight inside the cluster);
+- (``texture``) the pixel is not flagged by the texture term: where the texture's content between the
+  sample scale and the pixel scale exceeds ``texture_tol`` (see :func:`texture_flags`), textured
+  samples are shaded one by one, since one filtered lookup cannot reproduce the box average there.
+
+All comparisons are strict, so with every threshold at zero each covered sample is its own cluster
+and the adaptive renderer equals SSAA exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrtg.aa.validate import check_gbuffer
+from jaxrtg.errors import InputError
+
+#: Documented defaults of the thresholds (see the module docstring for what each bounds).
+DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.08)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ClusterPlan:
+    """Per-pixel clusters of a G-buffer with S samples per pixel.
+
+    Attributes:
+        cluster: (H, W, S) int32, the cluster (0 .. K-1 within its pixel) of each sample.
+        rep: (H, W, S) int32, for cluster c the sample index of its representative (the cluster's
+            first sample), -1 for unused c >= K.
+        count: (H, W, S) int32, samples in cluster c (0 for unused c).
+        shade: (H, W, S) bool, cluster c is used and covers geometry (background clusters are not shaded).
+        num_clusters: (H, W) int32, K per pixel.
+    """
+
+    cluster: jax.Array
+    rep: jax.Array
+    count: jax.Array
+    shade: jax.Array
+    num_clusters: jax.Array
+
+    @property
+    def spp(self) -> int:
+        return int(self.cluster.shape[-1])
+
+    def histogram(self) -> np.ndarray:
+        """(S + 1,) int64: number of pixels with k clusters, k = 0 .. S."""
+        return np.bincount(np.asarray(self.num_clusters).ravel(), minlength=self.spp + 1)
+
+
+def resolve_thresholds(**thresholds) -> dict:
+    """Fill defaults and check threshold values (finite or +inf, >= 0).
+
+    Raises:
+        InputError: an unknown name or a negative / NaN value.
+    """
+    unknown = sorted(set(thresholds) - set(DEFAULTS))
+    if unknown:
+        raise InputError(f"unknown thresholds {unknown}; known: {sorted(DEFAULTS)}")
+    out = dict(DEFAULTS, **{k: v for k, v in thresholds.items() if v is not None})
+    for k, v in out.items():
+        v = float(v)
+        if not (v >= 0.0):  # also catches NaN
+            raise InputError(f"threshold {k} must be >= 0, got {v}")
+        out[k] = v
+    return out
+
+
+def material_flags(materials) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(shininess (M,), is_specular (M,) bool, is_textured (M,) bool) of a Scene or material table."""
+    table = materials.material_table() if hasattr(materials, "material_table") else materials
+    shin = np.asarray(table["shininess"], np.float32)
+    spec = np.asarray(table["specular"]).max(axis=-1) > 0
+    tex = np.asarray(table["texture_id"]) >= 0
+    return shin, spec, tex
+
+
+def _cluster_kernel(tri, mat, depth, normal, shin, spec, textured, texflag, *, depth_tol,
+                    cos_tol, specular_tol):
+    """Greedy leader clustering; all arrays per sample (H, W, S[, c]); returns a ClusterPlan."""
+    h, w, s = tri.shape
+    nmat = shin.shape[0]
+    m = jnp.clip(mat, 0, nmat - 1)
+    n = normal / jnp.linalg.norm(normal, axis=-1, keepdims=True).clip(1e-30)
+    bg = tri < 0
+    n_spec = jnp.where(spec[m], shin[m], 0.0)  # lobe exponent where it matters, else 0
+    # Samples of a textured material in a texture-flagged pixel may join nothing.
+    loner = texflag[..., None] & textured[m] & ~bg
+    idx = jnp.arange(s)
+
+    def compatible(k):
+        """(H, W, S) bool: sample k is compatible with each sample j."""
+        pick = lambda a: jax.lax.dynamic_index_in_dim(a, k, axis=2, keepdims=True)  # noqa: E731
+        tk, mk, zk, nk, bk = pick(tri), pick(mat), pick(depth), pick(n), pick(bg)
+        same = (tri == tk) & ((mat == mk) | bg)
+        zmin = jnp.minimum(depth, zk)
+        dz = jnp.abs(depth - zk) < depth_tol * jnp.maximum(zmin, 1e-30)
+        cos = jnp.clip(jnp.sum(n * nk, axis=-1), -1.0, 1.0)
+        geo = cos > cos_tol
+        lobe = n_spec * (1.0 - cos) < specular_tol
+        lobe = lobe | (n_spec == 0.0)
+        ok = dz & geo & lobe & ~loner & ~pick(loner)
+        return same & (bk | ok) & (bg == bk)
+
+    def body(k, state):
+        leader, lead_of = state
+        c = compatible(k) & leader & (idx < k)
+        has = jnp.any(c, axis=-1)
+        first = jnp.argmax(c, axis=-1).astype(jnp.int32)
+        leader = leader.at[:, :, k].set(~has)
+        lead_of = lead_of.at[:, :, k].set(jnp.where(has, first, k))
+        return leader, lead_of
+
+    init = (jnp.zeros((h, w, s), bool), jnp.zeros((h, w, s), jnp.int32))
+    leader, lead_of = jax.lax.fori_loop(0, s, body, init)
+    # Leaders are numbered in sample order: cluster id = rank of the leader among leaders.
+    rank = jnp.cumsum(leader, axis=-1, dtype=jnp.int32) - 1
+    cluster = jnp.take_along_axis(rank, lead_of, axis=-1)
+    num = jnp.sum(leader, axis=-1, dtype=jnp.int32)
+    # Per cluster: representative (its leader), size, shade flag.
+    pix = (jnp.arange(h * w, dtype=jnp.int32) * s).reshape(h, w, 1)
+    slot = (pix + cluster).ravel()
+    count = jnp.zeros(h * w * s, jnp.int32).at[slot].add(1).reshape(h, w, s)
+    rep_slot = jnp.where(leader, pix + rank, h * w * s).ravel()  # non-leaders dropped
+    rep = jnp.full(h * w * s, -1, jnp.int32).at[rep_slot].set(
+        jnp.broadcast_to(idx.astype(jnp.int32), (h, w, s)).ravel(), mode="drop").reshape(h, w, s)
+    rep_bg = jnp.take_along_axis(bg, jnp.maximum(rep, 0), axis=-1)
+    shade = (rep >= 0) & ~rep_bg
+    return ClusterPlan(cluster=cluster, rep=rep, count=count, shade=shade,
+                       num_clusters=num)
+
+
+_cluster_jit = jax.jit(_cluster_kernel)
+
+
+def classify(g, *, materials=None, depth_tol: float | None = None, normal_tol_deg: float | None = None,
+             specular: bool = True, texture: bool = True, specular_tol: float | None = None,
+             texture_tol: float | None = None, textures=None, validate: bool = True) -> ClusterPlan:
+    """Cluster each pixel's samples (see the module docstring for the rule).
+
+    Args:
+        g: a G-buffer (``jaxrtg.raster.SceneGBuffer`` or any object with its fields).
+        materials: a ``Scene`` or its ``material_table()``; needed by the specular and texture
+            terms (without it both are off).
+        depth_tol: relative depth jump that splits a cluster (default 0.02).
+        normal_tol_deg: normal angle in degrees that splits a cluster (default 25).
+        specular: use the specular-lobe term (``shininess * (1 - cos) < specular_tol``, default 0.25).
+        texture: use the texture term (band contrast > ``texture_tol``, default 0.08); needs
+            ``textures`` (a :class:`jaxrtg.aa.SceneTables` made by :func:`jaxrtg.aa.scene_tables`),
+            otherwise it is off.
+        validate: check shapes and values eagerly (NaN normals ...).
+
+    Returns:
+        A :class:`ClusterPlan`.
+
+    Raises:
+        InputError: malformed G-buffer, NaN normals, negative thresholds.
+
+    Example:
+        >>> plan = classify(g, materials=scene)                       # doctest: +SKIP
+        >>> plan.num_clusters.shape, plan.histogram()[1] / plan.num_clusters.size  # doctest: +SKIP
+    """
+    th = resolve_thresholds(depth_tol=depth_tol, normal_tol_deg=normal_tol_deg,
+                            specular_tol=specular_tol, texture_tol=texture_tol)
+    h, w, s = check_gbuffer(g, values=validate)
+    if materials is None:
+        nmat = int(np.max(np.asarray(g.material_id), initial=0)) + 1
+        shin, spec, textured = np.zeros(nmat, np.float32), np.zeros(nmat, bool), np.zeros(nmat, bool)
+    else:
+        shin, spec, textured = material_flags(materials)
+    if not specular:
+        spec = np.zeros_like(spec)
+    if texture and textures is not None and th["texture_tol"] != math.inf:
+        from jaxrtg.aa.tables import texture_flags
+
+        texflag = texture_flags(g, textures, tol=th["texture_tol"])
+    else:
+        texflag = jnp.zeros((h, w), bool)
+    cos_tol = math.cos(math.radians(min(th["normal_tol_deg"], 180.0)))
+    if th["normal_tol_deg"] > 180.0:
+        cos_tol = -2.0  # every angle is below the threshold
+    return _cluster_jit(jnp.asarray(g.tri_id, jnp.int32), jnp.asarray(g.material_id, jnp.int32),
+                        jnp.asarray(g.depth, jnp.float32), jnp.asarray(g.normal, jnp.float32),
+                        jnp.asarray(shin),
+                        jnp.asarray(spec), jnp.asarray(textured), texflag,
+                        depth_tol=jnp.float32(th["depth_tol"]), cos_tol=jnp.float32(cos_tol),
+                        specular_tol=jnp.float32(th["specular_tol"]))
