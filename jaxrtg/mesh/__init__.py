@@ -9,6 +9,7 @@ Example:
 """
 
 from jaxrtg.mesh.builtin import BUILTINS, cube, grid, icosahedron, irregular, octahedron, tetrahedron, torus
+from jaxrtg.mesh.info import describe, format_info, markdown_table
 from jaxrtg.mesh.io import load, save
 from jaxrtg.mesh.mesh import Mesh, pack_polygons, triangle_fans
 from jaxrtg.mesh.validate import SCHEMES, polygon_areas, validate
@@ -18,6 +19,7 @@ from jaxrtg.mesh.topology import (
     boundary_loops,
     boundary_vertices,
     connected_components,
+    nonmanifold_vertices,
     edges,
     extraordinary_vertices,
     one_rings,
@@ -52,4 +54,8 @@ __all__ = [
     "boundary_loops",
     "connected_components",
     "extraordinary_vertices",
+    "nonmanifold_vertices",
+    "describe",
+    "format_info",
+    "markdown_table",
 ]

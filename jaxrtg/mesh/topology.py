@@ -443,3 +443,32 @@ def connected_components(faces, face_sizes=None, *, _backend: str = "auto") -> t
     rank = np.empty(len(first), np.int64)
     rank[np.argsort(first)] = np.arange(len(first))
     return rank[inv.reshape(-1)].astype(np.int32), int(len(first))
+
+
+def nonmanifold_vertices(faces, face_sizes=None) -> np.ndarray:
+    """Vertices whose incident faces do not form a single fan, sorted int32 indices.
+
+    Tolerant counterpart of the check in :func:`one_rings` (it never raises): the corners at a
+    vertex are linked when they share an edge there; a vertex is non-manifold when its corners
+    fall into more than one linked group (a bow-tie) or it ends a non-manifold edge.
+    """
+    f, s, nv = _as_faces(faces, face_sizes)
+    c = _corners(f, s)
+    h = len(c.vertex)
+    if h == 0:
+        return np.zeros(0, np.int32)
+    # Key of the undirected edge (v, x) seen from v, for x = next and x = prev.
+    keys = np.concatenate([c.vertex * nv + c.next, c.vertex * nv + c.prev])
+    node = np.concatenate([np.arange(h), np.arange(h)])
+    real = np.concatenate([c.vertex != c.next, c.vertex != c.prev])
+    keys, node = keys[real], node[real]
+    order = np.argsort(keys, kind="stable")
+    same = keys[order][1:] == keys[order][:-1]
+    a, b = node[order][:-1][same], node[order][1:][same]
+    adj = scipy.sparse.coo_matrix((np.ones(len(a)), (a, b)), shape=(h, h))
+    _, label = scipy.sparse.csgraph.connected_components(adj, directed=False)
+    pairs = np.unique(np.stack([c.vertex, label], 1), axis=0)
+    bad = np.bincount(pairs[:, 0], minlength=nv) > 1
+    e = edges(f, s)
+    bad[e.vertices[e.nonmanifold].reshape(-1)] = True
+    return np.flatnonzero(bad).astype(np.int32)
