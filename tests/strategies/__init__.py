@@ -1,1 +1,13 @@
 """Hypothesis strategies shared across the test suite: meshes, cameras, trees, G-buffers."""
+
+from tests.strategies.mesh import (  # noqa: E402,F401  (mesh strategies)
+    cameras_looking_at,
+    closed_triangle_meshes,
+    convex_hulls,
+    flipped_meshes,
+    hull_mesh,
+    manifold_meshes,
+    mixed_meshes,
+    open_meshes,
+    quad_meshes,
+)
