@@ -27,7 +27,8 @@ Filters:
   and major direction e. ``N = min(ceil(major / minor), max_aniso)`` trilinear probes at
   ``lod = log2(max(minor, major / N))`` are spaced evenly over the major axis, at offsets
   ``((i + 0.5) / N - 0.5) * major * e`` (the pixel's extent along e), and averaged with equal
-  weights. Under jit every lookup evaluates ``max_aniso`` probes and masks the unused ones.
+  weights. Every lookup evaluates ``max_aniso`` probes (one vectorized trilinear call) and masks the
+  unused ones, as SIMD hardware would.
 """
 
 from __future__ import annotations
@@ -195,7 +196,7 @@ def footprint_axes(jx, jy):
     a = jx[..., 0] ** 2 + jy[..., 0] ** 2
     b = jx[..., 0] * jx[..., 1] + jy[..., 0] * jy[..., 1]
     c = jx[..., 1] ** 2 + jy[..., 1] ** 2
-    root = jnp.sqrt((0.5 * (a - c)) ** 2 + b * b)
+    root = jnp.hypot(0.5 * (a - c), b)
     major = jnp.sqrt(jnp.maximum(0.5 * (a + c) + root, 0.0))
     minor = jnp.sqrt(jnp.maximum(0.5 * (a + c) - root, 0.0))
     theta = 0.5 * jnp.arctan2(2.0 * b, a - c)
@@ -271,7 +272,9 @@ def _sample(mip, uv, duv_dx, duv_dy, mode, max_aniso, wrap):
         return _bilinear(mip, s, t, zero, wrap)
     # Texel-space pixel steps at level 0; t runs down, so dt = -dv.
     scale = jnp.asarray([mip.widths[0], -mip.heights[0]], dt)
-    jx, jy = duv_dx * scale, duv_dy * scale
+    # Clipped so that squaring an absurd footprint (horizon, degenerate uv) cannot overflow float32;
+    # 1e8 texels is far beyond the coarsest level anyway.
+    jx, jy = (jnp.clip(d * scale, -1e8, 1e8) for d in (duv_dx, duv_dy))
     if mode == "trilinear":
         rho = jnp.maximum(jnp.linalg.norm(jx, axis=-1), jnp.linalg.norm(jy, axis=-1))
         return _trilinear(mip, s, t, _log2(rho), wrap)
@@ -280,12 +283,13 @@ def _sample(mip, uv, duv_dx, duv_dy, mode, max_aniso, wrap):
     n = jnp.clip(jnp.ceil(ratio), 1.0, float(max_aniso))
     lod = _log2(jnp.maximum(minor, major / n))
     step = (major / n)[..., None] * e / jnp.abs(scale)  # probe spacing in (s, t)
-    acc = jnp.zeros(shape[:-1] + (mip.channels,), dt)
-    for i in range(max_aniso):  # static unroll; probes beyond n are masked
-        pos = (i + 0.5) - 0.5 * n
-        probe = _trilinear(mip, s + pos * step[..., 0], t + pos * step[..., 1], lod, wrap)
-        acc = acc + jnp.where((i < n)[..., None], probe, 0.0)
-    return acc / n[..., None]
+    # All max_aniso probes at once on a trailing probe axis; those beyond n get weight 0.
+    i = jnp.arange(max_aniso, dtype=dt)
+    pos = (i + 0.5) - 0.5 * n[..., None]
+    probes = _trilinear(mip, s[..., None] + pos * step[..., None, 0], t[..., None] + pos * step[..., None, 1],
+                        lod[..., None], wrap)
+    weight = jnp.where(i < n[..., None], 1.0, 0.0) / n[..., None]
+    return jnp.sum(probes * weight[..., None], axis=-2)
 
 
 def widen_footprint(uv, duv_dx, duv_dy, *, centroid, spread, sample_width=1.0):
