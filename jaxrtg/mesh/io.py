@@ -101,10 +101,8 @@ def _ply_header(path: Path) -> tuple[str, list, int]:
 def read_ply(path: Path) -> Mesh:
     fmt, elements, start = _ply_header(path)
     if fmt != "ascii":
-        import trimesh
-
         nf = sum(c for e, c, _ in elements if e == "face")
-        tm = trimesh.load(str(path), process=False, force="mesh")
+        tm = _trimesh_load(path)
         if len(tm.faces) != nf:
             raise InputError(f"{path}: binary PLY with non-triangle faces is not supported "
                              f"(write it as ASCII PLY, OBJ or OFF)")
@@ -150,10 +148,17 @@ def write_ply(path: Path, mesh: Mesh) -> None:
     Path(path).write_text("\n".join(out) + "\n")
 
 
-def read_stl(path: Path, *, weld: bool = True) -> Mesh:
+def _trimesh_load(path: Path):
     import trimesh
 
-    tm = trimesh.load(str(path), process=False, force="mesh")
+    try:
+        return trimesh.load(str(path), process=False, force="mesh")
+    except Exception as e:  # trimesh raises assorted types for corrupt files
+        raise InputError(f"{path}: trimesh cannot read it ({type(e).__name__}: {e})") from None
+
+
+def read_stl(path: Path, *, weld: bool = True) -> Mesh:
+    tm = _trimesh_load(path)
     v, f = np.asarray(tm.vertices, np.float64), np.asarray(tm.faces, np.int64)
     if weld and len(v):
         _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
