@@ -381,7 +381,9 @@ def boundary_loops(faces, face_sizes=None) -> list[np.ndarray]:
     loops sorted by that vertex.
 
     At a non-manifold boundary vertex (more than one outgoing boundary edge) the walk takes the
-    smallest unused outgoing edge, so every boundary edge is in exactly one loop.
+    smallest unused outgoing edge, so every boundary edge is in exactly one loop. Where the
+    orientation is inconsistent a walk can get stuck; it is then returned as an open chain
+    (not rotated) that ends at its last vertex, so its edges are its consecutive pairs.
 
     Returns:
         list of (n_i,) int32 vertex loops.
@@ -402,20 +404,22 @@ def boundary_loops(faces, face_sizes=None) -> list[np.ndarray]:
     for i0 in range(len(start)):
         if used[i0]:
             continue
-        loop, i = [], i0
-        while not used[i]:
+        loop, i, closed = [], i0, False
+        while True:
             used[i] = True
             loop.append(int(start[i]))
-            j = first_out.get(int(end[i]))
-            if j is None:
+            if end[i] == start[i0]:
+                closed = True
                 break
+            j = first_out.get(int(end[i]), len(start))
             while j < len(start) and start[j] == end[i] and used[j]:
                 j += 1
             if j >= len(start) or start[j] != end[i]:
+                loop.append(int(end[i]))  # an open chain ends at its last vertex
                 break
             i = j
         loop = np.asarray(loop, np.int32)
-        loops.append(np.roll(loop, -int(np.argmin(loop))))
+        loops.append(np.roll(loop, -int(np.argmin(loop))) if closed else loop)
     return sorted(loops, key=lambda lp: int(lp[0]))
 
 
