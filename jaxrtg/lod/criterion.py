@@ -1,0 +1,131 @@
+"""The cut criterion, stated once: culled, small, emitted (see docs/lod.md).
+
+For a node with centre c, radius r and a view at p with unit axis n, d = |c - p|, pixel angle
+delta and threshold tau:
+
+- culled iff dot(c - p, n) < -r (wholly behind the view plane), or, for pinhole views, wholly
+  outside one side plane of the frustum; with back-face culling also iff theta + alpha < pi/2 and
+  dot(axis, w) < -sin(theta + alpha), w = (p - c)/d, alpha = asin(min(r/d, 1));
+- small iff d > r and r <= d sin(min(tau delta / 2, pi/2));
+- code CULL if culled, else EMIT if small or a leaf, else REFINE.
+
+A node is in a view's cut iff its code is EMIT and every ancestor's code is REFINE.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrtg.errors import InputError
+
+__all__ = ["REFINE", "EMIT", "CULL", "classify", "check_tau"]
+
+REFINE, EMIT, CULL = 0, 1, 2
+
+
+def check_tau(tau) -> float:
+    try:
+        t = float(tau)
+    except (TypeError, ValueError):
+        raise InputError(f"tau must be a positive number, got {tau!r}") from None
+    if not math.isfinite(t) or t <= 0:
+        raise InputError(f"tau must be a positive finite number, got {tau}")
+    return t
+
+
+def sin_half_angle(tau: float, pixel_angle: float) -> float:
+    """sin(min(tau * delta / 2, pi/2)): the small test's threshold on r/d."""
+    return math.sin(min(tau * pixel_angle / 2, math.pi / 2))
+
+
+def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool):
+    """Codes (int32, REFINE/EMIT/CULL) of (view, node) pairs; the kernel every pass calls.
+
+    ``tr``: ``sphere`` (N, 4) centre and radius, ``left`` (N,), ``cone`` (N, 4) axis and angle.
+    ``va``: ``pose`` (K, 6) position and axis, ``planes`` (K, 12) or (K, 0). ``s``: scalar
+    threshold from :func:`sin_half_angle`. ``nodes``, ``views``: int32 arrays of one shape.
+    """
+    sph = tr["sphere"][nodes]
+    pose = va["pose"][views]
+    w = sph[..., :3] - pose[..., :3]
+    r = sph[..., 3]
+    d = jnp.sqrt(jnp.sum(w * w, axis=-1))
+    culled = jnp.sum(w * pose[..., 3:], axis=-1) < -r
+    if va["planes"].shape[-1]:
+        pl = va["planes"][views].reshape(views.shape + (4, 3))
+        culled |= jnp.any(jnp.sum(w[..., None, :] * pl, axis=-1) < -r[..., None], axis=-1)
+    if cull_backfaces:
+        cone = tr["cone"][nodes]
+        pos = d > 0
+        alpha = jnp.arcsin(jnp.minimum(jnp.where(pos, r / jnp.where(pos, d, 1), 1), 1))
+        ta = cone[..., 3] + alpha
+        toward = -jnp.sum(cone[..., :3] * w, axis=-1) / jnp.where(pos, d, 1)
+        culled |= pos & (ta < jnp.pi / 2) & (toward < -jnp.sin(ta))
+    small = (d > r) & (r <= d * s)
+    leaf = tr["left"][nodes] < 0
+    return jnp.where(culled, CULL, jnp.where(small | leaf, EMIT, REFINE)).astype(jnp.int32)
+
+
+def tree_arrays(tree, dtype=None) -> dict:
+    """Packed device arrays of a tree for the kernels (cached on the tree)."""
+    cached = getattr(tree, "_packed", None)
+    if cached is not None:
+        return cached
+    center = jnp.asarray(tree.center)
+    dtype = dtype or center.dtype
+    tr = {
+        "sphere": jnp.concatenate([center, jnp.asarray(tree.radius)[:, None]], 1).astype(dtype),
+        "cone": jnp.concatenate([jnp.asarray(tree.cone_axis),
+                                 jnp.asarray(tree.cone_angle)[:, None]], 1).astype(dtype),
+        "left": jnp.asarray(tree.left),
+        "right": jnp.asarray(tree.right),
+        "parent": jnp.asarray(tree.parent),
+        "first": jnp.asarray(tree.first),
+    }
+    object.__setattr__(tree, "_packed", tr)
+    return tr
+
+
+@partial(jax.jit, static_argnames=("cull_backfaces",))
+def _classify_jit(tr, va, s, nodes, views, cull_backfaces):
+    return node_codes(tr, va, s, nodes, views, cull_backfaces=cull_backfaces)
+
+
+def classify(tree, views, tau, nodes, view_ids, *, cull_backfaces: bool = False) -> jax.Array:
+    """Classify (view, node) pairs by the cut criterion, independently of ancestors.
+
+    Args:
+        tree: a :class:`~jaxrtg.lod.Tree`.
+        views: :class:`~jaxrtg.lod.Views`.
+        tau: threshold multiplier (> 0): a node is small when its angular size is at most tau
+            pixels.
+        nodes, view_ids: int arrays of one shape, node ids and view indices.
+
+    Returns:
+        int32 codes of that shape: ``REFINE`` (0), ``EMIT`` (1: small or a leaf, not culled),
+        ``CULL`` (2).
+
+    Example:
+        >>> codes = jaxrtg.lod.classify(tree, views, 1.0, cut.node, cut.view)  # doctest: +SKIP
+        >>> bool((codes == jaxrtg.lod.EMIT).all())                            # doctest: +SKIP
+        True
+    """
+    t = check_tau(tau)
+    nodes = np.asarray(nodes)
+    view_ids = np.asarray(view_ids)
+    if nodes.shape != view_ids.shape:
+        raise InputError(f"nodes {nodes.shape} and view_ids {view_ids.shape} must have one shape")
+    if nodes.size and (nodes.min() < 0 or nodes.max() >= tree.num_nodes):
+        raise InputError(f"nodes must be in [0, {tree.num_nodes})")
+    if view_ids.size and (view_ids.min() < 0 or view_ids.max() >= views.num_views):
+        raise InputError(f"view_ids must be in [0, {views.num_views})")
+    tr = tree_arrays(tree)
+    va = views.arrays(tr["sphere"].dtype)
+    s = jnp.asarray(sin_half_angle(t, views.pixel_angle), tr["sphere"].dtype)
+    return _classify_jit(tr, va, s, jnp.asarray(nodes, jnp.int32), jnp.asarray(view_ids, jnp.int32),
+                         cull_backfaces=bool(cull_backfaces))

@@ -1,0 +1,256 @@
+"""``cut``: many-view level-of-detail cuts, the host side (capacity, retry, devices)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrtg.errors import CapacityError, InputError
+from jaxrtg.lod.criterion import check_tau, sin_half_angle, tree_arrays
+from jaxrtg.lod.engine import Config, bfs, place
+from jaxrtg.lod.views import Views
+
+__all__ = ["Cut", "Pairs", "cut"]
+
+CHUNK = 1 << 14
+LEVELS = 2
+MULTIPLIER = 1.5
+
+
+@dataclass(frozen=True)
+class Pairs:
+    """(view, node) pairs sorted by view: ``view``, ``node`` (P,) int32, ``offsets`` (K+1,),
+    ``count`` (K,); the pairs of view k are ``node[offsets[k]:offsets[k+1]]``."""
+
+    view: jax.Array
+    node: jax.Array
+    offsets: jax.Array
+    count: jax.Array
+
+    def __len__(self) -> int:
+        return int(self.view.shape[0])
+
+
+@dataclass(frozen=True)
+class Cut:
+    """One level-of-detail cut per view, as a flat list of (view, node) pairs sorted by view.
+
+    Fields: ``view``, ``node`` (P,) int32 emitted pairs (within a view in traversal order);
+    ``offsets`` (K+1,) and ``count`` (K,) per view; ``culled``: :class:`Pairs` of culled nodes,
+    kept as markers for incremental updates; ``overflow``: True when a buffer was too small and
+    this is a valid coarser cut (the cut so far plus the pending frontier, emitted as is);
+    ``stats``: tests (the (view, node) tests a breadth-first traversal needs), evaluations
+    (tests computed, including speculative ones below emitted nodes), passes, max_frontier,
+    capacity, retries, required_capacity (the smallest capacity that holds this cut, when not
+    overflowed). ``tau``, ``cull_backfaces``: the parameters it was computed with.
+    """
+
+    view: jax.Array
+    node: jax.Array
+    offsets: jax.Array
+    count: jax.Array
+    culled: Pairs
+    overflow: bool
+    stats: dict
+    tau: float
+    cull_backfaces: bool
+    buffers: dict = field(repr=False, default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.node.shape[0])
+
+
+def _pow2(n: int) -> int:
+    return 1 << max(int(math.ceil(math.log2(max(int(n), 1)))), 0)
+
+
+def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
+                chunk: int | None = None, levels: int | None = None) -> Config:
+    levels = LEVELS if levels is None else levels
+    # passes from a bound on the depth (splits keep at least a quarter of a range per side), so
+    # trees of one size share one compiled cut
+    m = max(tree.num_surfels, 1)
+    depth_bound = int(math.ceil(math.log(m) / math.log(4 / 3))) + 2 if m > 1 else 1
+    chunk = chunk or min(CHUNK, _pow2(max(capacity, 1)))
+    return Config(num_views=int(num_views), emit_capacity=int(capacity),
+                  cull_capacity=int(capacity), frontier_capacity=int(capacity), chunk=int(chunk),
+                  levels=int(levels), max_passes=int(math.ceil(max(depth_bound, tree.depth) / levels)) + 1,
+                  cull_backfaces=bool(cull_backfaces))
+
+
+def _finish(st, cfg: Config):
+    """Place emitted, pending (on overflow) and culled pairs view-major."""
+    K = cfg.num_views
+    pend_count = jnp.where(st.over, st.F, 0)
+    sources = [(st.em_key, st.em_node, st.ne, cfg.max_passes),
+               (st.nxt_v, st.nxt_n, pend_count, 1)]
+    ev, en, eo, ec = place(sources, K, cfg.emit_capacity + cfg.frontier_capacity)
+    cv, cn, co, cc = place([(st.cu_key, st.cu_node, st.nc, cfg.max_passes)], K, cfg.cull_capacity)
+    stats = dict(tests=st.tests, evaluations=st.evals, passes=st.passes,
+                 max_frontier=st.max_frontier, pending=pend_count)
+    return dict(view=ev, node=en, offsets=eo, count=ec, culled_view=cv, culled_node=cn,
+                culled_offsets=co, culled_count=cc, overflow=st.over, stats=stats)
+
+
+def _roots(cfg: Config, num_real):
+    pad = cfg.frontier_capacity + cfg.chunk
+    init_v = jnp.arange(pad, dtype=jnp.int32)
+    return init_v, jnp.zeros(pad, jnp.int32), jnp.asarray(num_real, jnp.int32)
+
+
+@partial(jax.jit, static_argnames=("cfg",))
+def _cut_jit(tr, va, s, cfg: Config):
+    init_v, init_n, cnt = _roots(cfg, cfg.num_views)
+    return _finish(bfs(tr, va, s, init_v, init_n, cnt, cfg), cfg)
+
+
+def _sharded(tr, va, s, cfg: Config, devices, num_real):
+    """One cut per device over its contiguous block of views (tree replicated)."""
+    from jax.sharding import Mesh, PartitionSpec as P
+
+    mesh = Mesh(np.asarray(devices), ("v",))
+
+    def local(tr, va, s, real):
+        init_v, init_n, _ = _roots(cfg, 0)
+        out = _finish(bfs(tr, va, s, init_v, init_n, real[0], cfg), cfg)
+        return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], out)
+
+    f = jax.jit(jax.shard_map(local, mesh=mesh, in_specs=(P(), P("v"), P(), P("v")),
+                              out_specs=P("v"), check_vma=False))
+    return f(tr, va, s, jnp.asarray(num_real, jnp.int32))
+
+
+def _pairs(v, n, off, cnt) -> Pairs:
+    total = int(off[-1])
+    return Pairs(v[:total], n[:total], off, cnt)
+
+
+def _host_stats(out, cfg: Config, retries: int) -> dict:
+    st = {k: int(v) for k, v in out["stats"].items()}
+    st.update(capacity=cfg.emit_capacity, retries=retries, levels_per_pass=cfg.levels,
+              chunk=cfg.chunk)
+    return st
+
+
+def _check_views(views) -> Views:
+    if not isinstance(views, Views):
+        raise InputError(f"views must be jaxrtg.lod.Views, got {type(views).__name__}")
+    return views
+
+
+def default_capacity(tree, num_views: int) -> int:
+    """A first guess: 1024 pairs per view, at most one pair per (view, node)."""
+    return _pow2(max(num_views, min(num_views * tree.num_nodes, num_views * 1024)))
+
+
+def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
+        cull_backfaces: bool = False, strict: bool = True, retry: bool = True,
+        devices=None, levels: int | None = None, chunk: int | None = None) -> Cut:
+    """Compute every view's level-of-detail cut through ``tree``.
+
+    Args:
+        tree: :class:`~jaxrtg.lod.Tree`.
+        views: :class:`~jaxrtg.lod.Views`.
+        tau: threshold (> 0): nodes of at most tau pixels are emitted.
+        capacity: pairs per buffer (emitted, culled, frontier); default a guess, grown on overflow.
+        cull_backfaces: also cull nodes whose normal cone faces away from the view.
+        strict: on overflow, retry (``retry=True``) or raise :class:`CapacityError`
+            (``retry=False``); ``strict=False`` returns the valid coarser cut with
+            ``overflow=True``.
+        devices: a list of devices to shard the views axis over (tree replicated); results are
+            identical to one device.
+        levels, chunk: tree levels expanded per pass and pairs per chunk (tuning).
+
+    Returns:
+        :class:`Cut`.
+
+    Example:
+        >>> c = jaxrtg.lod.cut(tree, views, tau=1.0)          # doctest: +SKIP
+        >>> c.node[c.offsets[0]:c.offsets[1]]                 # view 0's cut  # doctest: +SKIP
+    """
+    views = _check_views(views)
+    t = check_tau(tau)
+    K = views.num_views
+    tr = tree_arrays(tree)
+    dtype = tr["sphere"].dtype
+    s = jnp.asarray(sin_half_angle(t, views.pixel_angle), dtype)
+    cap = default_capacity(tree, K) if capacity is None else int(capacity)
+    if cap < 1:
+        raise InputError(f"capacity must be >= 1, got {capacity}")
+    ndev = 1 if devices is None else len(devices)
+    k_local = -(-K // ndev)
+    retries = 0
+    while True:
+        cfg = make_config(tree, k_local, max(cap, k_local), cull_backfaces, chunk, levels)
+        if devices is None:
+            out = _cut_jit(tr, views.arrays(dtype), s, cfg)
+            over = bool(out["overflow"])
+            res = _assemble([out], cfg, [0], t, cull_backfaces, retries)
+        else:
+            va = views.arrays(dtype)
+            pad = k_local * ndev - K
+            va = {k: jnp.concatenate([v, jnp.repeat(v[-1:], pad, 0)]) for k, v in va.items()}
+            real = np.clip(K - np.arange(ndev) * k_local, 0, k_local)
+            outs = _sharded(tr, va, s, cfg, devices, real)
+            outs = jax.device_get(outs)
+            parts = [jax.tree_util.tree_map(lambda x, d=d: x[d], outs) for d in range(ndev)]
+            over = any(bool(p["overflow"]) for p in parts)
+            res = _assemble(parts, cfg, list(np.arange(ndev) * k_local), t, cull_backfaces,
+                            retries, num_views=K)
+        if not over or not strict:
+            return res
+        if not retry:
+            raise CapacityError(f"cut needs more than capacity={cfg.emit_capacity} pairs per "
+                                "buffer; pass a larger capacity or retry=True")
+        cap = _pow2(cap * 4)
+        retries += 1
+
+
+def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_views=None) -> Cut:
+    """Cut from one or several per-device results (views offset by ``view_base``)."""
+    if len(parts) == 1 and num_views is None:
+        out = parts[0]
+        em = _pairs(out["view"], out["node"], out["offsets"], out["count"])
+        cu = _pairs(out["culled_view"], out["culled_node"], out["culled_offsets"],
+                    out["culled_count"])
+        stats = _host_stats(out, cfg, retries)
+        over = bool(out["overflow"])
+        buffers = {k: out[k] for k in ("view", "node", "culled_view", "culled_node")}
+        buffers["cfg"] = cfg
+    else:
+        K = num_views
+        cat = lambda key, off_key, cnt_key, base=True: _concat(parts, key, off_key, cnt_key,
+                                                               view_base, K, base)
+        em = cat("view", "offsets", "count")
+        cu = cat("culled_view", "culled_offsets", "culled_count")
+        stats = {k: int(sum(int(p["stats"][k]) for p in parts)) for k in parts[0]["stats"]}
+        stats["passes"] = max(int(p["stats"]["passes"]) for p in parts)
+        stats["max_frontier"] = max(int(p["stats"]["max_frontier"]) for p in parts)
+        stats.update(capacity=cfg.emit_capacity, retries=retries, levels_per_pass=cfg.levels,
+                     chunk=cfg.chunk, devices=len(parts))
+        over = any(bool(p["overflow"]) for p in parts)
+        buffers = {}
+    if not over:
+        stats["required_capacity"] = int(max(len(em), len(cu), stats["max_frontier"],
+                                             cfg.num_views))
+    return Cut(em.view, em.node, em.offsets, em.count, cu, over, stats, tau, bool(cull_backfaces),
+               buffers)
+
+
+def _concat(parts, vkey, okey, ckey, view_base, K, _):
+    nkey = vkey.replace("view", "node")
+    vs, ns, cnts = [], [], []
+    for p, base in zip(parts, view_base):
+        total = int(p[okey][-1])
+        vs.append(np.asarray(p[vkey][:total]) + base)
+        ns.append(np.asarray(p[nkey][:total]))
+        cnts.append(np.asarray(p[ckey]))
+    cnt = np.concatenate(cnts)[:K].astype(np.int32)
+    off = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int32)
+    return Pairs(jnp.asarray(np.concatenate(vs)), jnp.asarray(np.concatenate(ns)),
+                 jnp.asarray(off), jnp.asarray(cnt))
