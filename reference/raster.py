@@ -77,7 +77,11 @@ def _edge_coefficients(tri, cam):
     """(3, 3) rows (A, B, C) with E_i(px, py) = A px + B py + C (inside > 0), |det|, front."""
     v0, v1, v2 = tri
     n = np.stack([_cross_canonical(v1, v2), _cross_canonical(v2, v0), _cross_canonical(v0, v1)])
-    det = float(np.dot(v0, n[0]))
+    area = np.cross(v1 - v0, v2 - v0)
+    det = float(np.dot(v0, area))
+    # Degenerate (zero-area) and edge-on triangles (plane through the eye) cover nothing.
+    if abs(det) <= 1e-12 * np.linalg.norm(area) * max(np.linalg.norm(v) for v in tri):
+        det = 0.0
     m = n * np.sign(det)
     sy = cam.tan
     sx = sy * (cam.width / cam.height)

@@ -11,11 +11,11 @@
 Conventions are in docs/raster.md.
 """
 
-from jaxrtg.raster.gbuffer import SceneGBuffer, gbuffer
-from jaxrtg.raster.interpolate import attribute_derivatives, interpolate
+from jaxrtg.raster.scene_gbuffer import SceneGBuffer, gbuffer
+from jaxrtg.raster.attributes import attribute_derivatives, interpolate
 from jaxrtg.raster.patterns import MAX_SPP, PATTERNS, sample_offsets
 from jaxrtg.raster.plan import BUCKETS, TILE, RasterPlan, pad_mesh, plan_raster
-from jaxrtg.raster.rasterize import GBuffer, rasterize, rasterize_planned
+from jaxrtg.raster.kernel import GBuffer, rasterize, rasterize_planned
 from jaxrtg.raster.splat import splat_points
 
 __all__ = [

@@ -46,6 +46,11 @@ def _canonical_cross(p, q):
     return jnp.where(swap[..., None], -n, n)
 
 
+def degenerate_tolerance(dtype) -> float:
+    """Relative |det| below which a triangle counts as degenerate or edge-on (about 1e-5 rad)."""
+    return 1e-5 if jnp.dtype(dtype) == jnp.float32 else 1e-12
+
+
 def triangle_setup(view_vertices, faces, camera):
     """Per-triangle edge coefficients and depth numerator.
 
@@ -56,7 +61,8 @@ def triangle_setup(view_vertices, faces, camera):
 
     Returns:
         coef: (F, 3, 3) ``[edge i, (A, B, C)]``, oriented so that the inside is E > 0.
-        absdet: (F,) |det(v0, v1, v2)| (0 for degenerate or edge-on triangles).
+        absdet: (F,) |det(v0, v1, v2)| (0 for degenerate or edge-on triangles, see
+            :func:`degenerate_tolerance`).
         front: (F,) bool, True where the triangle is counter-clockwise on screen (front facing).
         tri: (F, 3, 3) the view-space triangle vertices.
     """
@@ -64,7 +70,13 @@ def triangle_setup(view_vertices, faces, camera):
     tri = view_vertices[faces]  # (F, 3, 3)
     v0, v1, v2 = tri[:, 0], tri[:, 1], tri[:, 2]
     n = jnp.stack([_canonical_cross(v1, v2), _canonical_cross(v2, v0), _canonical_cross(v0, v1)], axis=1)
-    det = jnp.sum(v0 * n[:, 0], axis=-1)
+    # det(v0, v1, v2) = v0 . ((v1 - v0) x (v2 - v0)): exactly 0 for repeated vertices even when
+    # the compiler fuses multiply-adds (v x v need not round to 0 then).
+    area = jnp.cross(v1 - v0, v2 - v0)
+    det = jnp.sum(v0 * area, axis=-1)
+    # Degenerate (zero-area) and edge-on triangles (plane through the eye) cover nothing.
+    scale = jnp.linalg.norm(area, axis=-1) * jnp.max(jnp.linalg.norm(tri, axis=-1), axis=-1)
+    det = jnp.where(jnp.abs(det) > degenerate_tolerance(dtype) * scale, det, 0.0)
     # det > 0 <=> counter-clockwise on screen (view space is left-handed: x right, y up, z forward).
     sign = jnp.sign(det).astype(dtype)
     m = n * sign[:, None, None]

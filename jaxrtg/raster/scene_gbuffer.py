@@ -9,9 +9,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
-from jaxrtg.raster.interpolate import _derivatives, _interpolate
+from jaxrtg.raster.attributes import _derivatives, _interpolate
 from jaxrtg.raster.plan import compute_dtype
-from jaxrtg.raster.rasterize import rasterize
+from jaxrtg.raster.kernel import rasterize
 from jaxrtg.scene.camera import Camera
 from jaxrtg.scene.scene import Scene
 

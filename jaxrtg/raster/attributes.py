@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
-from jaxrtg.raster.rasterize import GBuffer, edge_values, sample_positions
+from jaxrtg.raster.kernel import GBuffer, edge_values, sample_positions
 from jaxrtg.raster.setup import triangle_setup
 
 
