@@ -12,7 +12,7 @@ wrap-around of small meshes are all in the key; nothing is enumerated by hand.
 
 Rotation: a corner triangle of M1 keeps its old vertex (the only possible extraordinary
 vertex) as corner 0; a centre triangle (all corners regular) takes the rotation whose key is
-lexicographically smallest, so interior regular patches share one key.
+smallest (by a hash of the key, verified exactly), so interior regular patches share one key.
 """
 
 from __future__ import annotations
@@ -117,6 +117,16 @@ def _keys(he: HalfEdges, faces: np.ndarray, tri: np.ndarray, rot: np.ndarray, sl
     return np.concatenate([labels, np.stack(flags, 1).astype(np.int64)], 1), controls
 
 
+_HASH = np.random.default_rng(20100901).integers(1, 2**63, size=4096, dtype=np.int64).astype(np.uint64) | np.uint64(1)
+
+
+def _hash(rows: np.ndarray) -> np.ndarray:
+    """64-bit polynomial-style hash of each row (wrapping arithmetic)."""
+    r = (rows + 2).astype(np.uint64)
+    with np.errstate(over="ignore"):
+        return (r * _HASH[: rows.shape[1]][None, :]).sum(1, dtype=np.uint64) ^ (r[:, ::-1] * _HASH[::-1][: rows.shape[1]][None, :]).sum(1, dtype=np.uint64) * np.uint64(3)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Patches:
     """Every M1 triangle as a patch.
@@ -148,24 +158,27 @@ def build_patches(faces1: np.ndarray, num_vertices: int, num_faces0: int) -> Pat
     centre_t = np.arange(nc, len(F1))
     k_corner, c_corner = _keys(he, F1, corner_t, np.zeros(nc, np.int64), slots)
     rots = [_keys(he, F1, centre_t, np.full(len(centre_t), r, np.int64), slots) for r in range(3)]
-    width = max(k_corner.shape[1], 1)
     smax = max(c_corner.shape[1], *(c.shape[1] for _, c in rots))
 
     def pad(a, w):
         return np.pad(a, ((0, 0), (0, w - a.shape[1])), constant_values=-1)
 
-    # Lexicographic rank of every candidate key; a centre takes its smallest rotation.
-    cand = np.concatenate([k_corner] + [k for k, _ in rots])
-    uniq, inv = np.unique(cand, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    rank_c = inv[nc:].reshape(3, -1)
-    best = np.argmin(rank_c, axis=0)
+    # A centre takes the rotation with the smallest key hash (any rotation-invariant choice
+    # works); configurations are the distinct keys, verified exactly after hashing.
+    h_corner = _hash(k_corner)
+    h_rot = np.stack([_hash(k) for k, _ in rots])
+    best = np.argmin(h_rot, axis=0)
+    cols = np.arange(len(centre_t))
     rotation = np.concatenate([np.zeros(nc, np.int64), best])
-    key_id = np.concatenate([inv[:nc], rank_c[best, np.arange(len(centre_t))]])
+    all_keys = np.concatenate([k_corner, np.stack([k for k, _ in rots])[best, cols]])
+    all_hash = np.concatenate([h_corner, h_rot[best, cols]])
     controls = np.concatenate([pad(c_corner, smax)]
-                              + [np.stack([pad(c, smax) for _, c in rots])[best, np.arange(len(centre_t))]])
-    used, config = np.unique(key_id, return_inverse=True)
-    keys = [uniq[u] for u in used]
+                              + [np.stack([pad(c, smax) for _, c in rots])[best, cols]])
+    _, first, config = np.unique(all_hash, return_index=True, return_inverse=True)
+    config = config.reshape(-1)
+    if not np.array_equal(all_keys, all_keys[first][config]):
+        raise AssertionError("configuration key hash collision")
+    keys = [all_keys[i] for i in first]
     support = (controls >= 0).sum(1)
     return Patches(rotation=rotation.astype(np.int8), config=config.astype(np.int32).reshape(-1),
                    controls=controls, support=support.astype(np.int32), keys=keys)

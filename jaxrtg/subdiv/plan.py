@@ -314,14 +314,10 @@ def _build(f, nv0, level, beta, boundary, limit, normals, cache_dir) -> Plan:
     internal[m1_order] = np.arange(V1)
 
     # Groups: (configuration, owned-row mask).
-    mask_bits = own.astype(np.int64) @ (np.ones(P, np.int64))  # not unique; use bytes below
-    del mask_bits
     mask_id = np.unique(np.packbits(own, axis=1), axis=0, return_inverse=True)[1].reshape(-1)
     gkey = patches.config.astype(np.int64) * (mask_id.max() + 1) + mask_id
     glist, weld_id = [], np.full(key.max() + 1, -1, np.int64)
     offset = 0
-    src_t = np.zeros(0, np.int64)
-    src_p = np.zeros(0, np.int64)
     src_t_parts, src_p_parts = [], []
     for g in np.unique(gkey):
         tris = np.flatnonzero(gkey == g)
