@@ -128,20 +128,21 @@ def _flip(faces: np.ndarray, a: int, b: int) -> np.ndarray:
 
 
 def irregular() -> Mesh:
-    """A closed genus-1 triangle mesh with interior valences 3, 4, 5, 6, 7 and 8.
+    """A closed genus-1 triangle mesh with interior valences 3, 4, 5, 6, 7 and 8 (256 faces).
 
-    Built from ``torus(12, 8, quads=False)`` (192 triangles, all valence 6) by flipping edges
-    whose two triangles form a convex parallelogram in the torus parameters, so no triangle
-    folds: vertex (2, 2) loses three alternate edges (valence 3), vertex (5, 6) two (valence 4),
-    vertex (8, 5) gains two across opposite link edges (valence 8); the flipped edges' other
-    endpoints give valences 5 and 7. Vertex (i, j) is ``i * 8 + j``.
+    Built from ``torus(16, 8, 1.0, 0.45, quads=False)`` (all valence 6; near the top of the tube
+    its edges are about equally long) by flipping edges whose two triangles form a convex
+    parallelogram in the torus parameters, all near the top circle: vertex (2, 2) loses three
+    alternate edges (valence 3), vertex (7, 2) two (valence 4), vertex (12, 2) gains two across
+    opposite link edges (valence 8); the flipped edges' other endpoints give valences 5 and 7.
+    Vertex (i, j) is ``i * 8 + j``.
     """
-    base = torus(12, 8, quads=False)
-    vid = lambda i, j: (i % 12) * 8 + (j % 8)  # noqa: E731
+    base = torus(16, 8, 1.0, 0.45, quads=False)
+    vid = lambda i, j: (i % 16) * 8 + (j % 8)  # noqa: E731
     f = np.array(base.faces)
     flips = [((2, 2), (3, 2)), ((2, 2), (2, 3)), ((2, 2), (1, 1)),     # -> valence 3
-             ((5, 6), (6, 6)), ((5, 6), (5, 7)),                        # -> valence 4
-             ((9, 5), (9, 6)), ((7, 5), (7, 4))]                        # (8, 5) -> valence 8
+             ((7, 2), (8, 2)), ((7, 2), (7, 3)),                        # -> valence 4
+             ((13, 2), (13, 3)), ((11, 2), (11, 1))]                    # (12, 2) -> valence 8
     for p, q in flips:
         f = _flip(f, vid(*p), vid(*q))
     return Mesh(vertices=base.vertices, faces=f, name="irregular")
