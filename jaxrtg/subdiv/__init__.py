@@ -16,6 +16,7 @@ from jaxrtg.subdiv.evaluate import Subdivided, evaluate
 from jaxrtg.subdiv.plan import Group, NormalTable, Plan, output_size, plan
 from jaxrtg.subdiv.rules import LimitStencil, beta_weight, limit_stencil, loop_step
 from jaxrtg.subdiv.stencil import Stencil
+from jaxrtg.subdiv.substitutes import SubstitutePlan, substitute, substitute_plan, vertex_normals
 from jaxrtg.subdiv.tables import BasisTable, build_table
 
 __all__ = [
@@ -33,4 +34,8 @@ __all__ = [
     "loop_step",
     "beta_weight",
     "output_size",
+    "substitute",
+    "substitute_plan",
+    "SubstitutePlan",
+    "vertex_normals",
 ]

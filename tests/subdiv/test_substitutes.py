@@ -184,3 +184,212 @@ def test_patches_vectorize_over_patches(x64):
     pos32, _ = jax.jit(lambda a, b: sp.pn_patch(a, b, BARY))(jnp.float32(p), jnp.float32(n))
     assert pos32.dtype == jnp.float32
     assert_close(pos32, pos, atol=1e-5, name="float32")
+
+
+# ---------------------------------------------------------------------------------------------
+# substitute(): layout, references, jit/vmap, errors to the limit surface, bad input.
+
+import igl  # noqa: E402
+
+import jaxrtg  # noqa: E402
+from jaxrtg.errors import InputError  # noqa: E402
+from jaxrtg.subdiv import plan as bft_plan, evaluate, substitute, substitute_plan, vertex_normals  # noqa: E402
+from reference import subdiv as ref  # noqa: E402
+
+METHODS = ("linear", "phong", "pn", "qas")
+LEVEL = 2
+
+
+@pytest.fixture(scope="module")
+def irregular():
+    m = jaxrtg.mesh.irregular()
+    return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int32)
+
+
+def np_vertex_normals(V, F):
+    return igl.per_vertex_normals(V, F.astype(np.int64), igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_AREA)
+
+
+def np_qas_nodes(V, F):
+    """Independent QAS data: the reference's one Loop step and limit masks; the edge vertex of
+    input edge (a, b) is the one level-1 vertex adjacent to both a and b."""
+    V1, F1 = ref.loop(V, F, 1)
+    P, t1, t2 = ref.limit_masks(V1, F1)
+    N = np_unit(np.cross(t1, t2))
+    nb = [set() for _ in range(len(V1))]
+    for f in F1:
+        for i in range(3):
+            nb[f[i]].update((f[(i + 1) % 3], f[(i + 2) % 3]))
+
+    def e(a, b):
+        (c,) = nb[a] & nb[b]
+        return c
+
+    nodes = np.array([[a, b, c, e(a, b), e(b, c), e(c, a)] for a, b, c in F])
+    return P[nodes], N[nodes]
+
+
+def np_substitute(V, F, method, source_face, source_bary):
+    """Each method evaluated with the papers' formulas at (source_face, source_bary), face by face."""
+    pos = np.zeros((len(source_face), 3))
+    nrm = np.zeros_like(pos)
+    n = np_vertex_normals(V, F)
+    if method == "qas":
+        qp, qn = np_qas_nodes(V, F)
+    for f in np.unique(source_face):
+        sel = source_face == f
+        b = source_bary[sel]
+        p, nn = V[F[f]], n[F[f]]
+        if method == "linear":
+            pos[sel], nrm[sel] = b @ p, np_unit(b @ nn)
+        elif method == "phong":
+            pos[sel], nrm[sel] = np_phong(p, nn, b, 0.75), np_unit(b @ nn)
+        elif method == "pn":
+            pos[sel], nrm[sel] = np_pn(p, nn, b)
+        else:
+            pos[sel], nrm[sel] = np_quadratic_lagrange(qp[f], b), np_unit(np_quadratic_lagrange(qn[f], b))
+    return pos, nrm
+
+
+def test_vertex_normals_are_libigl_area_weighted(irregular):
+    V, F = irregular
+    with jax.enable_x64(True):
+        assert_close(vertex_normals(jnp.asarray(V), F), np_vertex_normals(V, F), atol=1e-12, name="normals")
+
+
+def test_layout_is_the_plan_layout(irregular):
+    V, F = irregular
+    plan = bft_plan(F, level=LEVEL)
+    for method in METHODS:
+        sp_ = substitute_plan(F, method=method, level=LEVEL)
+        assert sp_.num_vertices == plan.num_vertices
+        assert np.array_equal(sp_.faces, plan.faces), method
+        out = substitute(np.float32(V), F, method=method, level=LEVEL)
+        assert out.positions.shape == out.normals.shape == (plan.num_vertices, 3)
+        assert out.positions.dtype == jnp.float32
+        assert type(out) is type(evaluate(plan, np.float32(V)))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_substitute_matches_numpy_reference(irregular, method):
+    """Every output vertex equals the paper's formula at the plan's (source_face, source_bary)."""
+    V, F = irregular
+    plan = bft_plan(F, level=LEVEL)
+    with jax.enable_x64(True):
+        out = substitute(jnp.asarray(V), F, method=method, level=LEVEL)
+        assert out.positions.dtype == jnp.float64
+    pos, nrm = np_substitute(V, F, method, np.asarray(plan.source_face), np.asarray(plan.source_bary))
+    assert_close(out.positions, pos, atol=1e-10, name=f"{method} positions")
+    assert_close(out.normals, nrm, atol=1e-9, name=f"{method} normals")
+
+
+def test_linear_is_barycentric_interpolation_at_source_bary(irregular):
+    V, F = irregular
+    plan = bft_plan(F, level=3)
+    with jax.enable_x64(True):
+        out = substitute(jnp.asarray(V), F, method="linear", level=3)
+    expect = np.einsum("nk,nkc->nc", plan.source_bary, V[F[plan.source_face]])
+    assert_close(out.positions, expect, atol=1e-12, name="linear positions")
+
+
+def test_qas_interpolates_the_limit_at_level1_vertices(irregular):
+    """QAS passes through the limit surface at the six level-1 vertices of every input face."""
+    V, F = irregular
+    truth = evaluate(bft_plan(F, level=LEVEL, limit=True, normals="limit"), np.float32(V))
+    out = substitute(np.float32(V), F, method="qas", level=LEVEL)
+    plan = bft_plan(F, level=LEVEL)
+    on_m1 = np.all(np.isin(plan.source_bary * 2, [0.0, 1.0, 2.0]), axis=1)
+    assert on_m1.sum() == len(V) + jaxrtg.mesh.edges(F).num_edges
+    assert_close(np.asarray(out.positions)[on_m1], np.asarray(truth.positions)[on_m1], atol=2e-6,
+                 name="qas at level-1 vertices")
+    assert_close(np.asarray(out.normals)[on_m1], np.asarray(truth.normals)[on_m1], atol=2e-5,
+                 name="qas normals at level-1 vertices")
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_jit_and_vmap_equal_a_loop(irregular, method):
+    V, F = irregular
+    rng = np.random.default_rng(1)
+    frames = np.float32(V[None] + 0.02 * rng.normal(size=(3, *V.shape)))
+    looped = [substitute(f, F, method=method, level=LEVEL) for f in frames]
+    fn = lambda v: substitute(v, F, method=method, level=LEVEL)  # noqa: E731
+    for name, out in (("vmap", jax.vmap(fn)(frames)), ("batched", fn(frames)),
+                      ("jit+vmap", jax.jit(jax.vmap(fn))(frames))):
+        for t in range(3):
+            assert_close(out.positions[t], looped[t].positions, atol=2e-6, name=f"{name} positions {t}")
+            assert_close(out.normals[t], looped[t].normals, atol=2e-6, name=f"{name} normals {t}")
+    assert_close(jax.jit(fn)(frames[0]).positions, looped[0].positions, atol=2e-6, name="jit")
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    """A smooth closed mesh: the icosahedron refined twice (reference Loop), projected to the sphere."""
+    m = jaxrtg.mesh.icosahedron()
+    V, F = ref.loop(np.asarray(m.vertices), np.asarray(m.faces), 2)
+    return np_unit(V), F.astype(np.int32)
+
+
+def test_errors_to_the_limit_surface(sphere):
+    """QAS is far closer to the Loop limit than linear; linear, Phong and PN interpolate the
+    control vertices, so at those vertices their error is the same (the control point's distance
+    to its limit point). PN and Phong are *not* closer than linear here: they bulge out of the
+    control polyhedron towards the sphere while the limit surface shrinks inside it."""
+    V, F = sphere
+    diag = np.linalg.norm(V.max(0) - V.min(0))
+    plan = bft_plan(F, level=LEVEL)
+    with jax.enable_x64(True):
+        Vj = jnp.asarray(V)
+        truth = evaluate(bft_plan(F, level=LEVEL, limit=True, normals="limit"), Vj)
+        errs = {}
+        for method in METHODS:
+            d = np.linalg.norm(np.asarray(substitute(Vj, F, method=method, level=LEVEL).positions)
+                               - np.asarray(truth.positions), axis=1) / diag
+            errs[method] = d
+    for method, d in errs.items():
+        print(f"{method:6s} max {d.max():.3e}  rms {np.sqrt(np.mean(d**2)):.3e}")
+    rms = {m: np.sqrt(np.mean(d**2)) for m, d in errs.items()}
+    assert errs["qas"].max() < 0.2 * errs["linear"].max() and rms["qas"] < 0.2 * rms["linear"]
+    corner = np.isin(plan.source_bary, [1.0]).any(1)
+    assert corner.sum() == len(V)
+    for method in ("phong", "pn"):
+        assert_close(errs[method][corner], errs["linear"][corner], atol=1e-12, name=f"{method} corners")
+    assert np.all(errs["linear"][corner] > 0)  # the limit surface does not interpolate
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(method="bezier", level=2), "method must be one of"),
+    (dict(method="pn", level=0), "level must be an integer >= 1"),
+    (dict(method="pn", level=-1), "level must be an integer >= 1"),
+    (dict(method="pn", level=1.5), "level must be an integer >= 1"),
+    (dict(method="pn", level=True), "level must be an integer >= 1"),
+    (dict(method="phong", level=2, alpha=float("nan")), "alpha must be finite"),
+])
+def test_bad_options(irregular, kwargs, match):
+    V, F = irregular
+    with pytest.raises(InputError, match=match):
+        substitute(V, F, **kwargs)
+
+
+def test_bad_faces_and_vertices(irregular):
+    V, F = irregular
+    quads = np.array([[0, 1, 2, 3]])
+    with pytest.raises(InputError, match=r"need triangles.*\(1, 4\).*quads"):
+        substitute(V[:4], quads, method="linear", level=1)
+    with pytest.raises(InputError, match="faces is empty"):
+        substitute(V, np.zeros((0, 3), np.int32), method="linear", level=1)
+    with pytest.raises(InputError, match="integer indices"):
+        substitute(V, F.astype(np.float64), method="linear", level=1)
+    with pytest.raises(InputError, match="negative index at face 0"):
+        substitute(V, np.array([[0, -1, 2]]), method="linear", level=1)
+    with pytest.raises(InputError, match="vertices has 95 rows but faces index 96"):
+        substitute(V[:-1], F, method="linear", level=1)
+    with pytest.raises(InputError, match=r"shape \(V, 3\) or \(T, V, 3\)"):
+        substitute(V[:, :2], F, method="linear", level=1)
+    with pytest.raises(InputError, match="floating point"):
+        substitute(V.astype(np.int32), F, method="linear", level=1)
+    bad = V.copy()
+    bad[7, 1] = np.nan
+    with pytest.raises(InputError, match=r"NaN or inf at index \(7, 1\)"):
+        substitute(bad, F, method="linear", level=1)
+    with pytest.raises(InputError, match="non-manifold|manifold"):
+        substitute(V[:5], np.array([[0, 1, 2], [0, 1, 3], [0, 1, 4]]), method="linear", level=1)
