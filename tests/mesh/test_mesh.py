@@ -118,3 +118,17 @@ def test_builtin_exact_properties():
     for make in M.BUILTINS.values():
         a, b = make(), make()
         assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
+
+
+def test_docstring_examples_run_and_public_api_documented():
+    import doctest
+    import importlib
+
+    for name in ["jaxrtg.mesh", "jaxrtg.mesh.mesh", "jaxrtg.mesh.builtin", "jaxrtg.mesh.topology",
+                 "jaxrtg.mesh.io", "jaxrtg.mesh.obj", "jaxrtg.mesh.validate", "jaxrtg.mesh.info"]:
+        result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
+        assert result.failed == 0, name
+    for symbol in M.__all__:
+        obj = getattr(M, symbol)
+        if callable(obj):
+            assert obj.__doc__ and obj.__doc__.strip(), symbol
