@@ -6,7 +6,8 @@ import numpy as np
 
 from jaxrtg.errors import InputError
 from jaxrtg.mesh.mesh import Mesh
-from jaxrtg.mesh.topology import _corners, edges, one_rings
+from jaxrtg.mesh.corners import _corners
+from jaxrtg.mesh.topology import edges, one_rings
 
 #: Face sizes each subdivision scheme accepts. Catmull-Clark and bilinear take any polygon
 #: (one step turns an n-gon into n quads, as OpenSubdiv does); Loop needs triangles.
