@@ -158,7 +158,7 @@ def specular_brdf(model, n, l, v, specular, shininess):
 
 
 def shade(position, normal, eye, albedo, specular, shininess, lights, *, model="blinn_phong",
-          ambient=0.0, emission=None, light_block=8):
+          ambient=0.0, emission=None, light_block=32):
     """Radiance (..., 3) float64; same model as jaxrtg.aa.shade (light_block is ignored here)."""
     del light_block
     P = np.asarray(position, np.float64)

@@ -47,9 +47,9 @@ def _dot(a, b):
     return jnp.sum(a * b, axis=-1)
 
 
-def _specular(model, n, l, v, specular, shininess):
+def _specular(model, n, l, v, specular, shininess, has_lobe):
     """f_s for every (sample, light) pair: n, v, specular (..., 1, 3), l (..., B, 3),
-    shininess (..., 1); returns (..., B, 3)."""
+    shininess and has_lobe (..., 1, 1); returns (..., B, 3)."""
     h = _unit(l + v)
     ndh = jnp.maximum(_dot(n, h), 0.0)
     if model == "blinn_phong":
@@ -65,7 +65,6 @@ def _specular(model, n, l, v, specular, shininess):
         return 2.0 * x / (x + jnp.sqrt(a2 + (1.0 - a2) * x * x))
 
     grazing = (1.0 - jnp.clip(_dot(v, h), 0.0, 1.0)) ** 5
-    has_lobe = jnp.any(specular > 0, axis=-1, keepdims=True)
     f = specular + jnp.where(has_lobe, (1.0 - specular) * grazing[..., None], 0.0)
     return f * (d * g1(ndl) * g1(ndv) / (4.0 * ndl * ndv))[..., None]
 
@@ -112,7 +111,7 @@ def _blocked_lights(lights, block, dtype):
 
 
 def shade(position, normal, eye, albedo, specular, shininess, lights, *, model: str = "blinn_phong",
-          ambient=0.0, emission=None, light_block: int = 8) -> jax.Array:
+          ambient=0.0, emission=None, light_block: int = 32) -> jax.Array:
     """Radiance leaving each sample towards the eye (see the module docstring for the model).
 
     Args:
@@ -165,6 +164,7 @@ def shade(position, normal, eye, albedo, specular, shininess, lights, *, model: 
     # Per-sample values get a light axis at -2 so each scan step sees (..., B, 3).
     p1, n1, v1 = position[..., None, :], n[..., None, :], v[..., None, :]
     spec1, shin1 = specular[..., None, :], shininess[..., None]
+    has_lobe = jnp.any(specular > 0, axis=-1)[..., None, None]  # hoisted out of the light loop
     diffuse = albedo[..., None, :] / np.pi
 
     def step(acc, blk):
@@ -176,7 +176,7 @@ def shade(position, normal, eye, albedo, specular, shininess, lights, *, model: 
         atten = jnp.where(ldir, 1.0, 1.0 / dist2)
         ndl = jnp.maximum(_dot(n1, l), 0.0)
         irradiance = lcol * (ndl * atten)[..., None]
-        brdf = diffuse + _specular(model, n1, l, v1, spec1, shin1)
+        brdf = diffuse + _specular(model, n1, l, v1, spec1, shin1, has_lobe)
         return acc + jnp.sum(brdf * irradiance, axis=-2), None
 
     acc, _ = jax.lax.scan(step, jnp.zeros(shape, dt), _blocked_lights(lights, int(light_block), dt))

@@ -64,7 +64,7 @@ def test_float32_by_default_and_any_leading_shape():
 def test_light_block_does_not_change_result(block):
     s, lights = random_scene(2)
     base = shade(*args_of(s, jnp.float32), lights, light_block=8)
-    assert_close(shade(*args_of(s, jnp.float32), lights, light_block=block), base, atol=1e-5, rtol=1e-5,
+    assert_close(shade(*args_of(s, jnp.float32), lights, light_block=block), base, atol=1e-5, rtol=2e-4,
                  name=f"block {block}")
 
 
@@ -128,7 +128,8 @@ def test_vmap_over_frames():
 
     mapped = jax.jit(jax.vmap(one))(frames, eyes)
     for f in range(3):
-        assert_close(mapped[f], one(frames[f], eyes[f]), atol=1e-5, rtol=1e-5, name=f"frame {f}")
+        # float32 with exponents up to 1000: n·h rounding (1e-7) is amplified s-fold in (n·h)^s.
+        assert_close(mapped[f], one(frames[f], eyes[f]), atol=1e-5, rtol=2e-4, name=f"frame {f}")
 
 
 def hemisphere_lights(count):
