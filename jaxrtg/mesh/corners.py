@@ -27,7 +27,8 @@ def _as_faces(faces, face_sizes=None, num_vertices=None) -> tuple[np.ndarray, np
     valid = np.arange(f.shape[1])[None, :] < s[:, None]
     if np.any(f[valid] < 0):
         bad = int(np.argwhere(valid & (f < 0))[0, 0])
-        raise InputError(f"face {bad} has a negative vertex index")
+        raise InputError(f"face {bad} has a negative vertex index"
+                         + ("" if face_sizes is not None else " (pass face_sizes for -1 padded polygons)"))
     top = int(f[valid].max()) + 1 if valid.any() else 0
     v = top if num_vertices is None else int(num_vertices)
     if v < top:

@@ -6,9 +6,12 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import given
+from hypothesis import strategies as st
 
 import jaxrtg.mesh as M
+from jaxrtg import InputError
 from tests.mesh.rings import check_ccw_geometry, check_rings
 from tests.mesh.test_topology import check_edges_brute
 from tests.strategies import (
@@ -110,3 +113,23 @@ def test_camera_looks_at_mesh(mesh_camera):
     np.testing.assert_allclose(np.asarray(xy[0]), [cam.width / 2, cam.height / 2], atol=1e-3)
     _, depths = cam.project(np.asarray(mesh.vertices, np.float32))
     assert float(np.min(depths)) > 0  # the whole mesh is in front of the camera
+
+
+@given(st.one_of(convex_hulls(), flipped_meshes()), st.data())
+def test_reversing_one_face_is_inconsistent(m, data):
+    f = data.draw(st.integers(0, m.num_faces - 1))
+    faces = np.array(m.faces)
+    faces[f] = faces[f, ::-1]
+    with pytest.raises(InputError, match=rf"faces \d+ and \d+ traverse edge .* inconsistent orientation"):
+        M.validate(m.replace(faces=faces))
+
+
+@given(manifold_meshes(), st.data())
+def test_duplicated_face_is_nonmanifold(m, data):
+    f = data.draw(st.integers(0, m.num_faces - 1))
+    polys = m.polygons()
+    polys.insert(f, polys[f])
+    bad = M.Mesh.from_polygons(m.vertices, polys, name="dup")
+    # Each side of the copy either joins a third face or runs the same way as the original.
+    with pytest.raises(InputError, match=r"mesh 'dup': (edge .* is non-manifold|faces .* inconsistent orientation)"):
+        M.validate(bad)
