@@ -143,6 +143,8 @@ def oiio_results(mips, oiio_files):
 def test_oiio_rmse_bound(oiio_results, name, mode):
     r = oiio_results[name, mode]
     err = rmse(r["ours"], r["oiio"])
+    print(f"{name}/{mode}: RMSE vs OIIO {err:.4f} (max {np.abs(r['ours'] - r['oiio']).max():.3f}); "
+          f"level-0 bilinear {rmse(r['bilinear'], r['oiio']):.4f}")  # figures for docs (-s)
     assert err <= RMSE_BOUND[name, mode], f"{name}/{mode}: RMSE vs OIIO {err:.4f} > {RMSE_BOUND[name, mode]}"
     # The bound discriminates: ignoring the footprint (level-0 bilinear) is far outside it.
     assert rmse(r["bilinear"], r["oiio"]) > 3 * RMSE_BOUND[name, mode]
