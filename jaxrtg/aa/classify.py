@@ -14,7 +14,11 @@ compatible when
   highlight inside the cluster);
 - (``texture``) the pixel is not flagged by the texture term: where the texture's content between the
   sample scale and the pixel scale exceeds ``texture_tol`` (see :func:`texture_flags`), textured
-  samples are shaded one by one, since one filtered lookup cannot reproduce the box average there.
+  samples are shaded one by one, since one filtered lookup cannot reproduce the box average there;
+- (``lights``) the pixel is not flagged by the light term: a point light at distance d from a pixel
+  whose samples span r (world units) makes the irradiance ``1/d²`` curve inside the pixel by about
+  ``(r/d)²``; pixels with ``(r / d_nearest)² > light_tol`` are shaded sample by sample (one distance
+  per pixel and light: a small fraction of the shading cost).
 
 All comparisons are strict, so with every threshold at zero each covered sample is its own cluster
 and the adaptive renderer equals SSAA exactly.
@@ -32,8 +36,13 @@ import numpy as np
 from jaxrtg.aa.validate import check_gbuffer
 from jaxrtg.errors import InputError
 
+#: Largest spp the packed representative key supports, and the grid (1/OFFSET_GRID pixel) on
+#: which sample offsets are compared when picking a representative.
+MAX_SAMPLES = 256
+OFFSET_GRID = 4096
+
 #: Documented defaults of the thresholds (see the module docstring for what each bounds).
-DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.08)
+DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.05, light_tol=0.01)
 
 
 @jax.tree_util.register_dataclass
@@ -43,8 +52,8 @@ class ClusterPlan:
 
     Attributes:
         cluster: (H, W, S) int32, the cluster (0 .. K-1 within its pixel) of each sample.
-        rep: (H, W, S) int32, for cluster c the sample index of its representative (the cluster's
-            first sample), -1 for unused c >= K.
+        rep: (H, W, S) int32, for cluster c the sample index of its representative (the member
+            nearest the cluster's centroid in L1 distance, the lower index on ties), -1 for unused c >= K.
         count: (H, W, S) int32, samples in cluster c (0 for unused c).
         shade: (H, W, S) bool, cluster c is used and covers geometry (background clusters are not shaded).
         num_clusters: (H, W) int32, K per pixel.
@@ -92,7 +101,7 @@ def material_flags(materials) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return shin, spec, tex
 
 
-def _cluster_kernel(tri, mat, depth, normal, shin, spec, textured, texflag, *, depth_tol,
+def _cluster_kernel(tri, mat, depth, normal, offsets, shin, spec, textured, texflag, lightflag, *, depth_tol,
                     cos_tol, specular_tol):
     """Greedy leader clustering; all arrays per sample (H, W, S[, c]); returns a ClusterPlan."""
     h, w, s = tri.shape
@@ -102,7 +111,7 @@ def _cluster_kernel(tri, mat, depth, normal, shin, spec, textured, texflag, *, d
     bg = tri < 0
     n_spec = jnp.where(spec[m], shin[m], 0.0)  # lobe exponent where it matters, else 0
     # Samples of a textured material in a texture-flagged pixel may join nothing.
-    loner = texflag[..., None] & textured[m] & ~bg
+    loner = (texflag[..., None] & textured[m] | lightflag[..., None]) & ~bg
     idx = jnp.arange(s)
 
     def compatible(k):
@@ -134,13 +143,23 @@ def _cluster_kernel(tri, mat, depth, normal, shin, spec, textured, texflag, *, d
     rank = jnp.cumsum(leader, axis=-1, dtype=jnp.int32) - 1
     cluster = jnp.take_along_axis(rank, lead_of, axis=-1)
     num = jnp.sum(leader, axis=-1, dtype=jnp.int32)
-    # Per cluster: representative (its leader), size, shade flag.
+    # Per cluster: size, and as representative the member nearest the cluster's centroid (shading
+    # varies smoothly inside a cluster, so the central sample has the smallest first-order error).
     pix = (jnp.arange(h * w, dtype=jnp.int32) * s).reshape(h, w, 1)
     slot = (pix + cluster).ravel()
     count = jnp.zeros(h * w * s, jnp.int32).at[slot].add(1).reshape(h, w, s)
-    rep_slot = jnp.where(leader, pix + rank, h * w * s).ravel()  # non-leaders dropped
-    rep = jnp.full(h * w * s, -1, jnp.int32).at[rep_slot].set(
-        jnp.broadcast_to(idx.astype(jnp.int32), (h, w, s)).ravel(), mode="drop").reshape(h, w, s)
+    # Exact integer arithmetic (offsets on a 1/4096 grid, L1 distance to the centroid scaled by
+    # the cluster size), so that the symmetric ties of regular patterns break the same way on
+    # every backend (float distances differ in the last bit with or without FMA contraction).
+    q = jnp.round(offsets * OFFSET_GRID).astype(jnp.int32)
+    qs = jnp.broadcast_to(q, (h, w, s, 2))
+    qsum = jnp.zeros((h * w * s, 2), jnp.int32).at[slot].add(qs.reshape(-1, 2)).reshape(h, w, s, 2)
+    mine = jnp.take_along_axis(qsum, cluster[..., None], axis=2)
+    k = jnp.take_along_axis(count, cluster, axis=2)[..., None]
+    dist = jnp.sum(jnp.abs(k * qs - mine), axis=-1)
+    key = dist * MAX_SAMPLES + idx.astype(jnp.int32)  # ties go to the lower sample index
+    best = jnp.full(h * w * s, jnp.iinfo(jnp.int32).max, jnp.int32).at[slot].min(key.ravel()).reshape(h, w, s)
+    rep = jnp.where(count > 0, best % MAX_SAMPLES, -1)
     rep_bg = jnp.take_along_axis(bg, jnp.maximum(rep, 0), axis=-1)
     shade = (rep >= 0) & ~rep_bg
     return ClusterPlan(cluster=cluster, rep=rep, count=count, shade=shade,
@@ -150,9 +169,21 @@ def _cluster_kernel(tri, mat, depth, normal, shin, spec, textured, texflag, *, d
 _cluster_jit = jax.jit(_cluster_kernel)
 
 
+@jax.jit
+def _light_flags(tri, position, light_pos, point, tol):
+    """(H, W) bool: pixels where a point light is close relative to the pixel's world extent."""
+    p0 = position[:, :, 0]
+    same = (tri == tri[:, :, :1]) & (tri >= 0)
+    r2 = jnp.max(jnp.where(same, jnp.sum((position - p0[:, :, None]) ** 2, axis=-1), 0.0), axis=-1)
+    d2 = jnp.sum((p0[:, :, None, :] - light_pos) ** 2, axis=-1)
+    d2min = jnp.min(jnp.where(point, d2, jnp.inf), axis=-1)
+    return (tri[:, :, 0] >= 0) & (r2 > tol * d2min)
+
+
 def classify(g, *, materials=None, depth_tol: float | None = None, normal_tol_deg: float | None = None,
              specular: bool = True, texture: bool = True, specular_tol: float | None = None,
-             texture_tol: float | None = None, textures=None, validate: bool = True) -> ClusterPlan:
+             texture_tol: float | None = None, light_tol: float | None = None, textures=None,
+             lights=None, validate: bool = True) -> ClusterPlan:
     """Cluster each pixel's samples (see the module docstring for the rule).
 
     Args:
@@ -162,9 +193,10 @@ def classify(g, *, materials=None, depth_tol: float | None = None, normal_tol_de
         depth_tol: relative depth jump that splits a cluster (default 0.02).
         normal_tol_deg: normal angle in degrees that splits a cluster (default 25).
         specular: use the specular-lobe term (``shininess * (1 - cos) < specular_tol``, default 0.25).
-        texture: use the texture term (band contrast > ``texture_tol``, default 0.08); needs
-            ``textures`` (a :class:`jaxrtg.aa.SceneTables` made by :func:`jaxrtg.aa.scene_tables`),
-            otherwise it is off.
+        texture: use the texture term (band contrast > ``texture_tol``, default 0.05); needs
+            ``textures`` (:func:`jaxrtg.aa.scene_tables`), otherwise it is off.
+        light_tol: light term threshold on ``(r / d)²`` (default 0.01); needs ``lights`` (a
+            ``LightArrays``), otherwise it is off.
         validate: check shapes and values eagerly (NaN normals ...).
 
     Returns:
@@ -174,11 +206,15 @@ def classify(g, *, materials=None, depth_tol: float | None = None, normal_tol_de
         InputError: malformed G-buffer, NaN normals, negative thresholds.
 
     Example:
-        >>> plan = classify(g, materials=scene)                       # doctest: +SKIP
-        >>> plan.num_clusters.shape, plan.histogram()[1] / plan.num_clusters.size  # doctest: +SKIP
+        >>> from jaxrtg.scene import cornell_box
+        >>> from jaxrtg.raster import gbuffer
+        >>> scene = cornell_box(width=16, height=12)
+        >>> plan = classify(gbuffer(scene, spp=4), materials=scene)
+        >>> plan.cluster.shape, int(plan.histogram().sum())
+        ((12, 16, 4), 192)
     """
     th = resolve_thresholds(depth_tol=depth_tol, normal_tol_deg=normal_tol_deg,
-                            specular_tol=specular_tol, texture_tol=texture_tol)
+                            specular_tol=specular_tol, texture_tol=texture_tol, light_tol=light_tol)
     h, w, s = check_gbuffer(g, values=validate)
     if materials is None:
         nmat = int(np.max(np.asarray(g.material_id), initial=0)) + 1
@@ -193,12 +229,19 @@ def classify(g, *, materials=None, depth_tol: float | None = None, normal_tol_de
         texflag = texture_flags(g, textures, tol=th["texture_tol"])
     else:
         texflag = jnp.zeros((h, w), bool)
+    point = None if lights is None else ~np.asarray(lights.directional, bool)
+    if point is not None and point.any() and th["light_tol"] != math.inf:
+        lightflag = _light_flags(jnp.asarray(g.tri_id, jnp.int32), jnp.asarray(g.position, jnp.float32),
+                                 jnp.asarray(lights.positions, jnp.float32), jnp.asarray(point),
+                                 jnp.float32(th["light_tol"]))
+    else:
+        lightflag = jnp.zeros((h, w), bool)
     cos_tol = math.cos(math.radians(min(th["normal_tol_deg"], 180.0)))
     if th["normal_tol_deg"] > 180.0:
         cos_tol = -2.0  # every angle is below the threshold
     return _cluster_jit(jnp.asarray(g.tri_id, jnp.int32), jnp.asarray(g.material_id, jnp.int32),
                         jnp.asarray(g.depth, jnp.float32), jnp.asarray(g.normal, jnp.float32),
-                        jnp.asarray(shin),
-                        jnp.asarray(spec), jnp.asarray(textured), texflag,
+                        jnp.asarray(g.sample_offsets, jnp.float32), jnp.asarray(shin),
+                        jnp.asarray(spec), jnp.asarray(textured), texflag, lightflag,
                         depth_tol=jnp.float32(th["depth_tol"]), cos_tol=jnp.float32(cos_tol),
                         specular_tol=jnp.float32(th["specular_tol"]))

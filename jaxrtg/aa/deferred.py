@@ -116,10 +116,23 @@ def resolve(plan: ClusterPlan, lst: ShadeList, colors, background=jnp.zeros(3, j
     use = jnp.where(fits, slot, jnp.where(plan.shade & fallback, first, -1))
     cluster_rgb = jnp.where((use >= 0)[..., None], colors[jnp.maximum(use, 0)], background)
     sample_rgb = jnp.take_along_axis(cluster_rgb, plan.cluster[..., None], axis=2)
-    return jnp.mean(sample_rgb, axis=2)
+    return box_filter(sample_rgb)
 
 
 @jax.jit
 def resolve_samples(colors, tri_id, background=jnp.zeros(3, jnp.float32)) -> jax.Array:
     """Box filter of per-sample colours (H, W, S, 3) -> (H, W, 3); background samples take ``background``."""
-    return jnp.mean(jnp.where((tri_id >= 0)[..., None], colors, background), axis=2)
+    return box_filter(jnp.where((tri_id >= 0)[..., None], colors, background))
+
+
+def box_filter(samples) -> jax.Array:
+    """(H, W, S, C) -> (H, W, C) mean over the samples, summed in sample order.
+
+    An explicit left-to-right sum (XLA does not reassociate float additions) makes the result
+    independent of how the producer is fused, so equal samples give bit-equal pixels whichever
+    path made them.
+    """
+    acc = samples[:, :, 0]
+    for k in range(1, samples.shape[2]):
+        acc = acc + samples[:, :, k]
+    return acc / samples.shape[2]

@@ -113,8 +113,8 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
             (see :func:`jaxrtg.aa.schedule`).
         background: RGB of samples that hit nothing.
         g: a precomputed G-buffer to use instead of rasterizing (its spp wins).
-        **thresholds: ``depth_tol``, ``normal_tol_deg``, ``specular_tol``, ``texture_tol``
-            (defaults in ``jaxrtg.aa.DEFAULTS``).
+        **thresholds: ``depth_tol``, ``normal_tol_deg``, ``specular_tol``, ``texture_tol``,
+            ``light_tol`` (defaults in ``jaxrtg.aa.DEFAULTS``; ``math.inf`` turns a term off).
 
     Returns:
         (image (H, W, 3) float32 linear radiance as a NumPy array, :class:`RenderStats`).
@@ -136,7 +136,8 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
     camera = camera if camera is not None else scene.camera
     if camera is None:
         raise InputError(f"scene {scene.name!r} has no camera; pass one")
-    light = light_arrays(_lights(scene, lights))
+    packed = _lights(scene, lights)
+    light = light_arrays(packed)
     bg = jnp.asarray(np.broadcast_to(np.asarray(background, np.float32), (3,)))
     eye = jnp.asarray(camera.eye, jnp.float32)
     tables = scene_tables(scene, mode=texture_mode)
@@ -165,7 +166,7 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
                       normal_tol_deg=math.inf, specular=False, texture=False, validate=False)
     else:
         plan = _timed(timings, "classify", classify, g, materials=scene, specular=specular, texture=texture,
-                      textures=tables, validate=False, **th)
+                      textures=tables, lights=packed, validate=False, **th)
     lst, tries = _timed(timings, "schedule", schedule, plan, capacity=capacity,
                         capacity_multiplier=capacity_multiplier, strict=strict, retry=retry)
     colors = _timed(timings, "shade", shade_list, ga, plan, lst, tables, light, eye, model=model)
