@@ -6,6 +6,7 @@ faces keep their polygons and their *position* indices, vertex order is the file
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -89,10 +90,28 @@ def _index(token: str, count: int, *, where: str, kind: str) -> int:
     return i
 
 
-def read_obj(path: Path) -> Mesh:
-    """Read an OBJ: polygons as stored (position indices), per-vertex uv/normals when there are
-    no seams (else None), OpenSubdiv ``t`` tags. ``o``/``g``/``usemtl``/``l`` lines are ignored."""
-    vs, vts, vns, polys, uv_idx, vn_idx, tags = [], [], [], [], [], [], []
+@dataclasses.dataclass
+class ObjRecords:
+    """The records of an OBJ file, 0-based, as stored: the one OBJ scanner of the project.
+
+    ``faces[i]`` is a list of (position, uv, normal) index triples (-1 where absent);
+    ``face_material[i]`` is the ``usemtl`` name in force for face i ("" before any).
+    """
+
+    positions: list
+    uvs: list
+    normals: list
+    faces: list
+    face_material: list
+    mtllibs: list
+    tags: list
+
+
+def scan_obj(path: Path) -> ObjRecords:
+    """Scan an OBJ's ``v``/``vt``/``vn``/``f``/``usemtl``/``mtllib``/``t`` lines (others ignored),
+    raising :class:`InputError` with ``file:line`` for anything malformed or out of range."""
+    rec = ObjRecords([], [], [], [], [], [], [])
+    material = ""
     text = Path(path).read_text(errors="replace").replace("\\\n", " ")
     for lineno, line in enumerate(text.splitlines(), 1):
         tok = line.split("#", 1)[0].split()
@@ -101,46 +120,59 @@ def read_obj(path: Path) -> Mesh:
         where, head = f"{path}:{lineno}", tok[0]
         try:
             if head == "v":
-                vs.append([float(x) for x in tok[1:4]])
+                rec.positions.append([float(x) for x in tok[1:4]])
             elif head == "vt":
-                vts.append([float(x) for x in (tok[1:3] + ["0"])[:2]])
+                rec.uvs.append([float(x) for x in (tok[1:3] + ["0"])[:2]])
             elif head == "vn":
-                vns.append([float(x) for x in tok[1:4]])
+                rec.normals.append([float(x) for x in tok[1:4]])
             elif head == "f":
-                poly, ti, ni = [], [], []
+                corners = []
                 for corner in tok[1:]:
                     parts = corner.split("/")
-                    poly.append(_index(parts[0], len(vs), where=where, kind="v"))
-                    ti.append(_index(parts[1], len(vts), where=where, kind="vt")
-                              if len(parts) > 1 and parts[1] else -1)
-                    ni.append(_index(parts[2], len(vns), where=where, kind="vn")
-                              if len(parts) > 2 and parts[2] else -1)
-                if len(poly) < 3:
-                    raise InputError(f"{where}: face with {len(poly)} corners (need >= 3)")
-                polys.append(poly)
-                uv_idx += ti
-                vn_idx += ni
+                    corners.append((
+                        _index(parts[0], len(rec.positions), where=where, kind="v"),
+                        _index(parts[1], len(rec.uvs), where=where, kind="vt") if len(parts) > 1 and parts[1] else -1,
+                        _index(parts[2], len(rec.normals), where=where, kind="vn") if len(parts) > 2 and parts[2] else -1,
+                    ))
+                if len(corners) < 3:
+                    raise InputError(f"{where}: face with {len(corners)} corners (need >= 3)")
+                rec.faces.append(corners)
+                rec.face_material.append(material)
+            elif head == "usemtl":
+                material = " ".join(tok[1:])
+            elif head == "mtllib":
+                rec.mtllibs.append(" ".join(tok[1:]))
             elif head == "t":
-                tags.append(parse_tag(tok[1:], where=where))
+                rec.tags.append(parse_tag(tok[1:], where=where))
         except ValueError as e:
             if isinstance(e, InputError):
                 raise
             raise InputError(f"{where}: cannot parse '{line.strip()}' ({e})") from None
-    if not vs:
+    if not rec.positions:
         raise InputError(f"{path}: no vertices ('v' lines)")
-    nv = len(vs)
-    if any(len(v) != 3 for v in vs):
-        bad = next(i for i, v in enumerate(vs) if len(v) != 3)
-        raise InputError(f"{path}: vertex {bad} has {len(vs[bad])} coordinates (need 3)")
+    if any(len(v) != 3 for v in rec.positions):
+        bad = next(i for i, v in enumerate(rec.positions) if len(v) != 3)
+        raise InputError(f"{path}: vertex {bad} has {len(rec.positions[bad])} coordinates (need 3)")
+    return rec
+
+
+def read_obj(path: Path) -> Mesh:
+    """Read an OBJ: polygons as stored (position indices), per-vertex uv/normals when there are
+    no seams (else None), OpenSubdiv ``t`` tags. ``o``/``g``/``usemtl``/``l`` lines are ignored."""
+    rec = scan_obj(path)
+    nv = len(rec.positions)
+    polys = [[c[0] for c in face] for face in rec.faces]
     flat = np.array([i for p in polys for i in p], np.int64)
     if len(flat) and flat.max() >= nv:
         raise InputError(f"{path}: a face uses vertex {int(flat.max())} but the file has {nv}")
     faces, sizes = pack_polygons(polys)
-    uv = _per_vertex(flat, np.array(uv_idx, np.int64), vts, nv)
-    normals = _per_vertex(flat, np.array(vn_idx, np.int64), vns, nv)
+    uv_idx = np.array([c[1] for face in rec.faces for c in face], np.int64)
+    vn_idx = np.array([c[2] for face in rec.faces for c in face], np.int64)
+    uv = _per_vertex(flat, uv_idx, rec.uvs, nv)
+    normals = _per_vertex(flat, vn_idx, rec.normals, nv)
     uniform = len(sizes) == 0 or bool(np.all(sizes == sizes[0]))
-    return Mesh(vertices=np.array(vs), faces=faces, face_sizes=None if uniform else sizes, uv=uv,
-                normals=normals, name=Path(path).stem, **split_tags(tags, where=str(path)))
+    return Mesh(vertices=np.array(rec.positions), faces=faces, face_sizes=None if uniform else sizes, uv=uv,
+                normals=normals, name=Path(path).stem, **split_tags(rec.tags, where=str(path)))
 
 
 def _tag_lines(mesh: Mesh) -> list[str]:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxrtg.errors import InputError
+from jaxrtg.mesh.obj import scan_obj
 from jaxrtg.scene.camera import Camera
 from jaxrtg.scene.lights import PointLight
 from jaxrtg.scene.material import Material
@@ -70,14 +71,6 @@ def _parse_mtl(path: Path) -> dict[str, Material]:
                              shininess=m.get("Ns", 1.0), emission=m.get("Ke", (0, 0, 0)),
                              texture=texture, name=name)
     return out
-
-
-def _index(token: str, count: int, what: str, where: str) -> int:
-    i = int(token)
-    i = i - 1 if i > 0 else count + i
-    if not (0 <= i < count):
-        raise InputError(f"{where}: {what} index {token} outside the {count} defined so far")
-    return i
 
 
 def lights_from_emitters(vertices, faces, face_material, materials) -> tuple[PointLight, ...]:
@@ -137,57 +130,30 @@ def load(path, *, texture=None, width: int = 256, height: int = 256) -> Scene:
         raise InputError(f"scene file not found: {path}")
     if path.suffix.lower() != ".obj":
         raise InputError(f"scene files are OBJ (+MTL); got {path.name}")
-    pos, uvs, nrm = [], [], []
-    corners: list[tuple[int, int, int]] = []
+    rec = scan_obj(path)
+    materials: dict[str, Material] = {}
+    for lib in rec.mtllibs:
+        mtl = path.parent / lib
+        if not mtl.exists():
+            raise InputError(f"{path.name}: material library {lib} not found beside it")
+        materials.update(_parse_mtl(mtl))
+    if not rec.faces:
+        raise InputError(f"{path}: no faces")
+    for what, column, count in (("vertex", 0, len(rec.positions)), ("uv", 1, len(rec.uvs)),
+                                ("normal", 2, len(rec.normals))):
+        worst = max(c[column] for face in rec.faces for c in face)
+        if worst >= count:
+            raise InputError(f"{path.name}: a face uses {what} index {worst + 1} but the file has {count}")
+    # every distinct (position, uv, normal) corner becomes one scene vertex; polygons -> fans
+    key_of: dict[tuple[int, int, int], int] = {}
     tri_corners: list[tuple[int, int, int]] = []
     tri_mat: list[str] = []
-    materials: dict[str, Material] = {}
-    current = ""
-    key_of: dict[tuple[int, int, int], int] = {}
-    for lineno, raw in enumerate(path.read_text(errors="replace").splitlines(), 1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
-        key, *rest = line.split()
-        where = f"{path.name}:{lineno}"
-        try:
-            if key == "v":
-                pos.append([float(x) for x in rest[:3]])
-            elif key == "vt":
-                uvs.append([float(x) for x in rest[:2]])
-            elif key == "vn":
-                nrm.append([float(x) for x in rest[:3]])
-            elif key == "mtllib":
-                mtl = path.parent / " ".join(rest)
-                if not mtl.exists():
-                    raise InputError(f"{where}: material library {mtl.name} not found beside {path.name}")
-                materials.update(_parse_mtl(mtl))
-            elif key == "usemtl":
-                current = " ".join(rest)
-            elif key == "f":
-                ids = []
-                for tok in rest:
-                    parts = tok.split("/")
-                    vi = _index(parts[0], len(pos), "vertex", where)
-                    ti = _index(parts[1], len(uvs), "uv", where) if len(parts) > 1 and parts[1] else -1
-                    ni = _index(parts[2], len(nrm), "normal", where) if len(parts) > 2 and parts[2] else -1
-                    triple = (vi, ti, ni)
-                    if triple not in key_of:
-                        key_of[triple] = len(corners)
-                        corners.append(triple)
-                    ids.append(key_of[triple])
-                if len(ids) < 3:
-                    raise InputError(f"{where}: a face needs at least 3 vertices, got {len(ids)}")
-                for k in range(1, len(ids) - 1):
-                    tri_corners.append((ids[0], ids[k], ids[k + 1]))
-                    tri_mat.append(current)
-        except InputError:
-            raise
-        except ValueError as e:
-            raise InputError(f"{where}: cannot parse {line!r}") from e
-    if not tri_corners:
-        raise InputError(f"{path}: no faces")
-    corner = np.asarray(corners, dtype=np.int64)
+    for face, mat in zip(rec.faces, rec.face_material):
+        ids = [key_of.setdefault(c, len(key_of)) for c in face]
+        tri_corners += [(ids[0], ids[k], ids[k + 1]) for k in range(1, len(ids) - 1)]
+        tri_mat += [mat] * (len(ids) - 2)
+    pos, uvs, nrm = rec.positions, rec.uvs, rec.normals
+    corner = np.asarray(list(key_of), dtype=np.int64)  # dicts keep insertion order = vertex order
     vertices = np.asarray(pos, np.float64)[corner[:, 0]]
     has_uv = bool(np.all(corner[:, 1] >= 0))
     has_n = bool(np.all(corner[:, 2] >= 0))
