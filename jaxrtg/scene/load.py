@@ -1,6 +1,6 @@
 """Loading OBJ + MTL scenes into a :class:`Scene`.
 
-The OBJ is parsed here (not by trimesh) so that materials, groups and per-corner attributes are
+The OBJ is read by the project's one scanner (:func:`jaxrtg.mesh.obj.scan_obj`, not trimesh) so that materials and per-corner attributes are
 kept exactly: every distinct (position, uv, normal) corner triple becomes one scene vertex, and
 polygons are split into triangle fans. MTL fields read: ``Kd`` (diffuse), ``Ks`` (specular),
 ``Ns`` (shininess), ``Ke`` (emission), ``map_Kd`` (diffuse texture, PNG/EXR, decoded from sRGB to
