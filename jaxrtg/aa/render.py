@@ -178,4 +178,4 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
     return np.asarray(img, np.float32), stats
 
 
-__all__ = ["render", "RenderStats", "METHODS", "DEFAULTS", "ClusterPlan"]
+
