@@ -196,10 +196,14 @@ def footprint_axes(jx, jy):
     a = jx[..., 0] ** 2 + jy[..., 0] ** 2
     b = jx[..., 0] * jx[..., 1] + jy[..., 0] * jy[..., 1]
     c = jx[..., 1] ** 2 + jy[..., 1] ** 2
-    root = jnp.hypot(0.5 * (a - c), b)
-    major = jnp.sqrt(jnp.maximum(0.5 * (a + c) + root, 0.0))
-    minor = jnp.sqrt(jnp.maximum(0.5 * (a + c) - root, 0.0))
-    theta = 0.5 * jnp.arctan2(2.0 * b, a - c)
+    # Clamped away from 0 (and atan2 away from (0, 0)) so that gradients stay finite for round
+    # and degenerate footprints; inputs are clipped to 1e8 texels, so the squares cannot overflow.
+    tiny = jnp.finfo(a.dtype).tiny
+    root = jnp.sqrt(jnp.maximum((0.5 * (a - c)) ** 2 + b * b, tiny))
+    major = jnp.sqrt(jnp.maximum(0.5 * (a + c) + root, tiny))
+    minor = jnp.sqrt(jnp.maximum(0.5 * (a + c) - root, tiny))
+    round_ = (b == 0) & (a == c)
+    theta = 0.5 * jnp.arctan2(jnp.where(round_, 0.0, 2.0 * b), jnp.where(round_, 1.0, a - c))
     return major, minor, jnp.stack([jnp.cos(theta), jnp.sin(theta)], axis=-1)
 
 
@@ -276,7 +280,8 @@ def _sample(mip, uv, duv_dx, duv_dy, mode, max_aniso, wrap):
     # 1e8 texels is far beyond the coarsest level anyway.
     jx, jy = (jnp.clip(d * scale, -1e8, 1e8) for d in (duv_dx, duv_dy))
     if mode == "trilinear":
-        rho = jnp.maximum(jnp.linalg.norm(jx, axis=-1), jnp.linalg.norm(jy, axis=-1))
+        tiny = jnp.finfo(dt).tiny
+        rho = jnp.sqrt(jnp.maximum(jnp.maximum(jnp.sum(jx * jx, -1), jnp.sum(jy * jy, -1)), tiny))
         return _trilinear(mip, s, t, _log2(rho), wrap)
     major, minor, e = footprint_axes(jx, jy)
     ratio = major / jnp.maximum(minor, jnp.finfo(dt).tiny)

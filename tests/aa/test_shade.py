@@ -132,6 +132,25 @@ def test_vmap_over_frames():
         assert_close(mapped[f], one(frames[f], eyes[f]), atol=1e-5, rtol=2e-4, name=f"frame {f}")
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_gradients_match_finite_differences(model, x64):
+    """shade is smooth wherever every light is in front of every sample: reverse-mode gradients
+    with respect to positions, normals and light colours match central differences."""
+    from jax.test_util import check_grads
+
+    s, _ = random_scene(11, n=6)
+    pos, _, eye, alb, spec, shin = args_of(s)
+    # Samples lie in [-1, 1]³ with normals near +z; the lights sit well above them.
+    lights = LightArrays(np.array([[3.0, 1.0, 6.0], [-2.0, 1.0, 5.0], [0.5, -3.0, 4.0], [0.0, 0.0, 7.0]]),
+                         np.random.default_rng(12).uniform(1, 10, (4, 3)), np.zeros(4, bool))
+    nrm = jnp.asarray(unit(np.asarray(s["normal"]) * 0.2 + [0.0, 0.0, 1.0]))
+
+    def f(p, n, c):
+        return shade(p, n, eye, alb, spec, shin, LightArrays(lights.positions, c, lights.directional), model=model)
+
+    check_grads(f, (pos, nrm, jnp.asarray(lights.colors)), order=1, modes=["rev"], eps=1e-6, atol=1e-5, rtol=1e-5)
+
+
 def hemisphere_lights(count):
     """Directional lights on a uniform-solid-angle Fibonacci hemisphere around +z, each with
     irradiance 2π/count at normal incidence: shading sums ≈ ∫ f cos dω (a white furnace)."""

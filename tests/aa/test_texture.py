@@ -365,6 +365,22 @@ def test_single_sample_keeps_its_own_footprint():
     assert_close(dy, [0.0, 0.005], atol=1e-9, rtol=0, name="dy")
 
 
+@settings(max_examples=25)
+@given(mask=st.lists(st.booleans(), min_size=16, max_size=16).filter(any), rep=st.integers(0, 15))
+def test_represented_footprint_is_mean_and_std(mask, rep):
+    members = np.asarray(mask)
+    centroid, spread = represented_footprint(GRID4, members, rep)
+    chosen = GRID4[members]
+    assert_close(centroid, chosen.mean(0) - GRID4[rep], atol=1e-6, rtol=0, name="centroid")
+    assert_close(spread, chosen.std(0), atol=1e-6, rtol=0, name="spread")
+    uv, dx, dy = jnp.array([0.5, 0.5]), jnp.array([0.02, 0.01]), jnp.array([-0.01, 0.03])
+    wuv, wdx, wdy = widen_footprint(uv, dx, dy, centroid=centroid, spread=spread, sample_width=0.25)
+    # Never narrower than one sample; widening scales each pixel step, never rotates it.
+    assert float(wdx[0] / dx[0]) >= 0.25 - 1e-6 and float(wdy[1] / dy[1]) >= 0.25 - 1e-6
+    assert_close(wdx / dx, np.full(2, wdx[0] / dx[0]), atol=1e-6, rtol=0, name="dx direction")
+    assert_close(wuv, uv + dx * centroid[0] + dy * centroid[1], atol=1e-7, rtol=0, name="re-centred uv")
+
+
 def test_widened_lookup_approximates_supersampling(mips):
     """A representative standing for all 16 samples: its widened, re-centred lookup must be close
     to the average of the 16 per-sample lookups (what SSAA would resolve); the un-widened lookup
@@ -416,3 +432,27 @@ def test_sample_rejects_bad_options(small):
         sample(np.zeros((4, 4, 3)), uv, uv, uv)
     with pytest.raises(InputError, match=r"centroid must have shape \(\.\.\., 2\)"):
         widen_footprint(uv, uv, uv, centroid=jnp.zeros(3), spread=jnp.zeros(2))
+
+
+@pytest.mark.parametrize("mode", ["bilinear", "trilinear", "aniso"])
+def test_gradients_on_a_ramp(mode, x64):
+    """Channel 0 holds the column index x, channel 1 the row y. Box filtering keeps a ramp a ramp,
+    so away from the edges every mode returns (u W - 1/2, (1 - v) H - 1/2) whatever the footprint:
+    d/du = (W, 0), d/dv = (0, -H), d/d(duv) = 0, finite also for round and degenerate footprints."""
+    h = w = 64
+    ramp = np.stack(np.meshgrid(np.arange(w), np.arange(h)), -1).astype(np.float32)
+    mip = build_mipmap(ramp)
+    uv = jnp.asarray(np.random.default_rng(13).uniform(0.4, 0.6, (6, 2)))
+    dx = jnp.asarray([[2.0, 0.0], [1.0, 1.0], [3.0, 0.5], [0.0, 0.0], [5.0, 0.0], [0.2, 0.0]]) / w
+    dy = jnp.asarray([[0.0, 2.0], [-1.0, 1.0], [0.1, 0.4], [0.0, 0.0], [0.0, 0.0], [0.0, 0.2]]) / w
+
+    def f(uv, dx, dy, c):
+        return jnp.sum(sample(mip, uv, dx, dy, mode=mode, wrap="clamp")[:, c])
+
+    value = sample(mip, uv, dx, dy, mode=mode, wrap="clamp")
+    assert_close(value, np.stack([uv[:, 0] * w - 0.5, (1 - uv[:, 1]) * h - 0.5], -1), atol=1e-9, rtol=0, name="ramp")
+    for c, expect in ((0, [w, 0.0]), (1, [0.0, -h])):
+        g_uv, g_dx, g_dy = jax.grad(f, argnums=(0, 1, 2))(uv, dx, dy, c)
+        assert_close(g_uv, np.broadcast_to(expect, (6, 2)), atol=1e-7, rtol=0, name=f"d/duv channel {c}")
+        assert_close(g_dx, np.zeros((6, 2)), atol=1e-6, rtol=0, name=f"d/dduv_dx channel {c}")
+        assert_close(g_dy, np.zeros((6, 2)), atol=1e-6, rtol=0, name=f"d/dduv_dy channel {c}")
