@@ -4,9 +4,10 @@
    it into one loop; an einsum over gathered taps does not fuse, see PERFORMANCE.md).
 2. M1 normals: face normals, summed over each vertex's incident faces (unrolled the same way),
    normalized.
-3. Per configuration group: one gather of the control points, laid out (S, patches x channels),
-   and one dense matmul with the group's table rows (P' x S). Positions and normals (or the two
-   tangents) travel as channels of the same matmul.
+3. Per configuration group: one gather of the control points, laid out (S, frames x patches x 3),
+   and one dense matmul with the group's table rows (P' x S), for positions and again for the
+   M1 normals (``normals="shading"``); with ``normals="limit"`` the position and two tangent
+   tables are stacked into one (3P' x S) matmul.
 4. The groups' outputs, concatenated, are the welded output (each vertex is owned by one patch).
 
 Frames are a leading axis: (T, V, 3) is evaluated with frames minor, (V, 3 T), so every gather
@@ -50,6 +51,20 @@ def _dot(a, b):
     return jnp.dot(a, b, precision=jax.lax.Precision.HIGHEST)
 
 
+def _groups(plan: Plan, x, T: int, tables):
+    """Per group: gather control points (S, T, n, 3), one matmul, flatten to (T, P' n 3);
+    concatenated over groups along the point axis -> (T, rows, N, 3) with rows = table rows
+    stacked in ``tables`` (1 for plain weights, 3 for weights + two tangents)."""
+    outs = []
+    for g, tab in zip(plan.groups, tables):
+        S, n = g.gather.shape
+        ctrl = jnp.transpose(x[g.gather].reshape(S, n, T, 3), (0, 2, 1, 3)).reshape(S, T * n * 3)
+        o = _dot(jnp.asarray(tab, x.dtype), ctrl)                      # (k P', T n 3)
+        k = tab.shape[0] // len(g.rows)
+        outs.append(jnp.transpose(o.reshape(k, len(g.rows), T, n * 3), (0, 2, 1, 3)).reshape(k, T, -1))
+    return jnp.concatenate(outs, axis=2).reshape(outs[0].shape[0], T, -1, 3)
+
+
 @partial(jax.jit, static_argnums=0)
 def _evaluate(plan: Plan, vertices: jax.Array) -> Subdivided:
     T, V0, _ = vertices.shape
@@ -57,33 +72,22 @@ def _evaluate(plan: Plan, vertices: jax.Array) -> Subdivided:
     x = jnp.moveaxis(vertices, 0, 1).reshape(V0, 3 * T)           # frames minor
     p1 = jnp.concatenate([_tap_sum(x, idx, w) for idx, w in plan.taps])  # (V1, 3T) internal
     V1 = p1.shape[0]
-    limit_normals = plan.normals == "limit"
-    if limit_normals:
-        cat = p1
-    else:
-        p = p1.reshape(V1, T, 3)
-        f = plan.m1_faces_internal
-        fn = jnp.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])  # (F1, T, 3)
-        fn = jnp.concatenate([fn, jnp.zeros((1, T, 3), dt)])
-        n1 = _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in plan.normal_taps]))
-        cat = jnp.concatenate([p, n1], axis=1).reshape(V1, 6 * T)     # (V1, [pos T, nrm T] x 3)
-    C = cat.shape[1]
-    outs = []
-    for g in plan.groups:
-        S, n = g.gather.shape
-        ctrl = cat[g.gather].reshape(S, n * C)
-        tab = g.weights if not limit_normals else np.concatenate([g.weights, g.tangent_u, g.tangent_v])
-        outs.append(_dot(jnp.asarray(tab, dt), ctrl).reshape(-1, n, C))
-    if limit_normals:
-        pos = jnp.concatenate([o[: len(g.rows)].reshape(-1, T, 3) for o, g in zip(outs, plan.groups)])
-        tu = jnp.concatenate([o[len(g.rows): 2 * len(g.rows)].reshape(-1, T, 3)
-                              for o, g in zip(outs, plan.groups)])
-        tv = jnp.concatenate([o[2 * len(g.rows):].reshape(-1, T, 3) for o, g in zip(outs, plan.groups)])
-        nrm = _unit(jnp.cross(tu, tv))
-    else:
-        out = jnp.concatenate([o.reshape(-1, 2, T, 3) for o in outs])  # (N, 2, T, 3)
-        pos, nrm = out[:, 0], _unit(out[:, 1])
-    return Subdivided(jnp.moveaxis(pos, 1, 0), jnp.moveaxis(nrm, 1, 0))
+    if plan.normals == "limit":
+        tabs = [np.concatenate([g.weights, g.tangent_u, g.tangent_v]) for g in plan.groups]
+        pos, tu, tv = _groups(plan, p1, T, tabs)
+        return Subdivided(pos, _unit(jnp.cross(tu, tv)))
+    p = p1.reshape(V1, T, 3)
+    f = plan.m1_faces_internal
+    fn = jnp.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])  # (F1, T, 3)
+    fn = jnp.concatenate([fn, jnp.zeros((1, T, 3), dt)])             # padding face
+    n1 = _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in plan.normal_taps]))
+    tabs = [g.weights for g in plan.groups]
+    pos = _groups(plan, p1, T, tabs)[0]
+    # Order the two halves so that their temporaries can share memory (fresh buffers above a
+    # few tens of MB page-fault on every call on CPU, see PERFORMANCE.md).
+    pos, n1 = jax.lax.optimization_barrier((pos, n1))
+    nrm = _unit(_groups(plan, n1.reshape(V1, 3 * T), T, tabs)[0])
+    return Subdivided(pos, nrm)
 
 
 def check_vertices(plan: Plan, vertices):

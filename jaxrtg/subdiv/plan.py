@@ -323,6 +323,8 @@ def _build(f, nv0, level, beta, boundary, limit, normals, cache_dir) -> Plan:
         tris = np.flatnonzero(gkey == g)
         cfg = int(patches.config[tris[0]])
         rows = np.flatnonzero(own[tris[0]])
+        if len(rows) == 0:  # e.g. level 1 centre triangles: all their points belong to others
+            continue
         tab = tables[cfg]
         S = tab.weights.shape[1]
         gather = internal[patches.controls[tris, :S]].T
