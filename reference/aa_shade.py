@@ -152,15 +152,14 @@ def specular_brdf(model, n, l, v, specular, shininess):
         return 2 * x / (x + np.sqrt(alpha2 + (1 - alpha2) * x * x))
 
     vdh = np.clip(np.sum(v * h, -1), 0.0, 1.0)
-    has_lobe = np.any(specular > 0, axis=-1, keepdims=True)
-    F = specular + np.where(has_lobe, (1 - specular) * ((1 - vdh) ** 5)[:, None], 0.0)
+    F = specular + np.where(specular > 0, (1 - specular) * ((1 - vdh) ** 5)[:, None], 0.0)  # F0 = 0: no lobe
     return F * (D * G1(ndl) * G1(ndv) / (4 * ndl * ndv))[:, None]
 
 
 def shade(position, normal, eye, albedo, specular, shininess, lights, *, model="blinn_phong",
-          ambient=0.0, emission=None, light_block=32):
-    """Radiance (..., 3) float64; same model as jaxrtg.aa.shade (light_block is ignored here)."""
-    del light_block
+          ambient=0.0, emission=None, light_block=64, sample_block=16384):
+    """Radiance (..., 3) float64; same model as jaxrtg.aa.shade (the blocking options are ignored)."""
+    del light_block, sample_block
     P = np.asarray(position, np.float64)
     shape = np.broadcast_shapes(P.shape, np.shape(normal), np.shape(eye), np.shape(albedo),
                                 np.shape(specular), np.shape(shininess) + (3,))

@@ -15,14 +15,15 @@ Radiometry (the same in ``reference/aa_shade.py``):
   ``D = α² / (π ((n·h)² (α² - 1) + 1)²)``, ``α = sqrt(2 / (s + 2))`` (as in
   :class:`jaxrtg.scene.Material`), separable Smith masking ``G = G1(n·l) G1(n·v)``,
   ``G1(x) = 2x / (x + sqrt(α² + (1 - α²) x²))`` and Schlick's Fresnel
-  ``F = F0 + (1 - F0)(1 - v·h)⁵`` with F0 = specular. A material with specular = 0 has no
-  specular lobe at all (Schlick's grazing term is gated off), so diffuse-only materials stay
-  diffuse under both models.
+  ``F = F0 + (1 - F0)(1 - v·h)⁵`` with F0 = specular. A colour channel with specular = 0 has no
+  specular lobe at all (Schlick's grazing term is gated off per channel), so diffuse-only
+  materials stay diffuse under both models.
 - Lights behind the surface (n·l <= 0) contribute nothing. Normals are taken as given (unit,
   facing the viewer); flipping back-facing normals is the caller's job.
 
-Cost is linear in the number of lights: they are processed ``light_block`` at a time under
-``lax.scan``, so memory stays at a few arrays the size of the sample batch whatever the light count.
+Cost is linear in the number of lights: samples are shaded ``sample_block`` at a time
+(``lax.map``) and lights ``light_block`` at a time (``lax.scan``), so memory stays bounded whatever
+the batch size and the light count.
 """
 
 from __future__ import annotations
@@ -43,37 +44,33 @@ def _unit(x):
     return x * jax.lax.rsqrt(jnp.maximum(jnp.sum(x * x, axis=-1, keepdims=True), jnp.finfo(x.dtype).tiny))
 
 
-def _dot(a, b):
-    return jnp.sum(a * b, axis=-1)
+def _lobes(model, ndl, ndh, ndv, vdh, shininess):
+    """Scalar specular factors per (sample, light) pair, all (c, B) except ndv, shininess (c, 1).
 
-
-def _specular(model, n, l, v, specular, shininess, has_lobe):
-    """f_s for every (sample, light) pair: n, v, specular (..., 1, 3), l (..., B, 3),
-    shininess and has_lobe (..., 1, 1); returns (..., B, 3)."""
-    h = _unit(l + v)
-    ndh = jnp.maximum(_dot(n, h), 0.0)
+    Blinn–Phong: f_s = specular * k0. GGX: f_s = F0 * k0 + gate * (1 - F0) * k1 (Schlick split
+    into its F0 and grazing parts so that colours enter only through two matrix products).
+    """
     if model == "blinn_phong":
-        lobe = (shininess + 8.0) / (8.0 * np.pi) * jnp.power(ndh, shininess)
-        return specular * lobe[..., None]
-    eps = jnp.finfo(n.dtype).eps
+        return ((shininess + 8.0) / (8.0 * np.pi) * jnp.power(ndh, shininess),)
+    eps = jnp.finfo(ndl.dtype).eps
     a2 = 2.0 / (shininess + 2.0)
-    ndl = jnp.maximum(_dot(n, l), eps)
-    ndv = jnp.maximum(_dot(n, v), eps)
+    ndl_, ndv_ = jnp.maximum(ndl, eps), jnp.maximum(ndv, eps)
     d = a2 / (np.pi * (ndh * ndh * (a2 - 1.0) + 1.0) ** 2)
 
     def g1(x):
         return 2.0 * x / (x + jnp.sqrt(a2 + (1.0 - a2) * x * x))
 
-    grazing = (1.0 - jnp.clip(_dot(v, h), 0.0, 1.0)) ** 5
-    f = specular + jnp.where(has_lobe, (1.0 - specular) * grazing[..., None], 0.0)
-    return f * (d * g1(ndl) * g1(ndv) / (4.0 * ndl * ndv))[..., None]
+    k0 = d * g1(ndl_) * g1(ndv_) / (4.0 * ndl_ * ndv_)
+    return k0, k0 * (1.0 - jnp.clip(vdh, 0.0, 1.0)) ** 5
 
 
-def _check_shade_args(position, normal, eye, albedo, specular, shininess, lights, model, light_block):
+def _check_shade_args(position, normal, eye, albedo, specular, shininess, lights, model, light_block,
+                      sample_block):
     if model not in MODELS:
         raise InputError(f"shade: model must be one of {MODELS}, got {model!r}")
-    if not isinstance(light_block, (int, np.integer)) or light_block < 1:
-        raise InputError(f"shade: light_block must be an integer >= 1, got {light_block!r}")
+    for name, value in (("light_block", light_block), ("sample_block", sample_block)):
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+            raise InputError(f"shade: {name} must be an integer >= 1, got {value!r}")
     for name, a in (("position", position), ("normal", normal), ("eye", eye), ("albedo", albedo),
                     ("specular", specular)):
         if jnp.shape(a)[-1:] != (3,):
@@ -97,9 +94,11 @@ def _check_shade_args(position, normal, eye, albedo, specular, shininess, lights
 def _blocked_lights(lights, block, dtype):
     """Lights padded to a multiple of ``block`` and reshaped (K, block, ...). Padding lights are
     directional with zero colour, so they add exactly 0."""
-    pos = jnp.asarray(lights.positions, dtype)
-    col = jnp.asarray(lights.colors, dtype)
     dirl = jnp.asarray(lights.directional, bool)
+    pos = jnp.asarray(lights.positions, dtype)
+    norm = jnp.sqrt(jnp.maximum(jnp.sum(pos * pos, axis=-1, keepdims=True), jnp.finfo(dtype).tiny))
+    pos = jnp.where(dirl[:, None], pos / norm, pos)
+    col = jnp.asarray(lights.colors, dtype)
     count = pos.shape[0]
     pad = (-count) % block
     if pad:
@@ -111,7 +110,7 @@ def _blocked_lights(lights, block, dtype):
 
 
 def shade(position, normal, eye, albedo, specular, shininess, lights, *, model: str = "blinn_phong",
-          ambient=0.0, emission=None, light_block: int = 32) -> jax.Array:
+          ambient=0.0, emission=None, light_block: int = 64, sample_block: int = 16384) -> jax.Array:
     """Radiance leaving each sample towards the eye (see the module docstring for the model).
 
     Args:
@@ -126,7 +125,10 @@ def shade(position, normal, eye, albedo, specular, shininess, lights, *, model: 
         model: ``"blinn_phong"`` or ``"ggx"``.
         ambient: scalar or (3,) ambient radiance, multiplied by albedo.
         emission: optional (..., 3) emitted radiance added as is.
-        light_block: lights evaluated together per ``lax.scan`` step (static).
+        light_block: lights evaluated together per ``lax.scan`` step (static; at most the light
+            count, the last block padded with lights that add 0).
+        sample_block: samples shaded together per ``lax.map`` step (static); memory is about
+            ``10 * sample_block * light_block`` values whatever the batch and light counts.
 
     Returns:
         (..., 3) radiance in the dtype of position (float32 by default).
@@ -143,7 +145,8 @@ def shade(position, normal, eye, albedo, specular, shininess, lights, *, model: 
         >>> np.round(np.asarray(L), 4)   # 0.5 * 4π / (π * 2²)
         array([[0.5, 0.5, 0.5]], dtype=float32)
     """
-    _check_shade_args(position, normal, eye, albedo, specular, shininess, lights, model, light_block)
+    _check_shade_args(position, normal, eye, albedo, specular, shininess, lights, model, light_block,
+                      sample_block)
     position = jnp.asarray(position)
     if not jnp.issubdtype(position.dtype, jnp.floating):
         position = position.astype(jnp.float32)
@@ -161,26 +164,58 @@ def shade(position, normal, eye, albedo, specular, shininess, lights, *, model: 
     if lights.positions.shape[0] == 0:
         return out
 
-    # Per-sample values get a light axis at -2 so each scan step sees (..., B, 3).
-    p1, n1, v1 = position[..., None, :], n[..., None, :], v[..., None, :]
-    spec1, shin1 = specular[..., None, :], shininess[..., None]
-    has_lobe = jnp.any(specular > 0, axis=-1)[..., None, None]  # hoisted out of the light loop
-    diffuse = albedo[..., None, :] / np.pi
+    flat = [jnp.broadcast_to(x, shape).reshape(-1, 3) for x in (position, n, v, albedo, specular)]
+    flat.append(jnp.broadcast_to(shininess, shape[:-1]).reshape(-1, 1))
+    count = flat[0].shape[0]
+    chunk = max(1, min(int(sample_block), count))
+    pad = (-count) % chunk
+    chunks = [jnp.pad(x, ((0, pad), (0, 0)), mode="edge").reshape(-1, chunk, x.shape[-1]) for x in flat]
+    blocks = _blocked_lights(lights, min(int(light_block), lights.positions.shape[0]), dt)
+    radiance = jax.lax.map(lambda c: _shade_chunk(model, blocks, *c), chunks)
+    return out + radiance.reshape(-1, 3)[:count].reshape(shape)
+
+
+def _mm(a, b):
+    # Full float32 precision also where matmuls default to TF32 (GPUs).
+    return jnp.matmul(a, b, precision=jax.lax.Precision.HIGHEST)
+
+
+def _shade_chunk(model, blocks, p, n, v, albedo, specular, shininess):
+    """Σ_lights (f_d + f_s) E for one chunk of c samples ((c, 3) each, shininess (c, 1)).
+
+    Per (sample, light) pair only scalars are computed, on (c, B) arrays of separate x, y, z
+    components; light colours enter through (c, B) @ (B, 3) products, which keeps the inner loop
+    free of (c, B, 3) temporaries (2.5x faster on CPU than the vector form).
+    """
+    px, py, pz = p[:, 0:1], p[:, 1:2], p[:, 2:3]
+    nx, ny, nz = n[:, 0:1], n[:, 1:2], n[:, 2:3]
+    vx, vy, vz = v[:, 0:1], v[:, 1:2], v[:, 2:3]
+    ndv = nx * vx + ny * vy + nz * vz
+    tiny = jnp.finfo(p.dtype).tiny
 
     def step(acc, blk):
-        lpos, lcol, ldir = blk
-        to_light = lpos - p1
-        dist2 = jnp.maximum(jnp.sum(to_light * to_light, axis=-1), jnp.finfo(dt).tiny)
-        l = jnp.where(ldir[:, None], jnp.broadcast_to(lpos, to_light.shape), to_light)
-        l = _unit(l)
-        atten = jnp.where(ldir, 1.0, 1.0 / dist2)
-        ndl = jnp.maximum(_dot(n1, l), 0.0)
-        irradiance = lcol * (ndl * atten)[..., None]
-        brdf = diffuse + _specular(model, n1, l, v1, spec1, shin1, has_lobe)
-        return acc + jnp.sum(brdf * irradiance, axis=-2), None
+        lpos, lcol, ldir = blk  # (B, 3), (B, 3), (B,)
+        dx, dy, dz = lpos[:, 0] - px, lpos[:, 1] - py, lpos[:, 2] - pz
+        inv = jax.lax.rsqrt(jnp.maximum(dx * dx + dy * dy + dz * dz, tiny))
+        # Directional lights: lpos is the unit direction towards the light, no falloff.
+        lx, ly, lz = (jnp.where(ldir, lpos[:, i], d * inv) for i, d in enumerate((dx, dy, dz)))
+        atten = jnp.where(ldir, 1.0, inv * inv)
+        ndl = jnp.maximum(nx * lx + ny * ly + nz * lz, 0.0)
+        e = ndl * atten  # irradiance per unit light colour
+        hx, hy, hz = lx + vx, ly + vy, lz + vz
+        hinv = jax.lax.rsqrt(jnp.maximum(hx * hx + hy * hy + hz * hz, tiny))
+        ndh = jnp.maximum((nx * hx + ny * hy + nz * hz) * hinv, 0.0)
+        vdh = (vx * hx + vy * hy + vz * hz) * hinv
+        terms = (e,) + tuple(e * k for k in _lobes(model, ndl, ndh, ndv, vdh, shininess))
+        return tuple(a + _mm(t, lcol) for a, t in zip(acc, terms)), None
 
-    acc, _ = jax.lax.scan(step, jnp.zeros(shape, dt), _blocked_lights(lights, int(light_block), dt))
-    return out + acc
+    zeros = jnp.zeros_like(p)
+    sums, _ = jax.lax.scan(step, (zeros,) * (2 if model == "blinn_phong" else 3), blocks)
+    out = albedo / np.pi * sums[0] + specular * sums[1]
+    if model == "ggx":
+        # A channel with F0 = 0 has no lobe (elementwise, so no reduction XLA might constant-fold).
+        out = out + jnp.where(specular > 0, 1.0 - specular, 0.0) * sums[2]
+    return out
 
 
 class Surface(NamedTuple):

@@ -60,12 +60,20 @@ def test_float32_by_default_and_any_leading_shape():
     assert_close(out.reshape(10, 3), shade(*args_of(s, jnp.float32), lights), atol=1e-6, rtol=1e-6, name="reshape")
 
 
-@pytest.mark.parametrize("block", [1, 3, 16])
-def test_light_block_does_not_change_result(block):
+@pytest.mark.parametrize("block,samples", [(1, 64), (3, 24), (16, 7)])
+def test_blocking_does_not_change_result(block, samples):
+    """Light blocks and sample chunks (with padding when they do not divide) only reorder sums."""
     s, lights = random_scene(2)
     base = shade(*args_of(s, jnp.float32), lights, light_block=8)
-    assert_close(shade(*args_of(s, jnp.float32), lights, light_block=block), base, atol=1e-5, rtol=2e-4,
-                 name=f"block {block}")
+    got = shade(*args_of(s, jnp.float32), lights, light_block=block, sample_block=samples)
+    assert_close(got, base, atol=1e-5, rtol=2e-4, name=f"light_block {block}, sample_block {samples}")
+
+
+def test_empty_batch():
+    _, lights = random_scene(2)
+    out = shade(jnp.zeros((0, 3)), jnp.zeros((0, 3)), jnp.zeros(3), jnp.zeros((0, 3)), jnp.zeros((0, 3)),
+                jnp.zeros(0), lights)
+    assert out.shape == (0, 3)
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -263,6 +271,8 @@ def test_shade_rejects_bad_input():
         shade(*a, lights, model="phong")
     with pytest.raises(InputError, match="light_block must be an integer >= 1"):
         shade(*a, lights, light_block=0)
+    with pytest.raises(InputError, match="sample_block must be an integer >= 1"):
+        shade(*a, lights, sample_block=2.5)
     with pytest.raises(InputError, match=r"normal must have shape \(\.\.\., 3\)"):
         shade(a[0], a[1][:, :2], *a[2:], lights)
     with pytest.raises(InputError, match="lights must be a LightArrays"):
