@@ -8,7 +8,7 @@
 """
 
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, classify
-from jaxrtg.lod.cut import Cut, Pairs, cut
+from jaxrtg.lod.cuts import Cut, Pairs, cut
 from jaxrtg.lod.tree import Tree, build_tree, refit, surfels_from_mesh
 from jaxrtg.lod.views import Views, round_robin
 

@@ -86,9 +86,8 @@ def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
 def _finish(st, cfg: Config):
     """Place emitted, pending (on overflow) and culled pairs view-major."""
     K = cfg.num_views
-    pend_count = jnp.where(st.over, st.F, 0)
-    sources = [(st.em_key, st.em_node, st.ne, cfg.max_passes),
-               (st.nxt_v, st.nxt_n, pend_count, 1)]
+    pend_v, pend_n, pend_count = st.pending()
+    sources = [(st.em_key, st.em_node, st.ne, cfg.max_passes), (pend_v, pend_n, pend_count, 1)]
     ev, en, eo, ec = place(sources, K, cfg.emit_capacity + cfg.frontier_capacity)
     cv, cn, co, cc = place([(st.cu_key, st.cu_node, st.nc, cfg.max_passes)], K, cfg.cull_capacity)
     stats = dict(tests=st.tests, evaluations=st.evals, passes=st.passes,
