@@ -185,7 +185,7 @@ def _shade_chunk(model, blocks, p, n, v, albedo, specular, shininess):
 
     Per (sample, light) pair only scalars are computed, on (c, B) arrays of separate x, y, z
     components; light colours enter through (c, B) @ (B, 3) products, which keeps the inner loop
-    free of (c, B, 3) temporaries (2.5x faster on CPU than the vector form).
+    free of (c, B, 3) temporaries (4-19x faster on CPU than the vector form, docs/texture_filtering.md).
     """
     px, py, pz = p[:, 0:1], p[:, 1:2], p[:, 2:3]
     nx, ny, nz = n[:, 0:1], n[:, 1:2], n[:, 2:3]
