@@ -36,7 +36,8 @@ import numpy as np
 
 from jaxrtg.errors import InputError
 from jaxrtg.subdiv import substitute_patches as sp
-from jaxrtg.subdiv.evaluate import Subdivided, _evaluate
+from jaxrtg.subdiv.evaluate import Subdivided
+from jaxrtg.subdiv.evaluate import _evaluate as _bft_evaluate
 from jaxrtg.subdiv.plan import plan as bft_plan
 
 __all__ = ["METHODS", "SubstitutePlan", "substitute", "substitute_plan", "vertex_normals"]
@@ -193,37 +194,43 @@ def substitute_plan(faces, *, method: str, level: int, alpha: float = 0.75) -> S
 
 
 def vertex_normals(vertices, faces):
-    """(V, 3) area-weighted unit vertex normals: Σ of incident faces' cross products, normalized.
+    """(..., V, 3) area-weighted unit vertex normals: Σ of incident faces' cross products, normalized.
 
     Args:
-        vertices: (V, 3) float. faces: (F, 3) int (NumPy, static).
+        vertices: (..., V, 3) float (leading frame axes allowed). faces: (F, 3) int (NumPy, static).
     """
     v = jnp.asarray(vertices)
-    tri = v[faces]
-    cross = jnp.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    acc = jnp.zeros_like(v).at[faces.reshape(-1)].add(jnp.repeat(cross, 3, axis=0))
+    faces = np.asarray(faces)
+    tri = v[..., faces, :]                                                   # (..., F, 3, 3)
+    cross = jnp.cross(tri[..., 1, :] - tri[..., 0, :], tri[..., 2, :] - tri[..., 0, :])
+    acc = jnp.zeros_like(v).at[..., faces.reshape(-1), :].add(jnp.repeat(cross, 3, axis=-2))
     return sp.unit(acc)
 
 
 def _grid(basis, ctrl, slot):
-    """basis (P, K) @ ctrl (F, K, 3) as one GEMM, then the welded rows ``slot`` of the (P·F, 3) grid."""
-    P = basis.shape[0]
-    F = ctrl.shape[0]
-    flat = jnp.asarray(basis, ctrl.dtype) @ jnp.swapaxes(ctrl, 0, 1).reshape(ctrl.shape[1], F * 3)
-    return flat.reshape(P * F, 3)[slot]
+    """(T, N, 3): basis (P, K) @ ctrl (T, F, K, 3) as one GEMM, then rows ``slot`` of the grid.
+
+    Frames are minor, (K, F·T·3), so the GEMM and the final gather move all T frames at once
+    (a vmap over frames would gather T times from a frames-major grid).
+    """
+    T, F, K, _ = ctrl.shape
+    c = jnp.transpose(ctrl, (2, 1, 0, 3)).reshape(K, F * T * 3)
+    flat = jnp.dot(jnp.asarray(basis, ctrl.dtype), c, precision=jax.lax.Precision.HIGHEST)
+    out = flat.reshape(basis.shape[0] * F, T * 3)[slot]                    # (N, 3T)
+    return jnp.moveaxis(out.reshape(-1, T, 3), 1, 0)
 
 
-def _evaluate_one(plan: SubstitutePlan, vertices) -> Subdivided:
+def _evaluate(plan: SubstitutePlan, vertices) -> Subdivided:
+    """(T, V, 3) -> :class:`Subdivided` of (T, N, 3); traceable (no input checks)."""
     faces = plan.source_faces
     if plan.method == "qas":
         # The traced core of evaluate (its eager input checks need concrete arrays; ours ran).
-        lim = _evaluate(plan.limit_plan, vertices[None])
-        lim = Subdivided(lim.positions[0], lim.normals[0])
-        ctrl = sp.qas_control(lim.positions[plan.qas_nodes])
-        nctrl = sp.qas_control(lim.normals[plan.qas_nodes])
+        lim = _bft_evaluate(plan.limit_plan, vertices)
+        ctrl = sp.qas_control(lim.positions[:, plan.qas_nodes])
+        nctrl = sp.qas_control(lim.normals[:, plan.qas_nodes])
     else:
-        p = vertices[faces]
-        n = vertex_normals(vertices, faces)[faces]
+        p = vertices[:, faces]
+        n = vertex_normals(vertices, faces)[:, faces]
         if plan.method == "linear":
             ctrl, nctrl = p, n
         elif plan.method == "phong":
@@ -235,8 +242,7 @@ def _evaluate_one(plan: SubstitutePlan, vertices) -> Subdivided:
 
 @lru_cache(maxsize=64)
 def _jitted(plan: SubstitutePlan):
-    single = lambda v: _evaluate_one(plan, v)  # noqa: E731
-    return jax.jit(single), jax.jit(jax.vmap(single))
+    return jax.jit(lambda v: _evaluate(plan, v))
 
 
 def _check_vertices(plan: SubstitutePlan, vertices):
@@ -281,5 +287,5 @@ def substitute(vertices, faces, *, method: str, level: int, alpha: float = 0.75)
     """
     plan = substitute_plan(faces, method=method, level=level, alpha=alpha)
     v = _check_vertices(plan, vertices)
-    single, batched = _jitted(plan)
-    return batched(v) if v.ndim == 3 else single(v)
+    out = _jitted(plan)(v if v.ndim == 3 else v[None])
+    return out if v.ndim == 3 else Subdivided(out.positions[0], out.normals[0])
