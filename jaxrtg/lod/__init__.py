@@ -9,6 +9,7 @@
 
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, classify
 from jaxrtg.lod.cuts import Cut, Pairs, cut
+from jaxrtg.lod.incremental import update
 from jaxrtg.lod.tree import Tree, build_tree, refit, surfels_from_mesh
 from jaxrtg.lod.views import Views, round_robin
 
@@ -16,5 +17,5 @@ __all__ = [
     "Tree", "build_tree", "refit", "surfels_from_mesh",
     "Views", "round_robin",
     "classify", "REFINE", "EMIT", "CULL",
-    "Cut", "Pairs", "cut",
+    "Cut", "Pairs", "cut", "update",
 ]

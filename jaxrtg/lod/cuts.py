@@ -202,6 +202,8 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
             res = _assemble(parts, cfg, list(np.arange(ndev) * k_local), t, cull_backfaces,
                             retries, num_views=K)
         if not over or not strict:
+            if res.buffers:
+                res.buffers["num_nodes"] = tree.num_nodes
             return res
         if not retry:
             raise CapacityError(f"cut needs more than capacity={cfg.emit_capacity} pairs per "
