@@ -69,6 +69,27 @@ def frames(V, count, seed=0):
     return np.asarray(out, np.float32)
 
 
+def bft_jit(plan, example):
+    """jax.jit of ``evaluate(plan, v)``; falls back to evaluate's traced core when its eager input
+    checks reject tracers (they did when this was written), so BFT is timed like the others."""
+    import importlib
+
+    import jaxrtg.subdiv as sd
+
+    fn = jax.jit(lambda v: sd.evaluate(plan, v))
+    try:
+        fn.lower(example)
+        return fn
+    except jax.errors.TracerArrayConversionError:
+        core = importlib.import_module("jaxrtg.subdiv.evaluate")._evaluate
+
+        def traced(v):
+            out = core(plan, v if v.ndim == 3 else v[None])
+            return out if v.ndim == 3 else type(out)(out.positions[0], out.normals[0])
+
+        return jax.jit(traced)
+
+
 def error_rows(report, name, V, F, level, timing):
     import igl
 
@@ -90,13 +111,16 @@ def error_rows(report, name, V, F, level, timing):
     def measure(label, pos, nrm, host_s, fn):
         pos = np.asarray(pos, np.float64)
         d = np.linalg.norm(pos - lim_p, axis=1) / diag
-        g2 = igl.point_mesh_squared_distance(pos, lim_p, faces_out)[0]
-        g = np.sqrt(np.maximum(g2, 0)) / diag
+        if label == "BFT limit":  # the truth itself: distance 0 by construction
+            g = np.zeros(len(pos))
+        else:
+            g = np.sqrt(np.maximum(igl.point_mesh_squared_distance(pos, lim_p, faces_out)[0], 0)) / diag
         ang = angles_deg(nrm, lim_n)
         row = dict(mesh=name, L=level, method=label, tris=n_tri,
                    max_err=float(d.max()), rms_err=float(np.sqrt(np.mean(d**2))),
                    geo_max=float(g.max()), geo_rms=float(np.sqrt(np.mean(g**2))),
                    nrm_ev_max=float(ang[near].max()) if near.any() else 0.0,
+                   nrm_ev_p99=float(np.percentile(ang[near], 99)) if near.any() else 0.0,
                    nrm_ev_mean=float(ang[near].mean()) if near.any() else 0.0,
                    nrm_mean=float(ang.mean()), host_ms=host_s * 1e3)
         if timing:
@@ -112,8 +136,8 @@ def error_rows(report, name, V, F, level, timing):
     # BFT (plain L steps, shading normals) beside the substitutes: its distance to the limit is the
     # plain-subdivision error (shrinks ~4x per level), its cost the reference for the ratios.
     out = sd.evaluate(bft, V32)
-    measure("BFT", out.positions, out.normals, bft_host, jax.jit(lambda v: sd.evaluate(bft, v)))
-    measure("BFT limit", truth.positions, truth.normals, 0.0, jax.jit(lambda v: sd.evaluate(truth_plan, v)))
+    measure("BFT", out.positions, out.normals, bft_host, bft_jit(bft, V32))
+    measure("BFT limit", truth.positions, truth.normals, 0.0, bft_jit(truth_plan, V32))
     for method in METHODS:
         t0 = time.perf_counter()
         sd.substitute_plan(F, method=method, level=level)
@@ -171,7 +195,7 @@ def reference_cross_check(report):
 
 def main():
     cols = ["mesh", "L", "method", "tris", "max_err", "rms_err", "geo_max", "geo_rms", "nrm_ev_max",
-            "nrm_ev_mean", "nrm_mean", "host_ms", "compile_s", "ms_frame", "mtris_s", "batch_ms_frame",
+            "nrm_ev_p99", "nrm_ev_mean", "nrm_mean", "host_ms", "compile_s", "ms_frame", "mtris_s", "batch_ms_frame",
             "batch_mtris_s"]
     report = Report("subdiv_substitutes", "Substitutes for Loop subdivision vs the limit surface (float32)", cols)
     meshes = load_meshes()
@@ -182,7 +206,10 @@ def main():
                 "relative to the bbox diagonal; geo_max / geo_rms: one-sided distance from each vertex to the "
                 "level-L limit mesh (libigl point_mesh_squared_distance), same unit.")
     report.note("nrm_ev_*: angle (degrees) to the exact limit normal over output vertices whose source input "
-                "face has an extraordinary corner (the EVs' 1-ring patches); nrm_mean over all vertices.")
+                "face has an extraordinary corner (the EVs' 1-ring patches): max, 99th percentile, mean; nrm_mean "
+                "over all vertices. The max is set by a few vertices on thin folds (on BigGuy: opposite-facing "
+                "surface within 0.1-0.3 % of the diagonal, head region), where the vertex normals or M1 "
+                "normals of both sides average out; the p99 and mean columns are the robust figures.")
     report.note("BFT = evaluate(plan(level=L)) (L plain steps, shading normals); BFT limit = the truth itself "
                 "(its error columns are 0 by construction). host_ms: host precompute (substitutes: on top of "
                 "the cached BFT plan of that level). Timings: medians, compile = lower+compile, batch = 16 "

@@ -59,9 +59,9 @@ def _view(m):
     n = np.asarray(lim.normals, np.float64)[k]
     side = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
     side /= np.linalg.norm(side)
-    eye = p + 0.9 * n + 0.25 * side
+    eye = p + 0.7 * n + 0.2 * side
     cam = Camera.look_at(eye, p, np.cross(side, n), 38.0, SIZE, SIZE)
-    light = p + 0.9 * n - 0.2 * side
+    light = p + 0.7 * n - 0.15 * side
     return cam, eye, light
 
 
@@ -100,7 +100,20 @@ def render(level: int = LEVEL) -> np.ndarray:
     out = row[0]
     for p in row[1:]:
         out = np.concatenate([out, gap, p], axis=1)
-    return np.asarray(out)
+    return _labelled(np.asarray(out), [k * (SIZE + 3) for k in range(len(PANELS))])
+
+
+LABELS = {"linear": "linear", "phong": "Phong", "pn": "PN", "qas": "QAS", "BFT": "BFT (Loop)"}
+
+
+def _labelled(img: np.ndarray, xs) -> np.ndarray:
+    """The panels' names drawn in their top-left corners (OpenImageIO's built-in font)."""
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(np.ascontiguousarray(img, np.float32))
+    for name, x in zip(PANELS, xs):
+        oiio.ImageBufAlgo.render_text(buf, int(x) + 8, 22, LABELS[name], 16, "", (1.0, 1.0, 1.0))
+    return np.asarray(buf.get_pixels(oiio.FLOAT)).reshape(img.shape)
 
 
 def run(out: Path) -> list[dict]:
