@@ -94,6 +94,13 @@ def write_mip_exr(path, mip):
         assert out.open(str(path), spec, "Create" if level == 0 else "AppendMIPLevel"), out.geterror()
         assert out.write_image(np.ascontiguousarray(texels, np.float32)), out.geterror()
     out.close()
+    # The file holds exactly our levels, so OIIO has nothing to generate or resize.
+    inp = oiio.ImageInput.open(str(path))
+    sizes = []
+    while inp.seek_subimage(0, len(sizes)):
+        sizes.append((inp.spec().height, inp.spec().width))
+    inp.close()
+    assert sizes == list(zip(mip.heights, mip.widths)), sizes
 
 
 @pytest.fixture(scope="module")
@@ -110,6 +117,8 @@ def oiio_texture(path, uv, duv_dx, duv_dy, *, mode, channels=3):
     import OpenImageIO as oiio
 
     ts = oiio.TextureSystem(shared=False)
+    ts.attribute("automip", 0)  # the default; explicit because a missing level must not be invented
+    ts.attribute("gray_to_rgb", 0)
     opt = oiio.TextureOpt()
     opt.mipmode = {"trilinear": oiio.MipMode.Trilinear, "aniso": oiio.MipMode.Aniso}[mode]
     opt.interpmode = oiio.InterpMode.Bilinear
