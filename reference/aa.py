@@ -275,7 +275,7 @@ def fxaa(rgb, edge_threshold=0.166, edge_threshold_min=0.0833, subpix=0.75):
                 continue
             edge_h = abs(-2 * wv + nw + sw) + 2 * abs(-2 * m + n + s) + abs(-2 * e + ne + se)
             edge_v = abs(-2 * s + sw + se) + 2 * abs(-2 * m + wv + e) + abs(-2 * n + nw + ne)
-            horz = edge_h >= edge_v
+            horz = edge_h >= edge_v * (1 - 1e-4)  # ties (common, exact) count as horizontal
             subpix_c = min(max(abs(((n + s + e + wv) * 2 + (nw + sw + ne + se)) / 12 - m) / rng, 0.0), 1.0)
             l_n, l_s = (n, s) if horz else (wv, e)
             pair_n = abs(l_n - m) >= abs(l_s - m)

@@ -18,6 +18,7 @@ from jaxrtg.aa.classify import DEFAULTS, ClusterPlan, classify
 from jaxrtg.aa.deferred import box_filter, resolve, resolve_samples, shade_every_sample, shade_list
 from jaxrtg.aa.fxaa import fxaa
 from jaxrtg.aa.gbuffer_io import read_gbuffer, write_gbuffer
+from jaxrtg.aa.lights import light_grid
 from jaxrtg.aa.render import METHODS, RenderStats, render
 from jaxrtg.aa.schedule import ShadeList, allocate, compact, schedule
 from jaxrtg.aa.tables import SceneTables, scene_tables
@@ -26,4 +27,4 @@ from jaxrtg.aa.validate import check_gbuffer
 __all__ += ["classify", "ClusterPlan", "DEFAULTS", "schedule", "allocate", "compact", "ShadeList",
             "shade_list", "shade_every_sample", "resolve", "resolve_samples", "box_filter", "fxaa",
             "render", "RenderStats", "METHODS", "read_gbuffer", "write_gbuffer", "scene_tables",
-            "SceneTables", "check_gbuffer"]
+            "SceneTables", "check_gbuffer", "light_grid"]

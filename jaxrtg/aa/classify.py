@@ -112,7 +112,7 @@ def _cluster_kernel(tri, mat, depth, normal, offsets, shin, spec, textured, texf
     n_spec = jnp.where(spec[m], shin[m], 0.0)  # lobe exponent where it matters, else 0
     # Samples of a textured material in a texture-flagged pixel may join nothing.
     loner = (texflag[..., None] & textured[m] | lightflag[..., None]) & ~bg
-    idx = jnp.arange(s)
+    idx = jnp.arange(s, dtype=jnp.int32)
 
     def compatible(k):
         """(H, W, S) bool: sample k is compatible with each sample j."""

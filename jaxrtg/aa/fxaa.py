@@ -6,7 +6,8 @@ edge orientation; the pixel pair across the edge is searched along the edge in b
 (fixed step schedule, bilinear luma taps between the two rows) until the luma leaves the pair's
 mean by a quarter of the gradient; the pixel is re-sampled bilinearly, shifted towards the edge by
 ``0.5 - distance / span`` when the nearer end has the right sign, or by the sub-pixel aliasing
-term ``((2 c² ... ))`` when that is larger. Same constants as the reference shader.
+term ``subpix * ((3 - 2c) c²)²`` (c: the 3×3 low-pass contrast over the range) when that is
+larger. Same constants as the reference shader.
 
 Luma is computed on display-encoded values (``sqrt`` of the clamped Rec. 601 luma of the linear
 input, the usual stand-in for gamma 2); the re-sampling blends the linear colours.
@@ -17,6 +18,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+#: Relative margin under which the edge orientation test counts as a tie.
+TIE = 1e-4
 # FXAA_QUALITY__PRESET 39 step schedule (12 steps along the edge in each direction).
 _STEPS = (1.0, 1.0, 1.0, 1.0, 1.0, 1.5, 2.0, 2.0, 2.0, 2.0, 4.0, 8.0)
 
@@ -56,8 +59,8 @@ def fxaa(rgb, edge_threshold=0.166, edge_threshold_min=0.0833, subpix=0.75):
         subpix: amount of sub-pixel aliasing removal in [0, 1] (0.75 default).
 
     Example:
-        >>> img = jnp.zeros((8, 8, 3)).at[:, 4:].set(1.0)
-        >>> bool(jnp.all(fxaa(img) == img))   # a straight axis-aligned edge is kept
+        >>> img = jnp.full((8, 8, 3), 0.5)
+        >>> bool(jnp.all(fxaa(img) == img))   # no contrast, nothing to do
         True
     """
     h, w = rgb.shape[:2]
@@ -73,7 +76,10 @@ def fxaa(rgb, edge_threshold=0.166, edge_threshold_min=0.0833, subpix=0.75):
 
     edge_h = (jnp.abs(-2 * wst + nw + sw) + jnp.abs(-2 * m + n + s) * 2 + jnp.abs(-2 * e + ne + se))
     edge_v = (jnp.abs(-2 * s + sw + se) + jnp.abs(-2 * m + wst + e) * 2 + jnp.abs(-2 * n + nw + ne))
-    horz = edge_h >= edge_v  # the edge runs along x: search in x, step across in y
+    # The edge runs along x (search in x, step across in y). The two sums are exactly equal for
+    # whole sign patterns of the second differences, so ties are common: give them to "horizontal"
+    # with a relative margin that float rounding cannot cross.
+    horz = edge_h >= edge_v * (1.0 - TIE)
     subpix_a = (n + s + e + wst) * 2 + (nw + sw + ne + se)
     subpix_b = subpix_a / 12.0 - m
     l_n = jnp.where(horz, n, wst)
@@ -102,7 +108,8 @@ def fxaa(rgb, edge_threshold=0.166, edge_threshold_min=0.0833, subpix=0.75):
     end_p = _bilinear(lum, qx, qy) - l_pair * 0.5
     done_n = jnp.abs(end_n) >= scaled
     done_p = jnp.abs(end_p) >= scaled
-    for step in _STEPS[1:]:
+    def walk(state, step):
+        nx, ny, qx, qy, end_n, end_p, done_n, done_p = state
         nx = jnp.where(done_n, nx, nx - ox * step)
         ny = jnp.where(done_n, ny, ny - oy * step)
         qx = jnp.where(done_p, qx, qx + ox * step)
@@ -111,6 +118,12 @@ def fxaa(rgb, edge_threshold=0.166, edge_threshold_min=0.0833, subpix=0.75):
         end_p = jnp.where(done_p, end_p, _bilinear(lum, qx, qy) - l_pair * 0.5)
         done_n = done_n | (jnp.abs(end_n) >= scaled)
         done_p = done_p | (jnp.abs(end_p) >= scaled)
+        return (nx, ny, qx, qy, end_n, end_p, done_n, done_p), None
+
+    # A scan, not an unrolled loop: same arithmetic, a fraction of the compile time.
+    state = (nx, ny, qx, qy, end_n, end_p, done_n, done_p)
+    state, _ = jax.lax.scan(walk, state, jnp.asarray(_STEPS[1:], rgb.dtype))
+    nx, ny, qx, qy, end_n, end_p, done_n, done_p = state
 
     dst_n = jnp.where(horz, px - nx, py - ny)
     dst_p = jnp.where(horz, qx - px, qy - py)

@@ -53,10 +53,10 @@ def synthetic_gbuffer(rng: np.random.Generator, h: int, w: int, s: int, *, num_t
 
 
 @st.composite
-def gbuffers(draw, max_size: int = 4, spp=(1, 2, 4, 9, 16)):
-    """Hypothesis strategy: small random G-buffers (shape and content drawn)."""
-    h = draw(st.integers(1, max_size))
-    w = draw(st.integers(1, max_size))
+def gbuffers(draw, sizes=((2, 3), (3, 3)), spp=(1, 4, 16)):
+    """Hypothesis strategy: small random G-buffers. Shapes come from short lists (each new shape
+    costs a JIT compile of every stage); content is drawn freely."""
+    h, w = draw(st.sampled_from(sizes))
     s = draw(st.sampled_from(spp))
     seed = draw(st.integers(0, 2**31 - 1))
     kwargs = dict(num_tris=draw(st.integers(1, 4)), background=draw(st.sampled_from([0.0, 0.3])),

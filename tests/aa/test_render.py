@@ -1,0 +1,107 @@
+"""render: adaptive == SSAA with zero thresholds, plane test, resolve invariants, JAX == reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import jaxrtg
+import reference.aa as ref
+from jaxrtg.aa import classify, light_grid, render, resolve, resolve_samples, schedule
+from jaxrtg.raster import gbuffer
+from tests.helpers import assert_close
+from tests.strategies.gbuffer import gbuffers
+
+ZERO = dict(depth_tol=0.0, normal_tol_deg=0.0, specular_tol=0.0, texture_tol=0.0, light_tol=0.0)
+
+
+@pytest.fixture(scope="module")
+def tiny(cornell, tiny_camera):
+    """(scene, camera, lights, 16-spp G-buffer, 1-spp G-buffer) of a 12x9 Cornell view, 4 lights."""
+    lights = light_grid(cornell, 4)
+    return (cornell, tiny_camera, lights, gbuffer(cornell, tiny_camera, spp=16),
+            gbuffer(cornell, tiny_camera, spp=1, pattern="grid"))
+
+
+def test_zero_thresholds_equal_ssaa_exactly(tiny):
+    scene, cam, lights, g16, _ = tiny
+    ssaa, s1 = render(scene, cam, lights, g=g16, method="ssaa")
+    adaptive, s2 = render(scene, cam, lights, g=g16, method="adaptive", **ZERO)
+    np.testing.assert_array_equal(adaptive, ssaa)
+    assert s2.shaded_samples == int((np.asarray(g16.tri_id) >= 0).sum())
+
+
+def test_plane_shades_one_sample_per_pixel(plane_scene):
+    img_ssaa, _ = render(plane_scene, spp=16, method="ssaa")
+    img, stats = render(plane_scene, spp=16, method="adaptive")
+    assert np.all(stats.shaded_per_pixel == 1)
+    assert stats.shaded_samples == 16 * 12
+    assert stats.cluster_histogram[1] == 16 * 12
+    assert_close(img, img_ssaa, atol=1e-6, rtol=1e-5, name="plane adaptive vs ssaa")
+
+
+@given(gbuffers(), st.floats(0.0, 10.0, width=32))
+def test_resolve_of_constant_colour_is_that_colour(g, value):
+    plan = classify(g, normal_tol_deg=20.0)
+    lst, _ = schedule(plan)
+    colors = np.full((lst.capacity, 3), value, np.float32)
+    # Background takes the same colour, so the whole image must be exactly that colour.
+    img = np.asarray(resolve(plan, lst, colors, np.full(3, value, np.float32)))
+    np.testing.assert_allclose(img, value, rtol=2e-7, atol=0)
+    samples = np.full(np.shape(g.tri_id) + (3,), value, np.float32)
+    img = np.asarray(resolve_samples(samples, np.asarray(g.tri_id), np.full(3, value, np.float32)))
+    np.testing.assert_allclose(img, value, rtol=2e-7, atol=0)
+
+
+@pytest.mark.parametrize("method", ["ssaa", "adaptive", "msaa", "single", "fxaa"])
+def test_matches_reference(tiny, method):
+    scene, cam, lights, g16, g1 = tiny
+    g = g1 if method in ("single", "fxaa") else g16
+    img, _ = render(scene, cam, lights, g=g, method=method)
+    expected = ref.render(scene, g, lights, eye=np.asarray(cam.eye), method=method)
+    assert_close(img, expected, atol=2e-6, rtol=1e-4, name=f"{method} vs reference")
+
+
+def test_ggx_matches_reference(tiny):
+    scene, cam, lights, g16, _ = tiny
+    img, _ = render(scene, cam, lights, g=g16, method="adaptive", model="ggx")
+    expected = ref.render(scene, g16, lights, eye=np.asarray(cam.eye), method="adaptive", model="ggx")
+    assert_close(img, expected, atol=2e-6, rtol=1e-4, name="ggx adaptive vs reference")
+
+
+def test_stats_are_consistent(tiny):
+    scene, cam, lights, g16, _ = tiny
+    img, stats = render(scene, cam, lights, g=g16, method="adaptive")
+    h, w = img.shape[:2]
+    assert stats.total_samples == h * w * 16
+    assert stats.shaded_samples == int(stats.shaded_per_pixel.sum())
+    assert stats.shaded_fraction == pytest.approx(stats.shaded_samples / stats.total_samples)
+    assert stats.cluster_histogram.sum() == h * w and len(stats.cluster_histogram) == 17
+    assert set(stats.timings) == {"classify", "schedule", "shade", "resolve"}
+    _, ss = render(scene, cam, lights, g=g16, method="ssaa")
+    assert ss.shaded_fraction == 1.0
+
+
+def test_render_overflow_non_strict_is_flagged(tiny):
+    scene, cam, lights, g16, _ = tiny
+    _, stats = render(scene, cam, lights, g=g16, method="adaptive", capacity=1, strict=False, **ZERO)
+    assert stats.overflow and stats.capacity == 12 * 9
+    _, stats = render(scene, cam, lights, g=g16, method="adaptive", capacity=1, **ZERO)
+    assert not stats.overflow and stats.compactions == 2
+    with pytest.raises(jaxrtg.CapacityError, match="shade list overflowed"):
+        render(scene, cam, lights, g=g16, method="adaptive", capacity=1, retry=False, **ZERO)
+
+
+def test_bad_input(plane_scene):
+    with pytest.raises(jaxrtg.InputError, match="perfect square"):
+        render(plane_scene, spp=8, pattern="rotated")
+    with pytest.raises(jaxrtg.InputError, match="unknown method 'taa'"):
+        render(plane_scene, method="taa")
+    with pytest.raises(jaxrtg.InputError, match="unknown shading model 'lambert'"):
+        render(plane_scene, model="lambert")
+    with pytest.raises(jaxrtg.InputError, match=r"unknown thresholds \['depth'\]"):
+        render(plane_scene, depth=0.1)
+    with pytest.raises(jaxrtg.InputError, match="has no camera"):
+        render(plane_scene.replace(camera=None))
