@@ -11,3 +11,4 @@ from tests.strategies.mesh import (  # noqa: E402,F401  (mesh strategies)
     open_meshes,
     quad_meshes,
 )
+from tests.strategies.gbuffer import SyntheticGBuffer, gbuffers, synthetic_gbuffer  # noqa: E402,F401  (G-buffers)
