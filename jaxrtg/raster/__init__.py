@@ -14,7 +14,7 @@ Conventions are in docs/raster.md.
 from jaxrtg.raster.scene_gbuffer import SceneGBuffer, gbuffer
 from jaxrtg.raster.attributes import attribute_derivatives, interpolate
 from jaxrtg.raster.patterns import MAX_SPP, PATTERNS, sample_offsets
-from jaxrtg.raster.plan import BUCKETS, TILE, RasterPlan, pad_mesh, plan_raster
+from jaxrtg.raster.plan import RasterPlan, pad_mesh, plan_raster
 from jaxrtg.raster.kernel import GBuffer, rasterize, rasterize_planned
 from jaxrtg.raster.splat import splat_points
 
@@ -33,6 +33,4 @@ __all__ = [
     "rasterize_planned",
     "RasterPlan",
     "pad_mesh",
-    "BUCKETS",
-    "TILE",
 ]

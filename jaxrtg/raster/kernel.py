@@ -2,13 +2,15 @@
 
 Pipeline (one jitted function per :class:`~jaxrtg.raster.plan.RasterPlan`):
 
-1. setup + classify every triangle (:func:`~jaxrtg.raster.plan.classify`);
-2. per bucket, compact its triangles to a fixed capacity and test every sample of a
-   kx x ky pixel block per triangle; triangles larger than every bucket are split into
-   (triangle, 32 x 32 screen tile) pairs, compacted the same way;
-3. pass 1: scatter-min of fragment depth into a (H*W*S,) z-buffer;
-4. pass 2: among fragments whose depth equals the z-buffer, scatter-min of the triangle id
-   (smallest id wins exact depth ties: deterministic, no 64-bit keys);
+1. setup every triangle: homogeneous edge functions, clipped pixel box
+   (:func:`~jaxrtg.raster.plan.classify`);
+2. an exclusive prefix sum of the box areas gives each triangle a contiguous range of
+   (triangle, pixel) pair slots; a scatter-max + cumulative max turns that into the owner
+   triangle of every slot (no search);
+3. pass 1, chunk by chunk: test the S samples of each pair (edge functions, top-left rule,
+   near/far) and scatter-min the fragment depth into a (H*W*S,) z-buffer;
+4. pass 2, same chunks recomputed: among fragments whose depth equals the z-buffer,
+   scatter-min the triangle id (smallest id wins exact ties: deterministic, no 64-bit keys);
 5. barycentrics of the winning triangle, recomputed per sample.
 """
 
@@ -22,8 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import CapacityError
-from jaxrtg.raster.plan import BUCKETS, TILE, RasterPlan, classify, compute_dtype, pad_mesh, plan_raster
 from jaxrtg.raster.patterns import sample_offsets
+from jaxrtg.raster.plan import RasterPlan, classify, compute_dtype, pad_mesh, plan_raster
 from jaxrtg.raster.setup import top_left
 
 _NO_TRI = np.iinfo(np.int32).max
@@ -55,95 +57,67 @@ class GBuffer:
         return int(self.tri_id.shape[-1])
 
 
-def _fragments(plan: RasterPlan, kx: int, ky: int, cls, tri, bx, by, valid, camera, offsets):
-    """Fragments of blocks of kx x ky pixels with origins (bx, by), clipped to each triangle's box.
+def _pair_slots(plan: RasterPlan, cls):
+    """Owner triangle and first slot of every (triangle, pixel) pair slot; overflow flag."""
+    area = cls["area"]
+    ends = jnp.cumsum(area)
+    starts = ends - area
+    total = ends[-1]
+    owner = jnp.zeros((plan.pairs,), jnp.int32).at[jnp.where(area > 0, starts, plan.pairs)].max(
+        jnp.arange(area.shape[0], dtype=jnp.int32), mode="drop")
+    owner = jax.lax.cummax(owner)  # slot j belongs to the last triangle starting at or before j
+    return owner, starts, total, total > plan.pairs
 
-    Returns flat (sample index or N for none, depth, triangle id) of C * kx * ky * S fragments.
-    """
-    w, s = plan.width, plan.spp
-    n = plan.width * plan.height * s
+
+def _chunk_fragments(plan: RasterPlan, cls, owner, starts, total, chunk, camera, offsets):
+    """Fragments of chunk ``chunk``: flat (sample index or N for none, depth, triangle id)."""
+    w, s, n = plan.width, plan.spp, plan.width * plan.height * plan.spp
     dtype = cls["coef"].dtype
-    ox, oy = offsets[:, 0], offsets[:, 1]
-    gx = np.tile(np.arange(kx, dtype=np.int32), ky)
-    gy = np.repeat(np.arange(ky, dtype=np.int32), kx)
-    x = bx[:, None] + gx  # (C, kx*ky)
-    y = by[:, None] + gy
-    take = lambda a: jnp.take(a, tri, axis=0, mode="clip")  # noqa: E731
-    inb = (valid[:, None] & (x >= take(cls["x0"])[:, None]) & (x <= take(cls["x1"])[:, None])
-           & (y >= take(cls["y0"])[:, None]) & (y <= take(cls["y1"])[:, None]))
-    px = x.astype(dtype)[..., None] + ox  # (C, P, S)
-    py = y.astype(dtype)[..., None] + oy
-    coef = take(cls["coef"])  # (C, 3, 3)
+    j = chunk * plan.chunk + jnp.arange(plan.chunk, dtype=jnp.int32)
+    tri = jax.lax.dynamic_slice(owner, (chunk * plan.chunk,), (plan.chunk,))
+    g = lambda k: cls[k][tri]  # noqa: E731
+    local = j - starts[tri]
+    x0, y0 = g("x0"), g("y0")
+    bw = g("x1") - x0 + 1
+    x = x0 + local % bw
+    y = y0 + local // bw
+    px = x.astype(dtype)[:, None] + offsets[:, 0]  # (C, S)
+    py = y.astype(dtype)[:, None] + offsets[:, 1]
+    coef = g("coef")  # (C, 3, 3)
     tl = top_left(coef)  # (C, 3)
-    inside = inb[..., None]
-    total = jnp.zeros_like(px)
+    inside = (j < total)[:, None]
+    e_sum = jnp.zeros_like(px)
     for i in range(3):
-        a, b, c = (coef[:, i, k][:, None, None] for k in range(3))
-        e = a * px + b * py + c
-        inside = inside & ((e > 0) | ((e == 0) & tl[:, i][:, None, None]))
-        total = total + e
-    depth = take(cls["absdet"])[:, None, None] / total
-    near, far = camera.near.astype(dtype), camera.far.astype(dtype)
-    inside = inside & (depth >= near) & (depth <= far)
-    pix = (y * w + x)[..., None] * s + jnp.arange(s, dtype=jnp.int32)
-    idx = jnp.where(inside, pix, n)
-    tri_b = jnp.broadcast_to(tri[:, None, None], idx.shape)
-    return idx.reshape(-1), depth.reshape(-1), tri_b.reshape(-1)
+        e = coef[:, i, 0:1] * px + coef[:, i, 1:2] * py + coef[:, i, 2:3]
+        inside = inside & ((e > 0) | ((e == 0) & tl[:, i : i + 1]))
+        e_sum = e_sum + e
+    depth = g("absdet")[:, None] / e_sum
+    inside = inside & (depth >= camera.near.astype(dtype)) & (depth <= camera.far.astype(dtype))
+    idx = jnp.where(inside, (y * w + x)[:, None] * s + jnp.arange(s, dtype=jnp.int32), n)
+    return idx.reshape(-1), depth.reshape(-1), jnp.broadcast_to(tri[:, None], idx.shape).reshape(-1)
 
 
-def _compact(mask, capacity: int, fill: int):
-    """Indices of the True entries, padded with ``fill`` to ``capacity``; plus their count."""
-    (idx,) = jnp.nonzero(mask, size=capacity, fill_value=fill)
-    return idx.astype(jnp.int32), jnp.sum(mask)
-
-
-def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets):
+def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces):
     """Rasterize for one camera. Returns (GBuffer, overflow bool)."""
-    nf = plan.num_faces
     n = plan.width * plan.height * plan.spp
-    cls = classify(vertices, faces, camera, plan.cull_backfaces)
+    cls = classify(vertices, faces, camera, cull_backfaces)
     dtype = cls["coef"].dtype
     offsets = jnp.asarray(offsets, dtype)
-    frags = []
-    overflow = jnp.zeros((), bool)
-    for b, (kx, ky) in enumerate(BUCKETS):
-        cap = plan.capacities[b]
-        if cap == 0:
-            overflow = overflow | jnp.any(cls["bucket"] == b)
-            continue
-        tri, count = _compact(cls["bucket"] == b, cap, nf)
-        overflow = overflow | (count > cap)
-        valid = tri < nf
-        bx, by = jnp.take(cls["x0"], tri, mode="clip"), jnp.take(cls["y0"], tri, mode="clip")
-        frags.append(_fragments(plan, kx, ky, cls, tri, bx, by, valid, camera, offsets))
-    large = cls["bucket"] == len(BUCKETS)
-    if plan.tile_triangles == 0 or plan.tile_pairs == 0:
-        overflow = overflow | jnp.any(large)
-    else:
-        lt, count = _compact(large, plan.tile_triangles, nf)
-        overflow = overflow | (count > plan.tile_triangles)
-        g = lambda k: jnp.take(cls[k], lt, mode="clip")  # noqa: E731
-        ntiles = jnp.where(lt < nf, g("ntiles"), 0)
-        ends = jnp.cumsum(ntiles)
-        total = ends[-1]
-        overflow = overflow | (total > plan.tile_pairs)
-        j = jnp.arange(plan.tile_pairs, dtype=jnp.int32)
-        owner = jnp.minimum(jnp.searchsorted(ends, j, side="right"), plan.tile_triangles - 1)
-        local = j - (ends - ntiles)[owner]
-        tx0, ty0 = g("x0")[owner] // TILE, g("y0")[owner] // TILE
-        ntx = g("x1")[owner] // TILE - tx0 + 1
-        bx = (tx0 + local % ntx) * TILE
-        by = (ty0 + local // ntx) * TILE
-        tri = lt[owner]
-        valid = (j < total) & (tri < nf)
-        frags.append(_fragments(plan, TILE, TILE, cls, tri, bx, by, valid, camera, offsets))
-    zbuf = jnp.full((n,), jnp.inf, dtype)
-    for idx, depth, _ in frags:
-        zbuf = zbuf.at[idx].min(depth, mode="drop")
-    ibuf = jnp.full((n,), _NO_TRI, jnp.int32)
-    for idx, depth, tri in frags:
+    owner, starts, total, overflow = _pair_slots(plan, cls)
+    frags = functools.partial(_chunk_fragments, plan, cls, owner, starts, total, camera=camera, offsets=offsets)
+    chunks = plan.pairs // plan.chunk
+
+    def depth_pass(c, zbuf):
+        idx, depth, _ = frags(c)
+        return zbuf.at[idx].min(depth, mode="drop")
+
+    def id_pass(c, ibuf):
+        idx, depth, tri = frags(c)
         win = zbuf.at[idx].get(mode="fill", fill_value=-jnp.inf) == depth
-        ibuf = ibuf.at[jnp.where(win, idx, n)].min(tri, mode="drop")
+        return ibuf.at[jnp.where(win, idx, n)].min(tri, mode="drop")
+
+    zbuf = jax.lax.fori_loop(0, chunks, depth_pass, jnp.full((n,), jnp.inf, dtype))
+    ibuf = jax.lax.fori_loop(0, chunks, id_pass, jnp.full((n,), _NO_TRI, jnp.int32))
     tri_id = jnp.where(ibuf == _NO_TRI, -1, ibuf).reshape(plan.height, plan.width, plan.spp)
     bary = barycentrics(cls["coef"], tri_id, offsets)
     depth = zbuf.reshape(plan.height, plan.width, plan.spp)
@@ -175,28 +149,29 @@ def barycentrics(coef, tri_id, offsets):
 
 
 @functools.partial(jax.jit, static_argnames=("plan", "batched"))
-def _raster_jit(plan: RasterPlan, vertices, faces, camera, offsets, batched: bool):
-    fn = functools.partial(_raster_one, plan, vertices, faces, offsets=offsets)
+def _raster_jit(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces, batched: bool):
+    fn = functools.partial(_raster_one, plan, vertices, faces, offsets=offsets, cull_backfaces=cull_backfaces)
     if batched:
         g, overflow = jax.vmap(fn)(camera)
         return dataclasses.replace(g, sample_offsets=g.sample_offsets[0]), jnp.any(overflow)
     return fn(camera)
 
 
-def rasterize_planned(plan: RasterPlan, vertices, faces, camera, offsets):
+def rasterize_planned(plan: RasterPlan, vertices, faces, camera, offsets, *, cull_backfaces=False):
     """Traceable rasterization with fixed shapes from ``plan``; returns (GBuffer, overflow).
 
     ``offsets`` is the (plan.spp, 2) sample pattern (:func:`~jaxrtg.raster.sample_offsets`).
     ``vertices`` (plan.num_vertices, 3) and ``faces`` (plan.num_faces, 3) must already be padded
-    (:func:`~jaxrtg.raster.plan.pad_mesh`); triangles that do not fit the plan's capacities are
-    dropped and ``overflow`` is True: grow the plan (``plan.grown()``) and call again. Works
-    inside ``jax.jit`` and ``jax.vmap`` (over cameras or vertices).
+    (:func:`~jaxrtg.raster.plan.pad_mesh`); when the triangles need more (triangle, pixel)
+    pairs than ``plan.pairs``, the excess is not drawn and ``overflow`` is True: grow the plan
+    (``plan.grown()``) and call again. Works inside ``jax.jit`` and ``jax.vmap`` (over cameras
+    or vertices). ``cull_backfaces`` may be a traced bool.
     """
-    return _raster_one(plan, vertices, faces, camera, offsets)
+    return _raster_one(plan, vertices, faces, camera, offsets, cull_backfaces)
 
 
 def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
-              cull_backfaces: bool = False, min_capacity: int = 0) -> GBuffer:
+              cull_backfaces: bool = False, min_capacity: int = 0, min_faces: int = 64) -> GBuffer:
     """Rasterize triangles into per-sample ids, depths and barycentrics.
 
     Args:
@@ -208,8 +183,9 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
         spp: samples per pixel (a perfect square for ``"grid"`` and ``"rotated"``).
         pattern: ``"grid"``, ``"rotated"`` or ``"halton"`` (see :mod:`jaxrtg.raster.patterns`).
         cull_backfaces: ignore triangles that are clockwise on screen.
-        min_capacity: lower bound for every bucket capacity (see
-            :func:`~jaxrtg.raster.plan_raster`): lets many small inputs share one compile.
+        min_capacity, min_faces: lower bounds for the pair-list capacity and for the padded
+            mesh size (see :func:`~jaxrtg.raster.plan_raster`): many small inputs then share
+            one compiled kernel.
 
     Returns:
         :class:`GBuffer`. A sample is covered when it lies strictly inside a triangle or on an
@@ -229,7 +205,7 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
         ((24, 32, 4), 0)
     """
     plan = plan_raster(vertices, faces, camera, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces,
-                       min_capacity=min_capacity)
+                       min_capacity=min_capacity, min_faces=min_faces)
     v = np.asarray(vertices)
     vp, fp = pad_mesh(v, np.asarray(faces, np.int32), plan.num_vertices, plan.num_faces)
     dtype = compute_dtype(v)
@@ -237,8 +213,9 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
     vj, fj = jnp.asarray(vp, dtype), jnp.asarray(fp)
     offsets = jnp.asarray(sample_offsets(plan.spp, pattern), dtype)
     for _ in range(4):
-        g, overflow = _raster_jit(plan, vj, fj, camera, offsets, batched=batched)
+        g, overflow = _raster_jit(plan, vj, fj, camera, offsets, jnp.asarray(bool(cull_backfaces)),
+                                  batched=batched)
         if not bool(overflow):
             return g
-        plan = plan.grown()  # only reachable if classification differs between calls
-    raise CapacityError(f"rasterizer buckets overflowed after 4 retries (plan {plan})")
+        plan = plan.grown()  # only reachable if the plan's count differs from the kernel's
+    raise CapacityError(f"rasterizer pair list overflowed after 4 retries (plan {plan})")

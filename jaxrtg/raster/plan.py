@@ -1,10 +1,12 @@
-"""Host side of the rasterizer: input validation and the static plan (bucket capacities).
+"""Host side of the rasterizer: input validation and the static plan (fragment capacity).
 
-Triangles are binned by the size of their clipped, screen-clamped pixel bounding box: a triangle
-whose box fits in K x K pixels goes to bucket K (one K x K block of fragments per triangle);
-larger triangles are cut into (triangle, 32 x 32 screen tile) pairs. Bucket populations depend on
-the camera, so :func:`plan_raster` counts them with the same jitted classifier the kernel uses
-and rounds each count up to a small set of sizes (so that similar inputs share one compile).
+The kernel enumerates exactly the (triangle, pixel) pairs inside each triangle's clipped,
+screen-clamped pixel bounding box: an exclusive prefix sum of the box areas gives every
+triangle a contiguous range of pair slots, so a triangle costs its box area, large ones never
+a fixed worst-case budget, and all triangles share one code path (one compile). Pairs are
+processed in fixed-size chunks to bound memory. How many pairs there are depends on the camera,
+so :func:`plan_raster` counts them with the same jitted classifier the kernel uses and rounds
+the count up to a small set of sizes, so that similar inputs share one compiled kernel.
 """
 
 from __future__ import annotations
@@ -21,12 +23,10 @@ from jaxrtg.raster.patterns import check_pattern
 from jaxrtg.raster.setup import clipped_bbox, triangle_setup
 from jaxrtg.scene.camera import Camera
 
-#: Bucket block sizes (kx, ky) in pixels, by increasing area: a triangle whose box fits in
-#: kx x ky pixels is drawn as one such block. Rectangular buckets keep thin triangles cheap.
-BUCKETS = ((1, 1), (2, 2), (4, 2), (2, 4), (4, 4), (8, 4), (4, 8), (8, 8), (16, 8), (8, 16),
-           (16, 16), (32, 32))
-#: Screen tile size for triangles larger than the largest bucket.
-TILE = 32
+#: (triangle, pixel) pairs tested per chunk of the kernel (times spp samples each).
+CHUNK = 1 << 15
+#: Most pairs one call may enumerate (int32 prefix sums).
+MAX_PAIRS = 2**31 - 2 * CHUNK
 
 
 def round_capacity(n: int, minimum: int = 16) -> int:
@@ -52,10 +52,10 @@ class RasterPlan:
             argument of the kernel, so that every pattern shares one compile).
         num_faces: padded face count the kernel is compiled for (>= the real count).
         num_vertices: padded vertex count.
-        capacities: per bucket of :data:`BUCKETS`, how many triangles it holds.
-        tile_triangles: capacity for triangles larger than every bucket.
-        tile_pairs: capacity for (large triangle, screen tile) pairs.
-        cull_backfaces: drop triangles that are clockwise on screen.
+        pairs: capacity of the (triangle, pixel) pair list; a multiple of ``chunk``.
+        chunk: pairs per chunk (the kernel loops over ``pairs // chunk`` chunks).
+
+    Back-face culling is an argument of the kernel, not part of the plan (no recompile).
     """
 
     width: int
@@ -63,65 +63,53 @@ class RasterPlan:
     spp: int
     num_faces: int
     num_vertices: int
-    capacities: tuple
-    tile_triangles: int
-    tile_pairs: int
-    cull_backfaces: bool = False
+    pairs: int
+    chunk: int
 
     def fragment_budget(self) -> int:
-        """Fragments (sample tests) the kernel evaluates per camera."""
-        blocks = sum(c * kx * ky for c, (kx, ky) in zip(self.capacities, BUCKETS))
-        return (blocks + self.tile_pairs * TILE * TILE) * self.spp
+        """Sample tests the kernel evaluates per camera."""
+        return self.pairs * self.spp
 
     def grown(self) -> "RasterPlan":
-        """The same plan with every non-zero capacity doubled (retry after an overflow)."""
-        return dataclasses.replace(
-            self, capacities=tuple(2 * c for c in self.capacities),
-            tile_triangles=2 * self.tile_triangles, tile_pairs=2 * self.tile_pairs)
+        """The same plan with twice the pair capacity (retry after an overflow)."""
+        return dataclasses.replace(self, **_pair_capacity(2 * self.pairs))
+
+
+def _pair_capacity(pairs: int) -> dict:
+    cap = round_capacity(max(int(pairs), 1))
+    if cap <= CHUNK:
+        return dict(pairs=cap, chunk=cap)
+    return dict(pairs=-(-cap // CHUNK) * CHUNK, chunk=CHUNK)
 
 
 def compute_dtype(vertices) -> jnp.dtype:
     """float64 when x64 is enabled and the vertices are float64, else float32."""
-    if jax.config.jax_enable_x64 and np.asarray(vertices).dtype == np.float64:
+    # canonicalize_dtype follows the jax.enable_x64 context manager too (the config flag does not).
+    x64 = jax.dtypes.canonicalize_dtype(np.float64) == np.float64
+    if x64 and np.asarray(vertices).dtype == np.float64:
         return jnp.float64
     return jnp.float32
 
 
-def classify(vertices, faces, camera, cull_backfaces: bool):
-    """Per-triangle setup and bucket index (traceable; the kernel and the plan share it).
+def classify(vertices, faces, camera, cull_backfaces):
+    """Per-triangle setup and pixel box (traceable; the kernel and the plan share it).
 
     Returns:
-        dict with coef (F,3,3), absdet (F,), x0, x1, y0, y1 (F,) int32, bucket (F,) int32
-        (-1 culled, ``len(BUCKETS)`` for tiled), ntiles (F,) int32.
+        dict with coef (F,3,3), absdet (F,), x0, x1, y0, y1 (F,) int32 inclusive pixel box,
+        area (F,) int32 box area in pixels (0 for culled triangles).
     """
     view = camera.to_view(vertices)
     coef, absdet, front, tri = triangle_setup(view, faces, camera)
     x0, x1, y0, y1, visible = clipped_bbox(tri, camera)
-    valid = visible & (absdet > 0)
-    if cull_backfaces:
-        valid = valid & front
-    w, h = x1 - x0 + 1, y1 - y0 + 1
-    bucket = jnp.full(w.shape, len(BUCKETS), jnp.int32)
-    for b in reversed(range(len(BUCKETS))):  # first (smallest) fitting bucket wins
-        kx, ky = BUCKETS[b]
-        bucket = jnp.where((w <= kx) & (h <= ky), b, bucket)
-    bucket = jnp.where(valid, bucket, -1)
-    ntiles = (x1 // TILE - x0 // TILE + 1) * (y1 // TILE - y0 // TILE + 1)
-    ntiles = jnp.where(bucket == len(BUCKETS), ntiles, 0)
-    return dict(coef=coef, absdet=absdet, x0=x0, x1=x1, y0=y0, y1=y1, bucket=bucket, ntiles=ntiles)
+    valid = visible & (absdet > 0) & (front | ~jnp.asarray(cull_backfaces, bool))
+    area = jnp.where(valid, (x1 - x0 + 1) * (y1 - y0 + 1), 0)
+    return dict(coef=coef, absdet=absdet, x0=x0, x1=x1, y0=y0, y1=y1, area=area)
 
 
-@functools.partial(jax.jit, static_argnames=("cull_backfaces", "batched"))
-def _bucket_counts(vertices, faces, camera, cull_backfaces: bool, batched: bool):
-    def one(cam):
-        c = classify(vertices, faces, cam, cull_backfaces)
-        counts = jnp.stack([jnp.sum(c["bucket"] == b) for b in range(len(BUCKETS) + 1)])
-        return counts.astype(jnp.int32), jnp.sum(c["ntiles"])
-
-    if batched:
-        counts, pairs = jax.vmap(one)(camera)
-        return counts.max(axis=0), pairs.max()
-    return one(camera)
+@functools.partial(jax.jit, static_argnames=("batched",))
+def _box_areas(vertices, faces, camera, cull_backfaces, batched: bool):
+    one = lambda cam: classify(vertices, faces, cam, cull_backfaces)["area"]  # noqa: E731
+    return jax.vmap(one)(camera) if batched else one(camera)
 
 
 def check_inputs(vertices, faces, camera, spp, pattern, cull_backfaces):
@@ -167,12 +155,12 @@ def pad_mesh(vertices: np.ndarray, faces: np.ndarray, num_vertices: int, num_fac
 
 def plan_raster(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
                 cull_backfaces: bool = False, min_capacity: int = 0, min_faces: int = 64) -> RasterPlan:
-    """Validate the input and size the kernel's buckets for it (host; one small jitted pass).
+    """Validate the input and size the kernel's pair list for it (host; one small jitted pass).
 
     ``camera`` may be stacked (:func:`jaxrtg.scene.stack_cameras`): capacities are then the
-    maximum over the cameras. ``min_capacity`` gives every bucket (and the tile-pair list) at
-    least that capacity and ``min_faces`` pads the mesh to at least that many faces and
-    vertices: many small inputs then share one compiled kernel (used by the tests).
+    maximum over the cameras. ``min_capacity`` gives the pair list at least that capacity and
+    ``min_faces`` pads the mesh to at least that many faces and vertices: many small inputs
+    then share one compiled kernel (used by the tests).
 
     Example:
         >>> import numpy as np
@@ -183,16 +171,18 @@ def plan_raster(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
         (4, 32)
     """
     v, f, spp, batched = check_inputs(vertices, faces, camera, spp, pattern, cull_backfaces)
+    for name, value in (("min_capacity", min_capacity), ("min_faces", min_faces)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise InputError(f"{name} must be a non-negative int, got {value!r}")
     nf = round_capacity(max(len(f), min_faces), 64)
     nv = round_capacity(max(len(v), min_faces), 64)
     vp, fp = pad_mesh(v, f, nv, nf)
     dtype = compute_dtype(v)
-    counts, pairs = _bucket_counts(jnp.asarray(vp, dtype), jnp.asarray(fp), camera,
-                                   cull_backfaces=bool(cull_backfaces), batched=batched)
-    counts = np.maximum(np.asarray(counts), int(min_capacity))
-    return RasterPlan(
-        width=int(camera.width), height=int(camera.height), spp=spp,
-        num_faces=nf, num_vertices=nv,
-        capacities=tuple(round_capacity(c) for c in counts[:-1]),
-        tile_triangles=round_capacity(counts[-1]), tile_pairs=round_capacity(max(int(pairs), int(min_capacity))),
-        cull_backfaces=bool(cull_backfaces))
+    areas = np.asarray(_box_areas(jnp.asarray(vp, dtype), jnp.asarray(fp), camera,
+                                  cull_backfaces=bool(cull_backfaces), batched=batched), np.int64)
+    pairs = int(areas.sum(axis=-1).max()) if areas.size else 0
+    if pairs > MAX_PAIRS:
+        raise InputError(f"{pairs} (triangle, pixel) pairs exceed the kernel's int32 limit {MAX_PAIRS}; "
+                         "split the mesh or lower the resolution")
+    return RasterPlan(width=int(camera.width), height=int(camera.height), spp=spp, num_faces=nf,
+                      num_vertices=nv, **_pair_capacity(max(pairs, int(min_capacity))))

@@ -36,14 +36,14 @@ def view_constants(camera, dtype):
 
 
 def _canonical_cross(p, q):
-    """p x q computed from the lexicographically smaller endpoint first (exactly antisymmetric)."""
-    px, py, pz = p[..., 0], p[..., 1], p[..., 2]
-    qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
+    """p x q for (..., 3)-component tuples, computed from the lexicographically smaller
+    endpoint first and negated when swapped, so that q x p is bit-exactly its negation."""
+    (px, py, pz), (qx, qy, qz) = p, q
     swap = (qx < px) | ((qx == px) & ((qy < py) | ((qy == py) & (qz < pz))))
-    lo = jnp.where(swap[..., None], q, p)
-    hi = jnp.where(swap[..., None], p, q)
-    n = jnp.cross(lo, hi)
-    return jnp.where(swap[..., None], -n, n)
+    lx, ly, lz = (jnp.where(swap, b, a) for a, b in ((px, qx), (py, qy), (pz, qz)))
+    hx, hy, hz = (jnp.where(swap, a, b) for a, b in ((px, qx), (py, qy), (pz, qz)))
+    sign = jnp.where(swap, -1.0, 1.0).astype(px.dtype)
+    return sign * (ly * hz - lz * hy), sign * (lz * hx - lx * hz), sign * (lx * hy - ly * hx)
 
 
 def degenerate_tolerance(dtype) -> float:
@@ -68,23 +68,27 @@ def triangle_setup(view_vertices, faces, camera):
     """
     dtype = view_vertices.dtype
     tri = view_vertices[faces]  # (F, 3, 3)
-    v0, v1, v2 = tri[:, 0], tri[:, 1], tri[:, 2]
-    n = jnp.stack([_canonical_cross(v1, v2), _canonical_cross(v2, v0), _canonical_cross(v0, v1)], axis=1)
+    # Components as (F, 3) arrays over the corners; rolling the corner axis gives the edges:
+    # edge i runs from corner i+1 to corner i+2, opposite corner i.
+    x, y, z = tri[..., 0], tri[..., 1], tri[..., 2]
+    r1 = lambda a: jnp.roll(a, -1, axis=1)  # noqa: E731
+    r2 = lambda a: jnp.roll(a, -2, axis=1)  # noqa: E731
+    nx, ny, nz = _canonical_cross((r1(x), r1(y), r1(z)), (r2(x), r2(y), r2(z)))  # (F, 3) each
     # det(v0, v1, v2) = v0 . ((v1 - v0) x (v2 - v0)): exactly 0 for repeated vertices even when
     # the compiler fuses multiply-adds (v x v need not round to 0 then).
-    area = jnp.cross(v1 - v0, v2 - v0)
-    det = jnp.sum(v0 * area, axis=-1)
+    ex, ey, ez = x - x[:, :1], y - y[:, :1], z - z[:, :1]  # corner - v0; column 0 is zero
+    ax_ = ey[:, 1] * ez[:, 2] - ez[:, 1] * ey[:, 2]
+    ay_ = ez[:, 1] * ex[:, 2] - ex[:, 1] * ez[:, 2]
+    az_ = ex[:, 1] * ey[:, 2] - ey[:, 1] * ex[:, 2]
+    det = x[:, 0] * ax_ + y[:, 0] * ay_ + z[:, 0] * az_
     # Degenerate (zero-area) and edge-on triangles (plane through the eye) cover nothing.
-    scale = jnp.linalg.norm(area, axis=-1) * jnp.max(jnp.linalg.norm(tri, axis=-1), axis=-1)
+    scale = jnp.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_) * jnp.sqrt(jnp.max(x * x + y * y + z * z, axis=1))
     det = jnp.where(jnp.abs(det) > degenerate_tolerance(dtype) * scale, det, 0.0)
     # det > 0 <=> counter-clockwise on screen (view space is left-handed: x right, y up, z forward).
-    sign = jnp.sign(det).astype(dtype)
-    m = n * sign[:, None, None]
+    sign = jnp.sign(det).astype(dtype)[:, None]
+    mx, my, mz = nx * sign, ny * sign, nz * sign
     ax, ay, cx, cy = view_constants(camera, dtype)
-    a = m[..., 0] * ax
-    b = m[..., 1] * ay
-    c = m[..., 0] * cx + m[..., 1] * cy + m[..., 2]
-    coef = jnp.stack([a, b, c], axis=-1)
+    coef = jnp.stack([mx * ax, my * ay, mx * cx + my * cy + mz], axis=-1)
     return coef, jnp.abs(det), det > 0, tri
 
 
@@ -112,22 +116,20 @@ def clipped_bbox(tri, camera):
     dtype = tri.dtype
     near = camera.near.astype(dtype)
     far = camera.far.astype(dtype)
-    z = tri[..., 2]
-    ok_v = z >= near  # (F, 3)
-    a = tri
-    b = jnp.roll(tri, -1, axis=1)  # edges (0,1), (1,2), (2,0)
-    za, zb = a[..., 2], b[..., 2]
-    cross = (za - near) * (zb - near) < 0
-    t = jnp.where(cross, (near - za) / jnp.where(cross, zb - za, 1.0), 0.0)
-    hit = a + t[..., None] * (b - a)
-    hit = hit.at[..., 2].set(jnp.where(cross, near, hit[..., 2]))
-    pts = jnp.concatenate([tri, hit], axis=1)  # (F, 6, 3)
-    ok = jnp.concatenate([ok_v, cross], axis=1)
-    zs = jnp.where(ok, pts[..., 2], 1.0)
+    x, y, z = tri[..., 0], tri[..., 1], tri[..., 2]  # (F, 3) each
+    ok_v = z >= near
+    bx_, by_, bz_ = (jnp.roll(a, -1, axis=1) for a in (x, y, z))  # edges (0,1), (1,2), (2,0)
+    cross = (z - near) * (bz_ - near) < 0
+    t = jnp.where(cross, (near - z) / jnp.where(cross, bz_ - z, 1.0), 0.0)
+    hx, hy = x + t * (bx_ - x), y + t * (by_ - y)
+    ok = jnp.concatenate([ok_v, cross], axis=1)  # (F, 6): corners, then near-plane crossings
+    xs = jnp.concatenate([x, hx], axis=1)
+    ys = jnp.concatenate([y, hy], axis=1)
+    zs = jnp.where(ok, jnp.concatenate([z, jnp.broadcast_to(near, z.shape)], axis=1), 1.0)
     ax, ay, cx, cy = view_constants(camera, dtype)
     # Inverse of d(p): px = (x/z - cx) / ax, py = (y/z - cy) / ay.
-    px = (pts[..., 0] / zs - cx) / ax
-    py = (pts[..., 1] / zs - cy) / ay
+    px = (xs / zs - cx) / ax
+    py = (ys / zs - cy) / ay
     w, h = camera.width, camera.height
     big = jnp.asarray(jnp.inf, dtype)
     bx0 = jnp.min(jnp.where(ok, px, big), axis=1) - BBOX_EPS

@@ -1,0 +1,30 @@
+"""Shared set-up for the rasterizer tests: one image size and padded shapes, so that the jitted
+kernel compiles once per samples-per-pixel value and is reused by every test."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jaxrtg.scene import Camera
+
+W, H = 32, 24
+#: Every test pads to this many faces and gives every bucket this capacity: one compile per spp.
+PAD = dict(min_faces=256, min_capacity=256)
+
+
+def camera(eye, target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=60.0, *, near=1e-3, far=1e6, width=W, height=H):
+    return Camera.look_at(eye, target, up, fov, width, height, near=near, far=far)
+
+
+def visible_part(a, b, mask):
+    """Where ``mask``: a == b (ids)."""
+    return np.asarray(a)[mask], np.asarray(b)[mask]
+
+
+@pytest.fixture(scope="session")
+def torus_tri():
+    import jaxrtg
+
+    m = jaxrtg.mesh.torus(quads=False)
+    return np.asarray(m.vertices), np.asarray(m.faces)
