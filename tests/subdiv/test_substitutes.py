@@ -393,3 +393,53 @@ def test_bad_faces_and_vertices(irregular):
         substitute(bad, F, method="linear", level=1)
     with pytest.raises(InputError, match="non-manifold|manifold"):
         substitute(V[:5], np.array([[0, 1, 2], [0, 1, 3], [0, 1, 4]]), method="linear", level=1)
+
+
+@given(st.integers(0, 2**31 - 1), st.sampled_from(METHODS))
+@in_x64
+def test_similarity_invariance(seed, method):
+    """Every substitute commutes with rotations, uniform scalings and translations (the normals
+    rotate with the surface)."""
+    m = jaxrtg.mesh.irregular()
+    V, F = np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int32)
+    rng = np.random.default_rng(seed)
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    R = q * np.sign(np.diag(r))
+    if np.linalg.det(R) < 0:
+        R[:, 0] *= -1
+    s, t = float(rng.uniform(0.3, 3.0)), rng.normal(size=3)
+    a = substitute(jnp.asarray(V), F, method=method, level=1)
+    b = substitute(jnp.asarray(s * V @ R.T + t), F, method=method, level=1)
+    assert_close(b.positions, s * np.asarray(a.positions) @ R.T + t, atol=1e-9, name=f"{method} positions")
+    assert_close(b.normals, np.asarray(a.normals) @ R.T, atol=1e-9, name=f"{method} normals")
+
+
+def test_no_retrace_between_frames(irregular):
+    from jaxrtg.subdiv.substitutes import _jitted
+
+    V, F = irregular
+    plan = substitute_plan(F, method="pn", level=LEVEL)
+    substitute(np.float32(V), F, method="pn", level=LEVEL)
+    size = _jitted(plan)._cache_size()
+    for k in range(1, 4):
+        substitute(np.float32(V * (1 + 0.1 * k)), F, method="pn", level=LEVEL)
+    assert _jitted(plan)._cache_size() == size
+
+
+def test_gradient_matches_finite_differences(irregular):
+    """substitute is differentiable in the vertices: jax.grad of a loss vs central differences."""
+    V, F = irregular
+    with jax.enable_x64(True):
+        w = jnp.asarray(np.random.default_rng(3).normal(size=(bft_plan(F, level=1).num_vertices, 3)))
+
+        def loss(v, method):
+            out = substitute(v, F, method=method, level=1)
+            return jnp.sum(w * out.positions) + jnp.sum(w * out.normals)
+
+        for method in METHODS:
+            g = np.asarray(jax.grad(loss)(jnp.asarray(V), method))
+            for i, c in ((5, 0), (40, 2)):
+                e = np.zeros_like(V)
+                e[i, c] = 1e-6
+                fd = (loss(jnp.asarray(V + e), method) - loss(jnp.asarray(V - e), method)) / 2e-6
+                assert abs(g[i, c] - float(fd)) < 1e-5 * max(1.0, abs(float(fd))), (method, i, c, g[i, c], fd)
