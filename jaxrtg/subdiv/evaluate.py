@@ -100,7 +100,7 @@ def check_vertices(plan: Plan, vertices):
     if shape[-2] != plan.num_input_vertices:
         raise InputError(f"vertices has {shape[-2]} rows but the plan was built for "
                          f"{plan.num_input_vertices} input vertices")
-    dtype = np.dtype(getattr(vertices, "dtype", np.asarray(vertices).dtype))
+    dtype = np.dtype(vertices.dtype if hasattr(vertices, "dtype") else np.asarray(vertices).dtype)
     if dtype.kind != "f":
         raise InputError(f"vertices must be floating point, got dtype {dtype}")
     if not isinstance(vertices, jax.core.Tracer):

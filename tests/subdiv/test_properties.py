@@ -1,0 +1,113 @@
+"""Hypothesis properties of the plan and of evaluate on random meshes.
+
+Meshes come from ``tests.strategies`` (convex hulls, built-ins after random edge flips, and
+open meshes with faces removed). Jit-heavy properties draw few examples: each new face set is a
+new plan and a new compile.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import jaxrtg
+from tests.helpers import assert_close
+from tests.strategies import closed_triangle_meshes, open_meshes
+from tests.subdiv.util import diagonal, igl_matrix, match, mesh
+
+triangle_meshes = st.one_of(closed_triangle_meshes(), open_meshes().filter(lambda m: m.faces.shape[1] == 3))
+# x64 is a fixture that stays on for the whole test, which is what these tests want.
+X64 = [HealthCheck.function_scoped_fixture]
+options = st.fixed_dictionaries({"beta": st.sampled_from(["warren", "loop"]),
+                                 "boundary": st.sampled_from(["edge", "corner"]),
+                                 "limit": st.booleans()})
+
+
+@settings(max_examples=20)
+@given(m=triangle_meshes, level=st.integers(1, 3), opts=options)
+def test_partition_of_unity_of_every_table_row_and_stencil(m, level, opts):
+    p = jaxrtg.subdiv.plan(m.faces, level=level, **opts)
+    sums = np.add.reduceat(p.stencil.weights, p.stencil.offsets[:-1])
+    assert np.abs(sums - 1).max() < 1e-12
+    for t in p.tables:
+        assert np.abs(t.weights.sum(1) - 1).max() < 1e-12
+    for g in p.groups:
+        assert np.abs(g.weights.sum(1) - 1).max() < 1e-12
+    # Every output vertex is written exactly once.
+    counts = sum(len(g.rows) * len(g.patches) for g in p.groups)
+    assert counts == p.num_vertices == len(np.unique(p.faces))
+
+
+def _random_affine(seed):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(3, 3)) + 2 * np.eye(3)
+    return A, rng.normal(size=3)
+
+
+@settings(max_examples=5, suppress_health_check=X64)
+@given(m=triangle_meshes, level=st.integers(1, 2), seed=st.integers(0, 2**16))
+def test_affine_invariance(m, level, seed, x64):
+    A, t = _random_affine(seed)
+    p = jaxrtg.subdiv.plan(m.faces, level=level)
+    V = np.asarray(m.vertices)
+    a = np.asarray(jaxrtg.subdiv.evaluate(p, V @ A.T + t).positions)
+    b = np.asarray(jaxrtg.subdiv.evaluate(p, V).positions) @ A.T + t
+    assert_close(a, b, atol=1e-12 * diagonal(b), rtol=0, name="affine")
+
+
+@settings(max_examples=5, suppress_health_check=X64)
+@given(nx=st.integers(2, 5), ny=st.integers(2, 5), level=st.integers(1, 3), seed=st.integers(0, 2**16),
+       opts=options)
+def test_planar_mesh_stays_in_its_plane(nx, ny, level, seed, opts, x64):
+    rng = np.random.default_rng(seed)
+    g = jaxrtg.mesh.grid(nx, ny)
+    V = np.asarray(g.vertices, np.float64).copy()
+    V[:, :2] += rng.uniform(-0.2, 0.2, size=(len(V), 2)) / max(nx, ny)
+    V[:, 2] = 0
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    p = jaxrtg.subdiv.plan(g.faces, level=level, **opts)
+    out = jaxrtg.subdiv.evaluate(p, V @ Q.T + 1.5)
+    normal = Q[:, 2]
+    dist = (np.asarray(out.positions) - 1.5) @ normal
+    assert np.abs(dist).max() < 1e-12
+    # Shading normals of a plane are the plane's normal (up to the faces' orientation).
+    assert np.abs(np.abs(np.asarray(out.normals) @ normal) - 1).max() < 1e-9
+
+
+@settings(max_examples=2)
+@given(m=closed_triangle_meshes(), seed=st.integers(0, 2**16))
+def test_vmap_equals_loop_over_frames(m, seed):
+    rng = np.random.default_rng(seed)
+    V = np.asarray(m.vertices, np.float32)
+    frames = V[None] + rng.normal(scale=0.05, size=(3,) + V.shape).astype(np.float32)
+    p = jaxrtg.subdiv.plan(m.faces, level=2)
+    vm = jax.vmap(lambda v: jaxrtg.subdiv.evaluate(p, v))(jnp.asarray(frames))
+    batched = jaxrtg.subdiv.evaluate(p, frames)
+    for k in range(len(frames)):
+        one = jaxrtg.subdiv.evaluate(p, frames[k])
+        for a, b, name in ((vm, one, "vmap"), (batched, one, "batched")):
+            assert_close(a.positions[k], one.positions, atol=1e-5, rtol=1e-5, name=name)
+            assert_close(a.normals[k], one.normals, atol=1e-5, rtol=1e-5, name=name + " normals")
+
+
+@settings(max_examples=3, suppress_health_check=X64)
+@given(m=closed_triangle_meshes(), level=st.integers(1, 2), seed=st.integers(0, 2**16))
+def test_grad_equals_igl_matrix_transpose(m, level, seed, x64):
+    """d/dV sum(G * positions) = S^T G, S = libigl's loop_matrix composed L times (rows matched)."""
+    V = np.asarray(m.vertices, np.float64)
+    p = jaxrtg.subdiv.plan(m.faces, level=level)
+    S = igl_matrix(m.faces, len(V), level)
+    idx = match(np.asarray(jaxrtg.subdiv.evaluate(p, V).positions), S @ V, 1e-10 * diagonal(V))
+    G = np.random.default_rng(seed).normal(size=(p.num_vertices, 3))
+    grad = jax.grad(lambda v: jnp.sum(jaxrtg.subdiv.evaluate(p, v).positions * G))(jnp.asarray(V))
+    expected = S[idx].T @ G
+    assert_close(np.asarray(grad), expected, atol=1e-10, rtol=1e-10, name="grad")
+
+
+def test_grad_of_normals_is_finite(x64):
+    m = mesh("octahedron")
+    p = jaxrtg.subdiv.plan(m.faces, level=1)
+    g = jax.grad(lambda v: jnp.sum(jaxrtg.subdiv.evaluate(p, v).normals[:, 2]))(jnp.asarray(m.vertices))
+    assert np.all(np.isfinite(np.asarray(g))) and np.abs(np.asarray(g)).max() > 0
