@@ -40,6 +40,11 @@ from jaxrtg.errors import InputError
 MODELS = ("blinn_phong", "ggx")
 
 
+def _rank_as(x, other):
+    """x with leading unit axes up to other's rank (explicit, so rank-promotion checks pass)."""
+    return x.reshape((1,) * (other.ndim - x.ndim) + x.shape) if x.ndim < other.ndim else x
+
+
 def _unit(x):
     return x * jax.lax.rsqrt(jnp.maximum(jnp.sum(x * x, axis=-1, keepdims=True), jnp.finfo(x.dtype).tiny))
 
@@ -155,12 +160,14 @@ def shade(position, normal, eye, albedo, specular, shininess, lights, *, model: 
     albedo = jnp.asarray(albedo, dt)
     specular = jnp.asarray(specular, dt)
     shininess = jnp.asarray(shininess, dt)
-    v = _unit(jnp.asarray(eye, dt) - position)
+    eye = jnp.asarray(eye, dt)
+    v = _unit(_rank_as(eye, position) - _rank_as(position, eye))
     shape = jnp.broadcast_shapes(position.shape, n.shape, v.shape, albedo.shape, specular.shape,
                                  shininess.shape + (3,))
-    out = jnp.broadcast_to(jnp.asarray(ambient, dt) * albedo, shape)
+    ambient = jnp.asarray(ambient, dt)
+    out = jnp.broadcast_to(_rank_as(ambient, albedo) * _rank_as(albedo, ambient), shape)
     if emission is not None:
-        out = out + jnp.asarray(emission, dt)
+        out = out + _rank_as(jnp.asarray(emission, dt), out)
     if lights.positions.shape[0] == 0:
         return out
 
@@ -195,10 +202,11 @@ def _shade_chunk(model, blocks, p, n, v, albedo, specular, shininess):
 
     def step(acc, blk):
         lpos, lcol, ldir = blk  # (B, 3), (B, 3), (B,)
-        dx, dy, dz = lpos[:, 0] - px, lpos[:, 1] - py, lpos[:, 2] - pz
+        lpos, ldir = lpos[None], ldir[None]  # explicit (1, B) rows against (c, 1) columns
+        dx, dy, dz = lpos[..., 0] - px, lpos[..., 1] - py, lpos[..., 2] - pz
         inv = jax.lax.rsqrt(jnp.maximum(dx * dx + dy * dy + dz * dz, tiny))
         # Directional lights: lpos is the unit direction towards the light, no falloff.
-        lx, ly, lz = (jnp.where(ldir, lpos[:, i], d * inv) for i, d in enumerate((dx, dy, dz)))
+        lx, ly, lz = (jnp.where(ldir, lpos[..., i], d * inv) for i, d in enumerate((dx, dy, dz)))
         atten = jnp.where(ldir, 1.0, inv * inv)
         ndl = jnp.maximum(nx * lx + ny * ly + nz * lz, 0.0)
         e = ndl * atten  # irradiance per unit light colour

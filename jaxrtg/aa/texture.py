@@ -275,7 +275,7 @@ def _sample(mip, uv, duv_dx, duv_dy, mode, max_aniso, wrap):
     if mode == "bilinear":
         return _bilinear(mip, s, t, zero, wrap)
     # Texel-space pixel steps at level 0; t runs down, so dt = -dv.
-    scale = jnp.asarray([mip.widths[0], -mip.heights[0]], dt)
+    scale = jnp.asarray([mip.widths[0], -mip.heights[0]], dt).reshape((1,) * (len(shape) - 1) + (2,))
     # Clipped so that squaring an absurd footprint (horizon, degenerate uv) cannot overflow float32;
     # 1e8 texels is far beyond the coarsest level anyway.
     jx, jy = (jnp.clip(d * scale, -1e8, 1e8) for d in (duv_dx, duv_dy))

@@ -281,3 +281,16 @@ def test_shade_rejects_bad_input():
         shade(*a, LightArrays(np.zeros((2, 3)), np.zeros((3, 3)), np.zeros(2, bool)))
     with pytest.raises(InputError, match="do not broadcast"):
         shade(a[0], a[1], a[2], jnp.zeros((5, 3)), *a[4:], lights)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_strict_dtype_and_rank_promotion(box, model, strict_promotion):
+    """Documented shapes ((3,) eye and ambient, (N,) shininess) need no implicit rank promotion."""
+    _, table, mips = box
+    lights = pack_lights([PointLight([0.0, 0.0, 3.0]), DirectionalLight([0.0, 0.0, -1.0])])
+    up = jnp.tile(jnp.array([0.0, 0.0, 1.0]), (5, 1))
+    uv, d = jnp.full((5, 2), 0.3), jnp.full((5, 2), 0.01)
+    surf = material_lookup(table, jnp.arange(5, dtype=jnp.int32) - 1, uv, d, d, mips)
+    out = shade(jnp.zeros((5, 3)), up, jnp.array([0.0, 0.0, 5.0]), surf.albedo, surf.specular, surf.shininess,
+                lights, model=model, ambient=jnp.full((3,), 0.1), emission=surf.emission)
+    assert out.shape == (5, 3) and out.dtype == jnp.float32

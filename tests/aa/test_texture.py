@@ -465,3 +465,13 @@ def test_gradients_on_a_ramp(mode, x64):
         assert_close(g_uv, np.broadcast_to(expect, (6, 2)), atol=1e-7, rtol=0, name=f"d/duv channel {c}")
         assert_close(g_dx, np.zeros((6, 2)), atol=1e-6, rtol=0, name=f"d/dduv_dx channel {c}")
         assert_close(g_dy, np.zeros((6, 2)), atol=1e-6, rtol=0, name=f"d/dduv_dy channel {c}")
+
+
+@pytest.mark.parametrize("mode", ["nearest", "bilinear", "trilinear", "aniso"])
+def test_strict_dtype_and_rank_promotion(small, mode, strict_promotion):
+    _, mip = small
+    uv = jnp.full((5, 2), 0.3)
+    d = jnp.full((5, 2), 0.05)
+    assert sample(mip, uv, d, d * 0.3, mode=mode).shape == (5, 2)
+    c, s = represented_footprint(jnp.zeros((5, 4, 2)), jnp.ones((5, 4), bool), jnp.zeros(5, jnp.int32))
+    assert widen_footprint(uv, d, d, centroid=c, spread=s, sample_width=0.25)[0].shape == (5, 2)
