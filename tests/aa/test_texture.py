@@ -475,3 +475,21 @@ def test_strict_dtype_and_rank_promotion(small, mode, strict_promotion):
     assert sample(mip, uv, d, d * 0.3, mode=mode).shape == (5, 2)
     c, s = represented_footprint(jnp.zeros((5, 4, 2)), jnp.ones((5, 4), bool), jnp.zeros(5, jnp.int32))
     assert widen_footprint(uv, d, d, centroid=c, spread=s, sample_width=0.25)[0].shape == (5, 2)
+
+
+def test_new_texels_and_lookups_do_not_retrace():
+    """A MipMap's level layout is static, its texels are data: another texture of the same size
+    and new lookups reuse the compiled function."""
+    traces = []
+
+    @jax.jit
+    def f(mip, uv):
+        traces.append(1)
+        return sample(mip, uv, jnp.full_like(uv, 0.01), jnp.full_like(uv, 0.002), mode="aniso")
+
+    rng = np.random.default_rng(14)
+    for _ in range(3):
+        f(build_mipmap(rng.random((12, 20, 3), np.float32)), jnp.asarray(rng.random((8, 2)), jnp.float32))
+    assert len(traces) == 1
+    f(build_mipmap(rng.random((13, 20, 3), np.float32)), jnp.zeros((8, 2)))  # new layout: one more trace
+    assert len(traces) == 2
