@@ -409,6 +409,7 @@ def test_widened_lookup_approximates_supersampling(mips):
     widened = f(np.asarray(wuv), np.asarray(wdx), np.asarray(wdy))
     plain = f(rep_uv, dx / 4, dy / 4)
     e_w, e_p = rmse(widened, ssaa), rmse(plain, ssaa)
+    print(f"vs 16-sample average: widened RMSE {e_w:.4f}, un-widened {e_p:.4f}")  # for docs (-s)
     assert e_w < 0.5 * e_p, f"widened RMSE {e_w:.4f} vs un-widened {e_p:.4f}"
     assert e_w < 0.05
 
