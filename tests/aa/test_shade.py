@@ -125,6 +125,38 @@ def test_linear_in_light_colour(model):
     assert_close(with_colors(2.5 * c1), 2.5 * np.asarray(with_colors(c1)), atol=1e-5, rtol=1e-5, name="scaling")
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_reciprocity(model, x64):
+    """Helmholtz reciprocity: swapping the light and view directions leaves the BRDF unchanged,
+    so radiance / (n·l) under a unit directional light is symmetric in (l, v)."""
+    rng = np.random.default_rng(15)
+    n = 32
+    a = unit(rng.normal(size=(n, 3)) * [1, 1, 0.3] + [0, 0, 1.0])
+    b = unit(rng.normal(size=(n, 3)) * [1, 1, 0.3] + [0, 0, 1.0])
+    a, b = a * np.sign(a[:, 2:]), b * np.sign(b[:, 2:])  # both above the surface
+    up = np.tile([0.0, 0.0, 1.0], (n, 1))
+    alb, spec, shin = rng.uniform(0, 1, (n, 3)), rng.uniform(0.01, 1, (n, 3)), 10 ** rng.uniform(0, 3, n)
+
+    def brdf(light_dir, view_dir):
+        out = [shade(np.zeros((1, 3)), up[i:i + 1], 1e3 * view_dir[i], alb[i:i + 1], spec[i:i + 1], shin[i:i + 1],
+                     LightArrays(light_dir[i:i + 1], np.ones((1, 3)), np.ones(1, bool)), model=model)[0]
+               for i in range(n)]
+        return np.asarray(out) / light_dir[:, 2:]
+
+    assert_close(brdf(a, b), brdf(b, a), atol=1e-9, rtol=1e-6, name="f(l, v) = f(v, l)")
+
+
+def test_rotation_invariance():
+    """Rotating samples, normals, eye and lights together changes nothing."""
+    s, lights = random_scene(16)
+    q, _ = np.linalg.qr(np.random.default_rng(17).normal(size=(3, 3)))
+    rot = {k: (s[k] @ q.T if k in ("position", "normal", "eye") else s[k]) for k in s}
+    rot_lights = LightArrays(lights.positions @ q.T, lights.colors, lights.directional)
+    for model in MODELS:
+        assert_close(shade(*args_of(rot, jnp.float32), rot_lights, model=model),
+                     shade(*args_of(s, jnp.float32), lights, model=model), atol=1e-5, rtol=2e-4, name=model)
+
+
 def test_vmap_over_frames():
     s, lights = random_scene(6, n=16)
     eyes = jnp.asarray([[0.0, 0.0, 4.0], [1.0, 2.0, 3.0], [-2.0, 0.5, 3.5]], jnp.float32)
