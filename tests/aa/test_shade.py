@@ -326,3 +326,12 @@ def test_strict_dtype_and_rank_promotion(box, model, strict_promotion):
     out = shade(jnp.zeros((5, 3)), up, jnp.array([0.0, 0.0, 5.0]), surf.albedo, surf.specular, surf.shininess,
                 lights, model=model, ambient=jnp.full((3,), 0.1), emission=surf.emission)
     assert out.shape == (5, 3) and out.dtype == jnp.float32
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import jaxrtg.aa.shade as module
+
+    result = doctest.testmod(module)
+    assert result.attempted > 0 and result.failed == 0, result

@@ -494,3 +494,12 @@ def test_new_texels_and_lookups_do_not_retrace():
     assert len(traces) == 1
     f(build_mipmap(rng.random((13, 20, 3), np.float32)), jnp.zeros((8, 2)))  # new layout: one more trace
     assert len(traces) == 2
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import jaxrtg.aa.texture as module
+
+    result = doctest.testmod(module)
+    assert result.attempted > 0 and result.failed == 0, result
