@@ -9,16 +9,17 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.criterion import check_tau, sin_half_angle, tree_arrays
-from jaxrtg.lod.engine import Config, bfs, place
+from jaxrtg.lod.engine import Config, bfs, place, with_super_root
 from jaxrtg.lod.views import Views
 
 __all__ = ["Cut", "Pairs", "cut"]
 
 CHUNK = 1 << 14
-LEVELS = 2
+LEVELS = 1
 MULTIPLIER = 1.5
 
 
@@ -76,36 +77,48 @@ def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
     # trees of one size share one compiled cut
     m = max(tree.num_surfels, 1)
     depth_bound = int(math.ceil(math.log(m) / math.log(4 / 3))) + 2 if m > 1 else 1
-    chunk = chunk or min(CHUNK, _pow2(max(capacity, 1)))
+    chunk = chunk or min(CHUNK, _pow2(max(capacity, 2)))
+    # emitted and culled ranks share one int32 prefix sum in 16-bit halves
+    chunk = max(2, min(chunk, 1 << ((65535 // (2**(levels + 1) - 2)).bit_length() - 1)))
+    capacity = capacity + capacity % 2
     return Config(num_views=int(num_views), emit_capacity=int(capacity),
                   cull_capacity=int(capacity), frontier_capacity=int(capacity), chunk=int(chunk),
                   levels=int(levels), max_passes=int(math.ceil(max(depth_bound, tree.depth) / levels)) + 1,
                   cull_backfaces=bool(cull_backfaces))
 
 
-def _finish(st, cfg: Config):
+def _finish(st, cfg: Config, num_nodes: int):
     """Place emitted, pending (on overflow) and culled pairs view-major."""
     K = cfg.num_views
-    pend_v, pend_n, pend_count = st.pending()
-    sources = [(st.em_key, st.em_node, st.ne, cfg.max_passes), (pend_v, pend_n, pend_count, 1)]
+    pend, pend_count = st.pending()
+    # a pending (view, virtual root) entry stands for the root itself
+    n_nodes = num_nodes
+    pend = lax.cond(st.over, lambda: pend.at[:, 1].set(jnp.where(pend[:, 1] == n_nodes, 0,
+                                                                 pend[:, 1])), lambda: pend)
+    sources = [(st.out, 0, st.ne, cfg.max_passes), (pend, 0, pend_count, 1)]
     ev, en, eo, ec = place(sources, K, cfg.emit_capacity + cfg.frontier_capacity)
-    cv, cn, co, cc = place([(st.cu_key, st.cu_node, st.nc, cfg.max_passes)], K, cfg.cull_capacity)
+    cv, cn, co, cc = place([(st.out, cfg.emit_capacity, st.nc, cfg.max_passes)], K,
+                            cfg.cull_capacity)
     stats = dict(tests=st.tests, evaluations=st.evals, passes=st.passes,
                  max_frontier=st.max_frontier, pending=pend_count)
     return dict(view=ev, node=en, offsets=eo, count=ec, culled_view=cv, culled_node=cn,
                 culled_offsets=co, culled_count=cc, overflow=st.over, stats=stats)
 
 
-def _roots(cfg: Config, num_real):
+def _roots(cfg: Config, num_real, num_nodes: int):
+    """Initial frontier: (view, virtual root N) for every view, so the first pass tests roots."""
     pad = cfg.frontier_capacity + cfg.chunk
-    init_v = jnp.arange(pad, dtype=jnp.int32)
-    return init_v, jnp.zeros(pad, jnp.int32), jnp.asarray(num_real, jnp.int32)
+    K = cfg.num_views
+    roots = jnp.stack([jnp.arange(K, dtype=jnp.int32), jnp.full(K, num_nodes, jnp.int32)], -1)
+    init = jnp.zeros((pad, 2), jnp.int32).at[:K].set(roots)
+    return init, jnp.asarray(num_real, jnp.int32)
 
 
 @partial(jax.jit, static_argnames=("cfg",))
 def _cut_jit(tr, va, s, cfg: Config):
-    init_v, init_n, cnt = _roots(cfg, cfg.num_views)
-    return _finish(bfs(tr, va, s, init_v, init_n, cnt, cfg), cfg)
+    N = tr["left"].shape[0]
+    init, cnt = _roots(cfg, cfg.num_views, N)
+    return _finish(bfs(with_super_root(tr), va, s, init, cnt, cfg), cfg, N)
 
 
 def _sharded(tr, va, s, cfg: Config, devices, num_real):
@@ -115,8 +128,9 @@ def _sharded(tr, va, s, cfg: Config, devices, num_real):
     mesh = Mesh(np.asarray(devices), ("v",))
 
     def local(tr, va, s, real):
-        init_v, init_n, _ = _roots(cfg, 0)
-        out = _finish(bfs(tr, va, s, init_v, init_n, real[0], cfg), cfg)
+        N = tr["left"].shape[0]
+        init, _ = _roots(cfg, 0, N)
+        out = _finish(bfs(with_super_root(tr), va, s, init, real[0], cfg), cfg, N)
         return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], out)
 
     f = jax.jit(jax.shard_map(local, mesh=mesh, in_specs=(P(), P("v"), P(), P("v")),

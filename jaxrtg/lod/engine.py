@@ -26,7 +26,7 @@ from jax import lax
 
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, node_codes
 
-__all__ = ["Config", "bfs", "place"]
+__all__ = ["Config", "bfs", "place", "with_super_root"]
 
 PLACE_CHUNK = 1 << 16
 
@@ -44,22 +44,20 @@ class Config(NamedTuple):
     cull_backfaces: bool
 
 
-def _excl_cumsum(x):
-    c = jnp.cumsum(x)
-    return c - x, c[-1]
+def _expand(tr, va, s, v, p, valid, cfg: Config):
+    """Test the descendants of each chunk entry's node ``p``, ``cfg.levels`` levels deep.
 
-
-def _expand(tr, va, s, v, n, valid, cfg: Config):
-    """Test each chunk pair and its descendants ``cfg.levels`` levels deep.
-
-    Returns per-slot (chunk, S) node ids, masks emit/cull over the tested slots, the frontier
-    slots (chunk, 2**levels) with their mask, and the count of tests that the breadth-first
-    traversal needs (reached slots).
+    A frontier entry (v, p) is a pair that refines: its children still need tests (the roots
+    enter as children of a virtual node, see :func:`with_super_root`). Returns the tested
+    slots' nodes (chunk, S) with emit / cull masks, the bottom level's refining slots
+    (chunk, 2**levels) (the next frontier) and the count of tests (reached slots).
     """
-    nodes, alive = n[:, None], valid[:, None]
+    nodes = jnp.stack([tr["left"][p], tr["right"][p]], -1)
+    alive = valid[:, None] & (nodes >= 0)
     all_nodes, emit, cull = [], [], []
     tests = jnp.int32(0)
     for j in range(cfg.levels):
+        nodes = jnp.maximum(nodes, 0)
         vv = jnp.broadcast_to(v[:, None], nodes.shape)
         code = node_codes(tr, va, s, nodes, vv, cull_backfaces=cfg.cull_backfaces)
         all_nodes.append(nodes)
@@ -67,43 +65,40 @@ def _expand(tr, va, s, v, n, valid, cfg: Config):
         cull.append(alive & (code == CULL))
         tests += jnp.sum(alive, dtype=jnp.int32)
         refine = alive & (code == REFINE)
-        safe = jnp.where(refine, nodes, 0)
-        l = tr["left"][safe]
-        nodes = jnp.stack([l, tr["right"][safe]], -1).reshape(nodes.shape[0], -1)
-        alive = jnp.repeat(refine, 2, axis=1)
+        if j + 1 < cfg.levels:
+            safe = jnp.where(refine, nodes, 0)
+            nodes = jnp.stack([tr["left"][safe], tr["right"][safe]], -1).reshape(
+                nodes.shape[0], -1)
+            alive = jnp.repeat(refine, 2, axis=1)
     cat = partial(jnp.concatenate, axis=1)
-    return cat(all_nodes), cat(emit), cat(cull), nodes, alive, tests
+    return cat(all_nodes), cat(emit), cat(cull), nodes, refine, tests
 
 
-def _append(buf_key, buf_node, count, mask, key, node, limit):
-    """Append masked (key, node) pairs at ``count`` in order; writes at or past ``limit`` are
-    dropped (they only happen in a pass that overflows and is abandoned)."""
-    m = mask.reshape(-1)
-    rank, _ = _excl_cumsum(m.astype(jnp.int32))
-    dest = count + rank
-    dest = jnp.where(m & (dest < limit), dest, buf_key.shape[0])
-    buf_key = buf_key.at[dest].set(key.reshape(-1), mode="drop", unique_indices=True)
-    buf_node = buf_node.at[dest].set(node.reshape(-1), mode="drop", unique_indices=True)
-    return buf_key, buf_node
+def with_super_root(tr: dict) -> dict:
+    """Tree arrays with a virtual node N whose only child is the root, so that the roots enter
+    the frontier as (view, N)."""
+    out = dict(tr)
+    out["left"] = jnp.concatenate([tr["left"], jnp.zeros(1, tr["left"].dtype)])
+    out["right"] = jnp.concatenate([tr["right"], jnp.full(1, -1, tr["right"].dtype)])
+    return out
 
 
 class State(NamedTuple):
-    """Loop state. The frontier alternates between buffers A (``a_v``, ``a_n``) and B: even
-    passes read A and write B, odd passes the reverse; one loop iteration runs both, so buffers
-    are never swapped (a swap or a read-and-write of one carried buffer makes XLA copy it).
-    On overflow the pending frontier is the source of the abandoned pass (A if ``passes`` is
-    even)."""
+    """Loop state.
 
-    a_v: jax.Array
-    a_n: jax.Array
-    b_v: jax.Array
-    b_n: jax.Array
+    ``out`` (emit_capacity + cull_capacity, 2) int32 rows (pass * K + view, node): emitted pairs
+    from row 0, culled markers from row emit_capacity. The frontier (view, node) rows of refining
+    pairs alternate between buffers ``a`` and ``b`` (frontier_capacity + chunk, 2): even passes
+    read ``a`` and write ``b``, odd passes the reverse; one loop iteration runs both, so no
+    buffer is swapped or read and written in one step (either makes XLA copy it). On overflow
+    the pending frontier is the source of the abandoned pass (``a`` if ``passes`` is even).
+    """
+
+    a: jax.Array
+    b: jax.Array
     F: jax.Array
-    em_key: jax.Array
-    em_node: jax.Array
+    out: jax.Array
     ne: jax.Array
-    cu_key: jax.Array
-    cu_node: jax.Array
     nc: jax.Array
     passes: jax.Array
     tests: jax.Array
@@ -112,123 +107,140 @@ class State(NamedTuple):
     max_frontier: jax.Array
 
     def pending(self):
-        """(views, nodes, count): the unprocessed frontier (count 0 unless overflowed)."""
+        """(rows (frontier_capacity + chunk, 2) (view, node), count): refining pairs whose
+        children were not tested (count 0 unless overflowed)."""
         even = self.passes % 2 == 0
-        v, n = lax.cond(even, lambda: (self.a_v, self.a_n), lambda: (self.b_v, self.b_n))
-        return v, n, jnp.where(self.over, self.F, 0)
+        buf = lax.cond(even, lambda: self.a, lambda: self.b)
+        return buf, jnp.where(self.over, self.F, 0)
 
 
-def bfs(tr, va, s, init_v, init_n, init_count, cfg: Config) -> State:
+def bfs(tr, va, s, init, init_count, cfg: Config) -> State:
     """Run passes until the frontier is empty or a buffer would overflow (traced; call in jit).
 
-    ``init_v``/``init_n``: (frontier_capacity + chunk,) int32 initial frontier, sorted by view.
+    ``tr`` from :func:`with_super_root`; ``init``: (frontier_capacity + chunk, 2) rows
+    (view, node) of refining pairs, sorted by view, ``init_count`` of them.
     """
     C, K = cfg.chunk, cfg.num_views
-    W = cfg.frontier_capacity
-    S = 2**cfg.levels - 1
+    W, E, Cc = cfg.frontier_capacity, cfg.emit_capacity, cfg.cull_capacity
     i32 = jnp.int32
     z = i32(0)
-    st = State(init_v, init_n, jnp.zeros_like(init_v), jnp.zeros_like(init_n),
-               init_count.astype(i32),
-               jnp.zeros(cfg.emit_capacity, i32), jnp.zeros(cfg.emit_capacity, i32), z,
-               jnp.zeros(cfg.cull_capacity, i32), jnp.zeros(cfg.cull_capacity, i32), z,
-               z, z, z, jnp.bool_(False), init_count.astype(i32))
+    st = State(init, jnp.zeros_like(init), init_count.astype(i32), jnp.zeros((E + Cc, 2), i32),
+               z, z, z, z, z, jnp.bool_(False), init_count.astype(i32))
 
-    def one_pass(st: State, src_v, src_n, dst_v, dst_n):
+    def one_pass(st: State, src, dst):
         pass_key = st.passes * K
 
         def chunk_step(c):
-            off, dst_v, dst_n, nf, em_key, em_node, ne, cu_key, cu_node, nc, tests, evals, over = c
-            v = lax.dynamic_slice(src_v, (off,), (C,))
-            n = lax.dynamic_slice(src_n, (off,), (C,))
+            off, dst, nf, out, ne, nc, tests, evals, over = c
+            vn = lax.dynamic_slice(src, (off, i32(0)), (C, 2))
+            v, p = vn[:, 0], vn[:, 1]
             valid = off + jnp.arange(C, dtype=i32) < st.F
-            nodes, emit, cull, fr_nodes, fr_alive, t = _expand(tr, va, s, v,
-                                                               jnp.where(valid, n, 0), valid, cfg)
-            key = pass_key + jnp.broadcast_to(v[:, None], (C, S))
-            n_e = jnp.sum(emit, dtype=i32)
-            n_c = jnp.sum(cull, dtype=i32)
-            n_f = jnp.sum(fr_alive, dtype=i32)
-            bad = (ne + n_e > cfg.emit_capacity) | (nc + n_c > cfg.cull_capacity) | (nf + n_f > W)
-            em_key, em_node = _append(em_key, em_node, ne, emit, key, nodes, cfg.emit_capacity)
-            cu_key, cu_node = _append(cu_key, cu_node, nc, cull, key, nodes, cfg.cull_capacity)
-            fv = jnp.broadcast_to(v[:, None], fr_nodes.shape)
-            dst_v, dst_n = _append(dst_v, dst_n, nf, fr_alive, fv, fr_nodes, W)
-            return (off + C, dst_v, dst_n, nf + n_f, em_key, em_node, ne + n_e, cu_key, cu_node,
-                    nc + n_c, tests + t, evals + jnp.sum(valid, dtype=i32) * S, over | bad)
+            nodes, emit, cull, bottom, refine, t = _expand(tr, va, s, v, jnp.where(valid, p, 0),
+                                                           valid, cfg)
+            # emitted and culled: one prefix sum (counts packed in 16-bit halves), one scatter
+            em, cu = emit.reshape(-1).astype(i32), cull.reshape(-1).astype(i32)
+            both = em + (cu << 16)
+            packed = jnp.cumsum(both)
+            n_e, n_c = packed[-1] & 0xFFFF, packed[-1] >> 16
+            excl = packed - both
+            de = ne + (excl & 0xFFFF)
+            dc = E + nc + (excl >> 16)
+            dest = jnp.where((em > 0) & (de < E), de,
+                             jnp.where((cu > 0) & (dc < E + Cc), dc, E + Cc))
+            key = pass_key + jnp.broadcast_to(v[:, None], nodes.shape)
+            out = out.at[dest].set(jnp.stack([key.reshape(-1), nodes.reshape(-1)], -1),
+                                   mode="drop", unique_indices=True)
+            # the next frontier: the refining bottom slots
+            rf = refine.reshape(-1)
+            rank = jnp.cumsum(rf.astype(i32))
+            n_f = rank[-1]
+            drow = nf + rank - 1
+            drow = jnp.where(rf & (drow < W), drow, dst.shape[0])
+            vb = jnp.broadcast_to(v[:, None], refine.shape).reshape(-1)
+            dst = dst.at[drow].set(jnp.stack([vb, bottom.reshape(-1)], -1),
+                                   mode="drop", unique_indices=True)
+            bad = (ne + n_e > E) | (nc + n_c > Cc) | (nf + n_f > W)
+            return (off + C, dst, nf + n_f, out, ne + n_e, nc + n_c, tests + t,
+                    evals + jnp.sum(valid, dtype=i32) * nodes.shape[1], over | bad)
 
-        c0 = (z, dst_v, dst_n, z, st.em_key, st.em_node, st.ne, st.cu_key, st.cu_node,
-              st.nc, st.tests, st.evals, st.over)
+        c0 = (z, dst, z, st.out, st.ne, st.nc, st.tests, st.evals, st.over)
         go = (st.F > 0) & ~st.over & (st.passes < cfg.max_passes)
         c = lax.while_loop(lambda c: go & (c[0] < st.F) & ~c[-1], chunk_step, c0)
-        (_, dst_v, dst_n, nf, em_key, em_node, ne, cu_key, cu_node, nc, tests, evals, over) = c
+        _, dst, nf, out, ne, nc, tests, evals, over = c
         # overflow: abandon this pass (counts back to its start); the pending frontier stays in
         # the source buffer
         ok = go & ~over
-        st = st._replace(F=jnp.where(ok, nf, st.F), em_key=em_key, em_node=em_node,
-                         ne=jnp.where(ok, ne, st.ne), cu_key=cu_key, cu_node=cu_node,
+        st = st._replace(F=jnp.where(ok, nf, st.F), out=out, ne=jnp.where(ok, ne, st.ne),
                          nc=jnp.where(ok, nc, st.nc), passes=st.passes + ok.astype(i32),
                          tests=jnp.where(ok, tests, st.tests), evals=evals, over=over,
                          max_frontier=jnp.maximum(st.max_frontier, jnp.where(ok, nf, 0)))
-        return st, dst_v, dst_n
+        return st, dst
 
     def two_passes(st: State) -> State:
-        st, b_v, b_n = one_pass(st, st.a_v, st.a_n, st.b_v, st.b_n)
-        st = st._replace(b_v=b_v, b_n=b_n)
-        st, a_v, a_n = one_pass(st, st.b_v, st.b_n, st.a_v, st.a_n)
-        return st._replace(a_v=a_v, a_n=a_n)
+        st, b = one_pass(st, st.a, st.b)
+        st = st._replace(b=b)
+        st, a = one_pass(st, st.b, st.a)
+        return st._replace(a=a)
 
     return lax.while_loop(lambda st: (st.F > 0) & ~st.over & (st.passes < cfg.max_passes),
                           two_passes, st)
 
 
-def _segments(keys, count, num_keys):
-    """Start of each key's run in ``keys[:count]`` (sorted), (num_keys + 1,)."""
-    big = jnp.iinfo(jnp.int32).max
-    masked = jnp.where(jnp.arange(keys.shape[0]) < count, keys, big)
-    return jnp.searchsorted(masked, jnp.arange(num_keys + 1, dtype=keys.dtype),
-                            method="scan_unrolled").astype(jnp.int32)
+def _lower_bound(rows, base, count, queries):
+    """For each query q, the first i in [0, count) with rows[base + i, 0] >= q (keys sorted)."""
+    lo = jnp.zeros(queries.shape, jnp.int32)
+    hi = jnp.full(queries.shape, count, jnp.int32)
+    steps = max(int(rows.shape[0]).bit_length(), 1)
+
+    def body(_, c):
+        lo, hi = c
+        mid = (lo + hi) // 2
+        key = rows[jnp.minimum(base + mid, rows.shape[0] - 1), 0]
+        less = (key < queries) & (lo < hi)
+        return jnp.where(less, mid + 1, lo), jnp.where(less | (lo >= hi), hi, mid)
+
+    return lax.fori_loop(0, steps, body, (lo, hi))[0]
 
 
 def place(sources, num_views: int, out_capacity: int):
     """Merge view-sorted sources into one view-major list.
 
-    ``sources``: list of (keys, nodes, count, num_groups) where ``keys[:count]`` =
-    group * num_views + view is sorted. Groups of all sources are ordered source by source.
+    ``sources``: list of (rows (n, 2) int32, base, count, num_groups): rows[base:base+count] are
+    (group * num_views + view, node) pairs sorted by key. Groups of all sources are ordered
+    source by source.
 
     Returns (view (out_capacity,), node (out_capacity,), offsets (K+1,), counts (K,)), -1 past
     the end.
     """
     K = num_views
     starts, counts = [], []
-    for keys, _, count, groups in sources:
-        st = _segments(keys, count, groups * K)
+    for rows, base, count, groups in sources:
+        st = _lower_bound(rows, base, count, jnp.arange(groups * K + 1, dtype=jnp.int32))
         starts.append(st)
         counts.append((st[1:] - st[:-1]).reshape(groups, K))
     allc = jnp.concatenate(counts, 0)  # (G, K)
     per_view = jnp.sum(allc, 0)
     offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(per_view).astype(jnp.int32)])
     before = jnp.cumsum(allc, 0) - allc  # (G, K) earlier groups of the same view
-    out_v = jnp.full(out_capacity, -1, jnp.int32)
-    out_n = jnp.full(out_capacity, -1, jnp.int32)
+    out = jnp.full((out_capacity, 2), -1, jnp.int32)
     g0 = 0
-    for (keys, nodes, count, groups), st in zip(sources, starts):
+    for (rows, base, count, groups), st in zip(sources, starts):
         # only the live prefix, chunk by chunk: cost follows the count, not the capacity
-        cp = min(PLACE_CHUNK, keys.shape[0])
+        cp = min(PLACE_CHUNK, rows.shape[0])
 
-        def body(c, keys=keys, nodes=nodes, count=count, st=st, g0=g0):
-            off, out_v, out_n = c
+        def body(c, rows=rows, base=base, count=count, st=st, g0=g0):
+            off, out = c
             i = off + jnp.arange(cp, dtype=jnp.int32)
             ok = i < count
-            safe = jnp.minimum(i, keys.shape[0] - 1)
-            k = jnp.where(ok, keys[safe], 0)
+            kn = rows[jnp.minimum(base + i, rows.shape[0] - 1)]
+            k = jnp.where(ok, kn[:, 0], 0)
             g, v = k // K, k % K
             dest = offsets[v] + before[g0 + g, v] + (i - st[k])
             dest = jnp.where(ok, dest, out_capacity)
-            out_v = out_v.at[dest].set(v, mode="drop", unique_indices=True)
-            out_n = out_n.at[dest].set(nodes[safe], mode="drop", unique_indices=True)
-            return off + cp, out_v, out_n
+            out = out.at[dest].set(jnp.stack([v, kn[:, 1]], -1), mode="drop",
+                                   unique_indices=True)
+            return off + cp, out
 
-        _, out_v, out_n = lax.while_loop(lambda c, count=count: c[0] < count, body,
-                                         (jnp.int32(0), out_v, out_n))
+        _, out = lax.while_loop(lambda c, count=count: c[0] < count, body, (jnp.int32(0), out))
         g0 += groups
-    return out_v, out_n, offsets, per_view
+    return out[:, 0], out[:, 1], offsets, per_view

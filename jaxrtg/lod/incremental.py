@@ -27,7 +27,7 @@ from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_half_angle, \
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, make_config
-from jaxrtg.lod.engine import Config, bfs, place
+from jaxrtg.lod.engine import Config, bfs, place, with_super_root
 
 __all__ = ["update"]
 
@@ -72,13 +72,13 @@ def _settle(tr, va, s, views, nodes, count, status, active, cfg: Config, bufs, g
         live = ok & (stay | rep)
         key = group * K + v
         new = []
-        for (bk, bn, cnt), want in zip(bufs, (EMIT, CULL, REFINE)):
+        rows = jnp.stack([key, out_n], -1)
+        for (buf, cnt), want in zip(bufs, (EMIT, CULL, REFINE)):
             m = live & (out_c == want)
             rank = jnp.cumsum(m.astype(i32)) - m
-            dest = jnp.where(m, cnt + rank, bk.shape[0])
-            bk = bk.at[dest].set(key, mode="drop", unique_indices=True)
-            bn = bn.at[dest].set(out_n, mode="drop", unique_indices=True)
-            new.append((bk, bn, cnt + jnp.sum(m, dtype=i32)))
+            dest = jnp.where(m, cnt + rank, buf.shape[0])
+            buf = buf.at[dest].set(rows, mode="drop", unique_indices=True)
+            new.append((buf, cnt + jnp.sum(m, dtype=i32)))
         return off + cp, tuple(new)
 
     return lax.while_loop(lambda c: c[0] < count, body, (jnp.int32(0), bufs))[1]
@@ -92,22 +92,21 @@ def _update_jit(tr, va, s, prev, active, cfg: Config):
     x_cap = cfg.frontier_capacity + cfg.chunk
 
     def buf(n):
-        return (jnp.zeros(n, i32), jnp.zeros(n, i32), i32(0))
+        return (jnp.zeros((n, 2), i32), i32(0))
 
     bufs = (buf(e_cap), buf(c_cap), buf(x_cap))
     bufs = _settle(tr, va, s, prev["view"], prev["node"], prev["count_e"], EMIT, active, cfg,
                    bufs, 0)
     bufs = _settle(tr, va, s, prev["culled_view"], prev["culled_node"], prev["count_c"], CULL,
                    active, cfg, bufs, 1)
-    (ek, en, ne), (ck, cn, nc), (xk, xn, nx) = bufs
-    # the items to expand, view-sorted, become the first frontier (it cannot exceed x_cap:
-    # the host makes frontier_capacity at least the previous item count)
-    fv, fn, _, _ = place([(xk, xn, nx, 2)], K, x_cap)
-    st = bfs(tr, va, s, fv, fn, nx, cfg)
+    (eb, ne), (cb, nc), (xb, nx) = bufs
+    # the items to expand, view-sorted, become the first frontier
+    fv, fn, _, _ = place([(xb, 0, nx, 2)], K, x_cap)
+    st = bfs(with_super_root(tr), va, s, jnp.stack([fv, fn], -1), nx, cfg)
     over = st.over | (nx > cfg.frontier_capacity)
-    ev, en2, eo, ec = place([(ek, en, ne, 2), (st.em_key, st.em_node, st.ne, cfg.max_passes)],
+    ev, en2, eo, ec = place([(eb, 0, ne, 2), (st.out, 0, st.ne, cfg.max_passes)],
                             K, cfg.emit_capacity + cfg.frontier_capacity)
-    cv, cn2, co, cc = place([(ck, cn, nc, 2), (st.cu_key, st.cu_node, st.nc, cfg.max_passes)],
+    cv, cn2, co, cc = place([(cb, 0, nc, 2), (st.out, cfg.emit_capacity, st.nc, cfg.max_passes)],
                             K, cfg.cull_capacity)
     over |= (eo[-1] > cfg.emit_capacity + cfg.frontier_capacity) | (co[-1] > cfg.cull_capacity)
     stats = dict(tests=st.tests + 2 * (prev["count_e"] + prev["count_c"]),
