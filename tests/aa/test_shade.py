@@ -330,8 +330,8 @@ def test_strict_dtype_and_rank_promotion(box, model, strict_promotion):
 
 def test_docstring_examples_run():
     import doctest
+    import importlib
 
-    import jaxrtg.aa.shade as module
-
-    result = doctest.testmod(module)
+    # importlib: the attribute jaxrtg.aa.shade may be the function re-exported under that name.
+    result = doctest.testmod(importlib.import_module("jaxrtg.aa.shade"))
     assert result.attempted > 0 and result.failed == 0, result

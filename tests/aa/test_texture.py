@@ -498,8 +498,8 @@ def test_new_texels_and_lookups_do_not_retrace():
 
 def test_docstring_examples_run():
     import doctest
+    import importlib
 
-    import jaxrtg.aa.texture as module
-
-    result = doctest.testmod(module)
+    # importlib: the attribute jaxrtg.aa.texture may be the function re-exported under that name.
+    result = doctest.testmod(importlib.import_module("jaxrtg.aa.texture"))
     assert result.attempted > 0 and result.failed == 0, result
