@@ -12,3 +12,4 @@ from tests.strategies.mesh import (  # noqa: E402,F401  (mesh strategies)
     quad_meshes,
 )
 from tests.strategies.gbuffer import SyntheticGBuffer, gbuffers, synthetic_gbuffer  # noqa: E402,F401  (G-buffers)
+from tests.strategies.tree import NUM_VIEWS, TREE_SIZES, resolutions, surfel_sets, taus, view_sets  # noqa: E402,F401  (trees, views)
