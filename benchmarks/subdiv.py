@@ -1,0 +1,191 @@
+"""Loop subdivision: jaxrtg's basis function tables vs libigl, scipy CSR, trimesh, the reference.
+
+One run, peers side by side (the thesis's Table 0.1 analog): BigGuy, MonsterFrog (triangulated),
+bunny and ico4 at L = 2..5, float32, one frame and a batch of 16 frames. Reported separately:
+host precompute (plan, tables), XLA compile, steady state; table memory; output vertices/s as a
+fraction of this machine's memory-write bandwidth (a copy of an array of the output's size,
+measured in the same run).
+
+Peers:
+- ``jaxrtg``: ``evaluate(plan, V)`` positions + unit normals, welded;
+- ``igl.loop`` per frame (positions only);
+- ``scipy S@V``: ``igl.loop_matrix`` composed L times, precomputed, then one CSR product
+  (positions only; the precompute is reported as its host time);
+- ``trimesh`` ``subdivide_loop`` (positions only);
+- ``reference`` ``reference.subdiv.loop`` (positions only);
+- substitutes: rows added for every entry of :data:`PEERS` and, when
+  ``jaxrtg.subdiv.substitute`` exists, one row per substitute method (the baselines engineer's
+  hook: import it, nothing to edit here).
+
+Run: ``.venv/bin/python benchmarks/subdiv.py`` (``--quick`` for L <= 3 only).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.harness import SHARED_DATA, Report, memory_bandwidth_copy, progress, time_call, time_jit  # noqa: E402
+
+MESHES = ["bigguy_tri.obj", "monsterfrog_tri.obj", "bunny.off", "ico4.obj"]
+LEVELS = [2, 3, 4, 5]
+BATCH = 16
+#: Slow peers are skipped above these levels (seconds per call grow 4x per level).
+MAX_LEVEL = {"trimesh": 4, "reference": 3, "igl.loop": 5}
+#: Batches of 16 at level 5 are run on BigGuy only (the target), the others stop at level 4.
+BATCH_L5 = {"bigguy_tri.obj"}
+
+#: Extra peers: callables ``peer(vertices (V,3) float32, faces, level) -> (name, fn)`` where
+#: ``fn()`` computes one frame. The substitutes engineer may append here or rely on the
+#: automatic ``jaxrtg.subdiv.substitute`` rows below.
+PEERS: list = []
+
+
+def _igl_matrix(faces, nv, level):
+    import igl
+    import scipy.sparse as sp
+
+    F = np.asarray(faces, np.int64)
+    S = sp.identity(nv, format="csr")
+    for _ in range(level):
+        Sk, F = igl.loop_matrix(F, S.shape[0])
+        S = (sp.csr_matrix(Sk) @ S).tocsr()
+    return S
+
+
+def _substitute_peers():
+    import jaxrtg
+
+    sub = getattr(jaxrtg.subdiv, "substitute", None)
+    if sub is None:
+        return []
+    methods = getattr(jaxrtg.subdiv, "METHODS", ("linear", "phong", "pn", "qas"))
+
+    def make(method):
+        def peer(V, F, level):
+            import jax
+            Vj = jax.numpy.asarray(V)
+            return f"substitute {method}", lambda: sub(Vj, F, method=method, level=level)
+        return peer
+    return [make(m) for m in methods]
+
+
+def main(argv=None) -> None:
+    import igl
+    import jax
+    import jax.numpy as jnp
+    import trimesh
+
+    import jaxrtg
+    from jaxrtg.subdiv import evaluate
+    from jaxrtg.subdiv.evaluate import _evaluate
+    from jaxrtg.subdiv.plan import _build, check_faces
+    from jaxrtg.subdiv import tables as tables_module
+    from reference.subdiv import loop as ref_loop
+
+    argv = sys.argv[1:] if argv is None else argv
+    levels = [2, 3] if "--quick" in argv else LEVELS
+    rep = Report("subdiv", "Loop subdivision: basis function tables vs peers (float32)", [
+        "mesh", "L", "frames", "out_tris", "method", "ms_per_frame", "Mtris_per_s", "Mverts_per_s",
+        "x_vs_scipy", "x_vs_igl", "host_s", "compile_s", "table_KB", "bw_fraction"])
+    peers = PEERS + _substitute_peers()
+    bigguy = {}
+    for name in MESHES:
+        m = jaxrtg.mesh.load(SHARED_DATA / "meshes" / "loop" / name)
+        V = np.asarray(m.vertices, np.float32)
+        F = np.asarray(m.faces)
+        for L in progress(levels, desc=name):
+            # Host precompute from scratch (table cache cleared).
+            tables_module._MEMORY.clear()
+            t0 = time.perf_counter()
+            f, nv = check_faces(F, level=L, scheme="loop", beta="warren", boundary="edge", normals="shading")
+            p = _build(f, nv, L, "warren", "edge", False, "shading", None)
+            host_s = time.perf_counter() - t0
+            stats = p.table_stats()
+            N, NF = p.num_vertices, len(p.faces)
+            bw = memory_bandwidth_copy(N * 3 * 4 * 2)   # positions + normals, float32
+            rows = {}
+
+            def add(method, frames, ms, host=float("nan"), comp=float("nan"), table_kb=float("nan"), ours=False):
+                s = ms / 1e3
+                rows[(method, frames)] = ms
+                rep.add(mesh=name.split(".")[0], L=L, frames=frames, out_tris=NF, method=method,
+                        ms_per_frame=ms, Mtris_per_s=NF / s / 1e6, Mverts_per_s=N / s / 1e6,
+                        x_vs_scipy=float("nan"), x_vs_igl=float("nan"), host_s=host, compile_s=comp,
+                        table_KB=table_kb, bw_fraction=(N * 24 / s) / bw if ours else float("nan"))
+
+            Vj = jnp.asarray(V)[None]
+            run = jax.jit(lambda v: _evaluate(p, v))
+            comp, t = time_jit(run, Vj, repeat=7)
+            add("jaxrtg", 1, t.ms(), host_s, comp, stats["table_bytes"] / 1024, ours=True)
+            if L <= 4 or name in BATCH_L5:
+                rng = np.random.default_rng(0)
+                Vb = jnp.asarray(V[None] + rng.normal(scale=1e-3, size=(BATCH,) + V.shape).astype(np.float32))
+                comp_b, tb = time_jit(run, Vb, repeat=5)
+                add("jaxrtg", BATCH, tb.ms() / BATCH, host_s, comp_b, stats["table_bytes"] / 1024, ours=True)
+            # scipy CSR S @ V, S precomputed (positions only).
+            t0 = time.perf_counter()
+            S = _igl_matrix(F, len(V), L).astype(np.float32)
+            s_host = time.perf_counter() - t0
+            add("scipy S@V", 1, time_call(lambda: S @ V, repeat=5).ms(), s_host)
+            if ("jaxrtg", BATCH) in rows:
+                Vb_np = np.asarray(Vb)
+                add("scipy S@V", BATCH, time_call(lambda: [S @ Vb_np[k] for k in range(BATCH)], repeat=3).ms() / BATCH, s_host)
+            if L <= MAX_LEVEL["igl.loop"]:
+                F64, V64 = F.astype(np.int64), V.astype(np.float64)
+                add("igl.loop", 1, time_call(lambda: igl.loop(V64, F64, L), repeat=3, warmup=0).ms())
+            if L <= MAX_LEVEL["trimesh"]:
+                add("trimesh", 1, time_call(lambda: trimesh.remesh.subdivide_loop(V, F, iterations=L),
+                                            repeat=1, warmup=0).ms())
+            if L <= MAX_LEVEL["reference"]:
+                add("reference", 1, time_call(lambda: ref_loop(V, F, L), repeat=1, warmup=0).ms())
+            for peer in peers:
+                try:
+                    label, fn = peer(V, F, L)
+                    add(label, 1, time_call(fn, repeat=5).ms())
+                except Exception as err:  # a peer that cannot run this case is noted, not fatal
+                    rep.note(f"{name} L={L}: peer {getattr(peer, '__name__', peer)} failed: {err!r}")
+            # Ratios against the same-run peers.
+            for r in rep.rows:
+                if r["mesh"] == name.split(".")[0] and r["L"] == L:
+                    sc = rows.get(("scipy S@V", r["frames"]))
+                    ig = rows.get(("igl.loop", 1))
+                    r["x_vs_scipy"] = sc / r["ms_per_frame"] if sc else float("nan")
+                    r["x_vs_igl"] = ig / r["ms_per_frame"] if ig else float("nan")
+            if name == "bigguy_tri.obj":
+                bigguy[L] = dict(rows)
+            rep.note(f"{name} L={L}: {stats['configurations']} configurations, {stats['groups']} groups, "
+                     f"{stats['table_bytes'] / 1024:.1f} KB tables, {N:,} vertices, copy bandwidth "
+                     f"{bw / 1e9:.1f} GB/s")
+    rep.note("jaxrtg rows compute positions and unit normals, welded; peers compute positions only.")
+    rep.note(f"Slow peers stop at levels {MAX_LEVEL}; batches of {BATCH} at L=5 only for {sorted(BATCH_L5)}.")
+    rep.note("x_vs_scipy / x_vs_igl: peer ms per frame / this row's ms per frame, same run, same frames.")
+    plots = []
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for method, frames in sorted({k for d in bigguy.values() for k in d}):
+            xs = [L for L in sorted(bigguy) if (method, frames) in bigguy[L]]
+            ax.plot(xs, [bigguy[L][(method, frames)] for L in xs], marker="o",
+                    label=f"{method} (T={frames})")
+        ax.set_yscale("log")
+        ax.set_xlabel("level L")
+        ax.set_ylabel("ms per frame")
+        ax.set_title("BigGuy (2900 triangles), float32")
+        ax.legend(fontsize=7)
+        plots.append(("bigguy", fig))
+    except ImportError:
+        rep.note("matplotlib missing: no plot")
+    rep.write(plots=plots)
+
+
+if __name__ == "__main__":
+    main()
