@@ -4,9 +4,11 @@ Same conventions as :mod:`jaxrtg.raster` (and the same signature for :func:`rast
 
 - pixel (x, y) covers [x, x+1) x [y, y+1), y down; sample s of pixel (x, y) is at
   (x + ox[s], y + oy[s]);
-- a triangle covers a sample when the sample is strictly inside, or exactly on an edge that the
+- a triangle covers a sample when the sample is strictly inside, or on an edge that the
   top-left rule assigns to it (a *left* edge has the inside to its right, a *top* edge is
-  horizontal with the inside below);
+  horizontal with the inside below); "on the edge" means within a rounding bound of it
+  (|E_i| <= 8 eps |lo| |hi - lo| |d(p)|), so that samples at shared vertices are decided
+  consistently by the rule rather than by rounding noise;
 - edge functions are 2D-homogeneous: with the eye at the view-space origin and d(p) the view ray
   through pixel position p (d_z = 1), E_i(p) = d(p) . (v_j x v_k); barycentrics b_i = E_i / sum E
   are perspective-correct and depth = |det(v0, v1, v2)| / sum E;
@@ -25,6 +27,7 @@ from types import SimpleNamespace
 import numpy as np
 
 PATTERNS = ("grid", "rotated", "halton")
+EDGE_ULPS = 8.0  # see jaxrtg.raster.setup: edge values within rounding of 0 count as 0
 
 
 class InputError(ValueError):
@@ -67,16 +70,17 @@ def _camera(camera) -> SimpleNamespace:
 
 
 def _cross_canonical(p, q):
-    """p x q, computed from the lexicographically smaller point (so q x p is exactly its negation)."""
-    if tuple(q) < tuple(p):
-        return -np.cross(q, p)
-    return np.cross(p, q)
+    """p x q = lo x (hi - lo), computed from the lexicographically smaller point ``lo`` (so that
+    q x p is exactly its negation), and the scale |lo| |hi - lo| of its rounding error."""
+    lo, hi, sign = (q, p, -1.0) if tuple(q) < tuple(p) else (p, q, 1.0)
+    return sign * np.cross(lo, hi - lo), np.linalg.norm(lo) * np.linalg.norm(hi - lo)
 
 
 def _edge_coefficients(tri, cam):
     """(3, 3) rows (A, B, C) with E_i(px, py) = A px + B py + C (inside > 0), |det|, front."""
     v0, v1, v2 = tri
-    n = np.stack([_cross_canonical(v1, v2), _cross_canonical(v2, v0), _cross_canonical(v0, v1)])
+    edges = [_cross_canonical(v1, v2), _cross_canonical(v2, v0), _cross_canonical(v0, v1)]
+    n = np.stack([e[0] for e in edges])
     area = np.cross(v1 - v0, v2 - v0)
     det = float(np.dot(v0, area))
     # Degenerate (zero-area) and edge-on triangles (plane through the eye) cover nothing.
@@ -88,7 +92,9 @@ def _edge_coefficients(tri, cam):
     ax, ay, cx, cy = 2.0 * sx / cam.width, -2.0 * sy / cam.height, -sx, sy
     # d(px, py) = (ax px + cx, ay py + cy, 1)
     coef = np.stack([m[:, 0] * ax, m[:, 1] * ay, m[:, 0] * cx + m[:, 1] * cy + m[:, 2]], axis=1)
-    return coef, abs(det), det > 0
+    # Rounding bound of E_i per unit |d(p)|: |E_i| below it counts as exactly on the edge.
+    noise = EDGE_ULPS * np.finfo(np.float64).eps * np.array([e[1] for e in edges])
+    return coef, abs(det), det > 0, noise
 
 
 def _bbox(tri, cam):
@@ -135,20 +141,25 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid", c
     bary = np.zeros((h, w, s, 3))
     for t, face in enumerate(f):
         tri = view[face]
-        coef, absdet, front = _edge_coefficients(tri, cam)
+        coef, absdet, front, noise = _edge_coefficients(tri, cam)
         if absdet == 0 or (cull_backfaces and not front):
             continue
         box = _bbox(tri, cam)
         if box is None:
             continue
         x0, x1, y0, y1 = box
+        sy = cam.tan
+        sx = sy * cam.width / cam.height
+        ax, ay, cx, cy = 2.0 * sx / cam.width, -2.0 * sy / cam.height, -sx, sy  # d(p) = (ax px + cx, ay py + cy, 1)
         px = np.arange(x0, x1 + 1, dtype=np.float64)[None, :, None] + offsets[:, 0]  # (1, bw, S)
         py = np.arange(y0, y1 + 1, dtype=np.float64)[:, None, None] + offsets[:, 1]  # (bh, 1, S)
         e = [a * px + b * py + c for a, b, c in coef]  # three (bh, bw, S) edge functions
+        ray_len = np.sqrt((ax * px + cx) ** 2 + (ay * py + cy) ** 2 + 1.0)  # |d(p)|
         inside = np.ones(np.broadcast_shapes(px.shape, py.shape), bool)
-        for (a, b, _), ei in zip(coef, e):
+        for (a, b, _), ei, tol in zip(coef, e, noise):
             owns_edge = a > 0 or (a == 0 and b > 0)  # top-left rule
-            inside &= (ei > 0) | ((ei == 0) & owns_edge)
+            on_edge = np.abs(ei) <= tol * ray_len
+            inside &= ((ei > 0) & ~on_edge) | (on_edge & owns_edge)
         total = e[0] + e[1] + e[2]
         with np.errstate(divide="ignore", invalid="ignore"):
             z = absdet / total

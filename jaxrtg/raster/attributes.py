@@ -62,7 +62,7 @@ def interpolate(gbuffer: GBuffer, faces, attribute) -> jax.Array:
 
 @jax.jit
 def _derivatives(tri_id, offsets, view_vertices, faces, attribute, camera):
-    coef, _, _, _ = triangle_setup(view_vertices, faces, camera)
+    coef = triangle_setup(view_vertices, faces, camera)[0]
     h, w, _ = tri_id.shape
     px, py = sample_positions(w, h, offsets.astype(coef.dtype))
     e = edge_values(coef, tri_id, px, py)  # (H, W, S, 3)

@@ -26,7 +26,7 @@ import numpy as np
 from jaxrtg.errors import CapacityError
 from jaxrtg.raster.patterns import sample_offsets
 from jaxrtg.raster.plan import RasterPlan, classify, compute_dtype, pad_mesh, plan_raster
-from jaxrtg.raster.setup import top_left
+from jaxrtg.raster.setup import edge_inside, ray_norm, top_left
 
 _NO_TRI = np.iinfo(np.int32).max
 
@@ -85,11 +85,13 @@ def _chunk_fragments(plan: RasterPlan, cls, owner, starts, total, chunk, camera,
     py = y.astype(dtype)[:, None] + offsets[:, 1]
     coef = g("coef")  # (C, 3, 3)
     tl = top_left(coef)  # (C, 3)
+    noise = g("noise")  # (C, 3)
+    dn = ray_norm(px, py, camera, dtype)
     inside = (j < total)[:, None]
     e_sum = jnp.zeros_like(px)
     for i in range(3):
         e = coef[:, i, 0:1] * px + coef[:, i, 1:2] * py + coef[:, i, 2:3]
-        inside = inside & ((e > 0) | ((e == 0) & tl[:, i : i + 1]))
+        inside = inside & edge_inside(e, noise[:, i : i + 1] * dn, tl[:, i : i + 1])
         e_sum = e_sum + e
     depth = g("absdet")[:, None] / e_sum
     inside = inside & (depth >= camera.near.astype(dtype)) & (depth <= camera.far.astype(dtype))

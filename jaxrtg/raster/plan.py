@@ -95,15 +95,15 @@ def classify(vertices, faces, camera, cull_backfaces):
     """Per-triangle setup and pixel box (traceable; the kernel and the plan share it).
 
     Returns:
-        dict with coef (F,3,3), absdet (F,), x0, x1, y0, y1 (F,) int32 inclusive pixel box,
+        dict with coef (F,3,3), absdet (F,), noise (F,3), x0, x1, y0, y1 (F,) int32 inclusive pixel box,
         area (F,) int32 box area in pixels (0 for culled triangles).
     """
     view = camera.to_view(vertices)
-    coef, absdet, front, tri = triangle_setup(view, faces, camera)
+    coef, absdet, front, tri, noise = triangle_setup(view, faces, camera)
     x0, x1, y0, y1, visible = clipped_bbox(tri, camera)
     valid = visible & (absdet > 0) & (front | ~jnp.asarray(cull_backfaces, bool))
     area = jnp.where(valid, (x1 - x0 + 1) * (y1 - y0 + 1), 0)
-    return dict(coef=coef, absdet=absdet, x0=x0, x1=x1, y0=y0, y1=y1, area=area)
+    return dict(coef=coef, absdet=absdet, noise=noise, x0=x0, x1=x1, y0=y0, y1=y1, area=area)
 
 
 @functools.partial(jax.jit, static_argnames=("batched",))

@@ -17,6 +17,12 @@ Exact watertightness: ``n`` of an edge is computed from its two endpoints in a c
 in ``n``. Two triangles that share an edge (same coordinates, any vertex indices) therefore get
 bit-exactly opposite edge functions, and the top-left rule gives a sample exactly on the edge to
 exactly one of them.
+
+Rounding near vertices: where several edges meet, rounding noise in the edge functions could
+make a sample within ~1e-6 px of a shared vertex fall in two fan triangles or in none. Edge
+values within a rounding bound of zero, ``|E| <= EDGE_ULPS * eps * |lo| |hi - lo| |d(p)|`` (the same
+bound for both triangles of an edge), are therefore treated as exactly zero and decided by the
+top-left rule, which is what exact arithmetic does for a sample on an edge or a vertex.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ import jax.numpy as jnp
 # Bounding boxes are widened by this many pixels so that rounding in the projection never
 # excludes a sample that the (differently rounded) edge functions cover.
 BBOX_EPS = 1.0 / 256.0
+#: Edge values below this many ulps of |lo| |hi - lo| |d(p)| count as zero (see module docstring).
+EDGE_ULPS = 8.0
 
 
 def view_constants(camera, dtype):
@@ -37,13 +45,19 @@ def view_constants(camera, dtype):
 
 def _canonical_cross(p, q):
     """p x q for (..., 3)-component tuples, computed from the lexicographically smaller
-    endpoint first and negated when swapped, so that q x p is bit-exactly its negation."""
+    endpoint first and negated when swapped, so that q x p is bit-exactly its negation.
+    Also returns |lo| |hi - lo|, the scale of its rounding error (the same for both orders)."""
     (px, py, pz), (qx, qy, qz) = p, q
     swap = (qx < px) | ((qx == px) & ((qy < py) | ((qy == py) & (qz < pz))))
     lx, ly, lz = (jnp.where(swap, b, a) for a, b in ((px, qx), (py, qy), (pz, qz)))
     hx, hy, hz = (jnp.where(swap, a, b) for a, b in ((px, qx), (py, qy), (pz, qz)))
     sign = jnp.where(swap, -1.0, 1.0).astype(px.dtype)
-    return sign * (ly * hz - lz * hy), sign * (lz * hx - lx * hz), sign * (lx * hy - ly * hx)
+    # lo x hi == lo x (hi - lo): the edge vector form keeps short, distant edges accurate
+    # (error ~ eps |lo| |hi - lo| instead of eps |lo| |hi|).
+    ex, ey, ez = hx - lx, hy - ly, hz - lz
+    n = (ly * ez - lz * ey, lz * ex - lx * ez, lx * ey - ly * ex)
+    scale = jnp.sqrt(lx * lx + ly * ly + lz * lz) * jnp.sqrt(ex * ex + ey * ey + ez * ez)
+    return tuple(sign * c for c in n), scale
 
 
 def degenerate_tolerance(dtype) -> float:
@@ -65,6 +79,8 @@ def triangle_setup(view_vertices, faces, camera):
             :func:`degenerate_tolerance`).
         front: (F,) bool, True where the triangle is counter-clockwise on screen (front facing).
         tri: (F, 3, 3) the view-space triangle vertices.
+        noise: (F, 3) per edge, the rounding bound of E_i per unit |d(p)| (see
+            :func:`edge_inside`).
     """
     dtype = view_vertices.dtype
     tri = view_vertices[faces]  # (F, 3, 3)
@@ -73,7 +89,7 @@ def triangle_setup(view_vertices, faces, camera):
     x, y, z = tri[..., 0], tri[..., 1], tri[..., 2]
     r1 = lambda a: jnp.roll(a, -1, axis=1)  # noqa: E731
     r2 = lambda a: jnp.roll(a, -2, axis=1)  # noqa: E731
-    nx, ny, nz = _canonical_cross((r1(x), r1(y), r1(z)), (r2(x), r2(y), r2(z)))  # (F, 3) each
+    (nx, ny, nz), cross_scale = _canonical_cross((r1(x), r1(y), r1(z)), (r2(x), r2(y), r2(z)))  # (F, 3)
     # det(v0, v1, v2) = v0 . ((v1 - v0) x (v2 - v0)): exactly 0 for repeated vertices even when
     # the compiler fuses multiply-adds (v x v need not round to 0 then).
     ex, ey, ez = x - x[:, :1], y - y[:, :1], z - z[:, :1]  # corner - v0; column 0 is zero
@@ -89,7 +105,21 @@ def triangle_setup(view_vertices, faces, camera):
     mx, my, mz = nx * sign, ny * sign, nz * sign
     ax, ay, cx, cy = view_constants(camera, dtype)
     coef = jnp.stack([mx * ax, my * ay, mx * cx + my * cy + mz], axis=-1)
-    return coef, jnp.abs(det), det > 0, tri
+    noise = EDGE_ULPS * jnp.finfo(dtype).eps * cross_scale
+    return coef, jnp.abs(det), det > 0, tri, noise
+
+
+def ray_norm(px, py, camera, dtype):
+    """|d(p)| of the view ray d = (ax px + cx, ay py + cy, 1) through pixel position p."""
+    ax, ay, cx, cy = view_constants(camera, dtype)
+    dx, dy = ax * px + cx, ay * py + cy
+    return jnp.sqrt(dx * dx + dy * dy + 1.0)
+
+
+def edge_inside(e, tol, owns):
+    """Sample on the inner side of an edge: E > tol, or |E| <= tol and the edge owns it
+    (top-left rule). ``tol`` = noise * |d(p)|, identical for both triangles of an edge."""
+    return (e > tol) | ((jnp.abs(e) <= tol) & owns)
 
 
 def top_left(coef):

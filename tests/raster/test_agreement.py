@@ -39,9 +39,10 @@ def check_against_oracle(vertices, faces, cam, spp, pattern, *, cull_backfaces=F
     hit = ok & (oracle.tri_id >= 0)
     # The camera's float32 basis is orthonormal only to ~1e-7, so the oracle's world-space rays
     # (generate_rays) and the rasterizers' view space (to_view) differ at that level (1e-6),
-    # and float32 depth = |det| / sum E keeps ~1e-5; both errors grow as 1 / cos(incidence).
+    # and float32 depth = |det| / sum E keeps ~1e-4 (sum E cancels for small, distant triangles);
+    # both errors grow as 1 / cos(incidence).
     grazing = 1.0 / np.maximum(oracle.cos[hit], 1e-2)
-    for name, got, tol in (("jaxrtg f32", g, 1e-5), ("jaxrtg f64", g64, 1e-6), ("reference", r, 1e-6)):
+    for name, got, tol in (("jaxrtg f32", g, 1e-4), ("jaxrtg f64", g64, 1e-6), ("reference", r, 1e-6)):
         ids = np.asarray(got.tri_id)
         bad = ok & (ids != oracle.tri_id)
         assert not bad.any(), (f"{name}: {bad.sum()} unambiguous samples differ from ray casting, first at "
