@@ -69,25 +69,11 @@ def frames(V, count, seed=0):
     return np.asarray(out, np.float32)
 
 
-def bft_jit(plan, example):
-    """jax.jit of ``evaluate(plan, v)``; falls back to evaluate's traced core when its eager input
-    checks reject tracers (they did when this was written), so BFT is timed like the others."""
-    import importlib
-
+def bft_jit(plan):
+    """jax.jit of ``evaluate(plan, v)``, timed like the substitutes."""
     import jaxrtg.subdiv as sd
 
-    fn = jax.jit(lambda v: sd.evaluate(plan, v))
-    try:
-        fn.lower(example)
-        return fn
-    except jax.errors.TracerArrayConversionError:
-        core = importlib.import_module("jaxrtg.subdiv.evaluate")._evaluate
-
-        def traced(v):
-            out = core(plan, v if v.ndim == 3 else v[None])
-            return out if v.ndim == 3 else type(out)(out.positions[0], out.normals[0])
-
-        return jax.jit(traced)
+    return jax.jit(lambda v: sd.evaluate(plan, v))
 
 
 def error_rows(report, name, V, F, level, timing):
@@ -136,8 +122,8 @@ def error_rows(report, name, V, F, level, timing):
     # BFT (plain L steps, shading normals) beside the substitutes: its distance to the limit is the
     # plain-subdivision error (shrinks ~4x per level), its cost the reference for the ratios.
     out = sd.evaluate(bft, V32)
-    measure("BFT", out.positions, out.normals, bft_host, bft_jit(bft, V32))
-    measure("BFT limit", truth.positions, truth.normals, 0.0, bft_jit(truth_plan, V32))
+    measure("BFT", out.positions, out.normals, bft_host, bft_jit(bft))
+    measure("BFT limit", truth.positions, truth.normals, 0.0, bft_jit(truth_plan))
     for method in METHODS:
         t0 = time.perf_counter()
         sd.substitute_plan(F, method=method, level=level)

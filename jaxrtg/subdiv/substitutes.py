@@ -36,8 +36,7 @@ import numpy as np
 
 from jaxrtg.errors import InputError
 from jaxrtg.subdiv import substitute_patches as sp
-from jaxrtg.subdiv.evaluate import Subdivided
-from jaxrtg.subdiv.evaluate import _evaluate as _bft_evaluate
+from jaxrtg.subdiv.evaluate import Subdivided, evaluate
 from jaxrtg.subdiv.plan import plan as bft_plan
 
 __all__ = ["METHODS", "SubstitutePlan", "substitute", "substitute_plan", "vertex_normals"]
@@ -224,8 +223,7 @@ def _evaluate(plan: SubstitutePlan, vertices) -> Subdivided:
     """(T, V, 3) -> :class:`Subdivided` of (T, N, 3); traceable (no input checks)."""
     faces = plan.source_faces
     if plan.method == "qas":
-        # The traced core of evaluate (its eager input checks need concrete arrays; ours ran).
-        lim = _bft_evaluate(plan.limit_plan, vertices)
+        lim = evaluate(plan.limit_plan, vertices)             # (T, V1, 3) limit points of M1
         ctrl = sp.qas_control(lim.positions[:, plan.qas_nodes])
         nctrl = sp.qas_control(lim.normals[:, plan.qas_nodes])
     else:
