@@ -123,5 +123,5 @@ def run(out: Path) -> list[dict]:
     img = render()
     path = Path(out) / "subdiv_substitutes.png"
     jaxrtg.image.write(path, img)
-    return [{"what": "substitutes vs BFT near a valence-3 EV, panels: " + " | ".join(PANELS),
+    return [{"what": "substitutes vs BFT near a valence-3 EV, panels: " + ", ".join(PANELS),
              "file": str(path)}]
