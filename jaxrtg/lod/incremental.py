@@ -171,19 +171,22 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
         cfg = make_config(tree, K, max(cap, K), cbf)
         # seeds to expand fit the frontier buffer: it holds as many pairs as the previous cut
         cfg = cfg._replace(frontier_capacity=max(cfg.frontier_capacity, pcfg.frontier_capacity))
-        if cfg.emit_capacity + cfg.frontier_capacity != previous.buffers["view"].shape[0] or \
-                cfg.cull_capacity != previous.buffers["culled_view"].shape[0]:
-            prev = _resized(previous, cfg)
-        else:
-            prev = previous.buffers
-        args = {k: prev[k] for k in ("view", "node", "culled_view", "culled_node")}
-        args["count_e"] = jnp.int32(len(previous))
-        args["count_c"] = jnp.int32(len(previous.culled))
-        out = _update_jit(tr, views.arrays(dtype), s, args, jnp.asarray(active), cfg)
-        if not bool(out["overflow"]):
-            res = _assemble([out], cfg, [0], t, cbf, retries)
-            res.buffers["num_nodes"] = tree.num_nodes
-            return res
+        fits = (len(previous) <= cfg.emit_capacity + cfg.frontier_capacity
+                and len(previous.culled) <= cfg.cull_capacity)
+        if fits:
+            if cfg.emit_capacity + cfg.frontier_capacity != previous.buffers["view"].shape[0] \
+                    or cfg.cull_capacity != previous.buffers["culled_view"].shape[0]:
+                prev = _resized(previous, cfg)
+            else:
+                prev = previous.buffers
+            args = {k: prev[k] for k in ("view", "node", "culled_view", "culled_node")}
+            args["count_e"] = jnp.int32(len(previous))
+            args["count_c"] = jnp.int32(len(previous.culled))
+            out = _update_jit(tr, views.arrays(dtype), s, args, jnp.asarray(active), cfg)
+            if not bool(out["overflow"]):
+                res = _assemble([out], cfg, [0], t, cbf, retries)
+                res.buffers["num_nodes"] = tree.num_nodes
+                return res
         if not strict:
             return cut(tree, views, t, capacity=cap, cull_backfaces=cbf, strict=False)
         if not retry:
@@ -199,8 +202,6 @@ def _resized(previous: Cut, cfg: Config) -> dict:
         return jnp.concatenate([x, jnp.full(n - x.shape[0], -1, jnp.int32)])
 
     e = cfg.emit_capacity + cfg.frontier_capacity
-    if len(previous) > e or len(previous.culled) > cfg.cull_capacity:
-        raise CapacityError("the previous cut does not fit the requested capacity")
     return {"view": fit(previous.view, e), "node": fit(previous.node, e),
             "culled_view": fit(previous.culled.view, cfg.cull_capacity),
             "culled_node": fit(previous.culled.node, cfg.cull_capacity)}

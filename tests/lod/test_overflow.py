@@ -1,0 +1,77 @@
+"""Capacity contract: every undersized capacity is flagged, the coarser cut is valid, the retry
+gives the exact cut, and nothing is ever silently truncated."""
+
+from __future__ import annotations
+
+import os
+
+import jax
+import numpy as np
+import pytest
+
+import jaxrtg
+import jaxrtg.lod as lod
+from tests.lod.checks import CAPACITY, assert_same_cut, check_partition, check_structure
+from tests.lod.conftest import random_views
+
+K = 6
+
+
+@pytest.fixture(scope="module")
+def exact(tree257):
+    tree, _ = tree257
+    with jax.enable_x64(True):
+        views = random_views(K, seed=11)
+        return tree, views, lod.cut(tree, views, 1.0, capacity=CAPACITY)
+
+
+def _capacities(required):
+    caps = [K, required // 4, required // 2, required - 2, required - 1, required]
+    if os.environ.get("JAXRTG_SLOW") == "full":
+        caps = list(range(K, required + 1, 2))
+    return sorted({max(c, 1) for c in caps})
+
+
+@pytest.mark.slow
+def test_every_undersized_capacity_is_flagged_and_valid(exact):
+    tree, views, full = exact
+    required = full.stats["required_capacity"]
+    assert required > 2 * K
+    for cap in _capacities(required):
+        with jax.enable_x64(True):
+            c = lod.cut(tree, views, 1.0, capacity=cap, strict=False)
+        effective = c.stats["capacity"]
+        assert c.overflow == (effective < required), (cap, effective, required)
+        check_structure(c, K)
+        check_partition(tree, c, K)  # a valid (coarser) cut either way
+        if not c.overflow:
+            assert_same_cut(c, full, K)
+        else:
+            assert len(c) + len(c.culled) < len(full) + len(full.culled)
+
+
+def test_retry_gives_the_exact_cut(exact):
+    tree, views, full = exact
+    with jax.enable_x64(True):
+        c = lod.cut(tree, views, 1.0, capacity=16)
+    assert not c.overflow and c.stats["retries"] >= 1
+    assert_same_cut(c, full, K)
+
+
+def test_no_retry_raises_capacity_error(exact):
+    tree, views, _ = exact
+    with jax.enable_x64(True), pytest.raises(jaxrtg.CapacityError, match="capacity=16"):
+        lod.cut(tree, views, 1.0, capacity=16, retry=False)
+
+
+def test_update_overflow_flagged_or_retried(exact):
+    tree, views, full = exact
+    with jax.enable_x64(True):
+        moved = lod.Views(views.positions + 0.2, views.directions, 32)
+        fresh = lod.cut(tree, moved, 1.0, capacity=CAPACITY)
+        small = lod.update(tree, full, moved, 1.0, capacity=16, strict=False)
+        assert small.overflow
+        check_partition(tree, small, K)
+        again = lod.update(tree, full, moved, 1.0, capacity=16)
+    assert not again.overflow
+    assert_same_cut(again, fresh, K)

@@ -1,0 +1,101 @@
+"""update: incremental equals fresh (moving and rotating views, refitted moving surfels, tau
+changes); amortized update equals fresh for the updated views and keeps the others."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+from hypothesis import given, strategies as st
+
+import jaxrtg.lod as lod
+from tests.lod.checks import CAPACITY, assert_same_cut, check_partition, per_view
+from tests.strategies import NUM_VIEWS, surfel_sets, view_sets
+
+K = NUM_VIEWS
+
+
+def _rotate(d, angle, rng):
+    axis = rng.normal(size=d.shape)
+    axis -= (axis * d).sum(1, keepdims=True) * d
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    return np.cos(angle) * d + np.sin(angle) * axis
+
+
+@given(surfel_sets(sizes=(257,)), view_sets(), st.sampled_from(["move", "rotate", "tau", "all"]),
+       st.booleans(), st.integers(0, 2**31 - 1))
+def test_incremental_equals_fresh(surf, vw, motion, backfaces, seed):
+    rng = np.random.default_rng(seed)
+    with jax.enable_x64(True):
+        tree = lod.build_tree(*surf)
+        pos, d = vw
+        tau = 1.0
+        c = lod.cut(tree, lod.Views(pos, d, 32), tau, capacity=CAPACITY, cull_backfaces=backfaces)
+        for frame in range(4):
+            if motion in ("move", "all"):
+                pos = pos + rng.normal(size=pos.shape) * 0.05
+            if motion in ("rotate", "all"):
+                d = _rotate(d, 0.2, rng)
+            if motion in ("tau", "all"):
+                tau = float(rng.choice([0.5, 1.0, 2.0, 3.0]))
+            views = lod.Views(pos, d, 32)
+            c = lod.update(tree, c, views, tau)
+            fresh = lod.cut(tree, views, tau, capacity=CAPACITY, cull_backfaces=backfaces)
+            assert not c.overflow
+            assert_same_cut(c, fresh, K, what=f"{motion} frame {frame}")
+            check_partition(tree, c, K)
+
+
+@given(surfel_sets(sizes=(257,)), view_sets(), st.integers(0, 2**31 - 1))
+def test_incremental_equals_fresh_after_refit(surf, vw, seed):
+    rng = np.random.default_rng(seed)
+    p, n, a = surf
+    with jax.enable_x64(True):
+        tree = lod.build_tree(p, n, a)
+        views = lod.Views(*vw, 32)
+        c = lod.cut(tree, views, 1.0, capacity=CAPACITY)
+        for frame in range(3):
+            # surfels move (a shear plus noise): same topology, refitted node data
+            p = p + 0.03 * np.c_[p[:, 1], np.zeros(len(p)), np.zeros(len(p))] \
+                + 0.01 * rng.normal(size=p.shape)
+            tree = lod.refit(tree, p, n, a)
+            c = lod.update(tree, c, views, 1.0)
+            fresh = lod.cut(tree, views, 1.0, capacity=CAPACITY)
+            assert_same_cut(c, fresh, K, what=f"refit frame {frame}")
+
+
+@given(surfel_sets(sizes=(257,)), view_sets(), st.integers(1, K))
+def test_amortized_update(surf, vw, per_frame):
+    with jax.enable_x64(True):
+        tree = lod.build_tree(*surf)
+        pos, d = vw
+        c = lod.cut(tree, lod.Views(pos, d, 32), 1.0, capacity=CAPACITY)
+        for frame in range(3):
+            pos = pos + 0.1
+            views = lod.Views(pos, d, 32)
+            subset = lod.round_robin(K, per_frame, frame)
+            new = lod.update(tree, c, views, 1.0, views_subset=subset)
+            fresh = lod.cut(tree, views, 1.0, capacity=CAPACITY)
+            for k in range(K):
+                want = fresh if k in subset else c
+                for a_, b_ in ((new, want), (new.culled, want.culled)):
+                    assert np.array_equal(per_view(a_, k), per_view(b_, k)), (frame, k)
+            c = new
+
+
+def test_round_robin_covers_every_view():
+    seen = np.concatenate([lod.round_robin(7, 3, f) for f in range(7)])
+    assert np.array_equal(np.bincount(seen, minlength=7), np.full(7, 3))
+    assert lod.round_robin(7, 3, 2).tolist() == [6, 0, 1]
+
+
+def test_update_counts_its_work(tree257):
+    """Small motion: few pairs expand or collapse; unchanged views cost two tests per item."""
+    tree, _ = tree257
+    rng = np.random.default_rng(4)
+    with jax.enable_x64(True):
+        pos, d = rng.uniform(-0.5, 1.5, (K, 3)), rng.normal(size=(K, 3))
+        c = lod.cut(tree, lod.Views(pos, d, 32), 1.0, capacity=CAPACITY)
+        same = lod.update(tree, c, lod.Views(pos, d, 32), 1.0)
+    assert same.stats["expanded"] == 0 and same.stats["collapsed"] == 0
+    assert same.stats["tests"] == 2 * (len(c) + len(c.culled))
+    assert_same_cut(same, c, K)
