@@ -24,7 +24,7 @@ Example:
     >>> import numpy as np
     >>> p = np.array([[[0., 0, 0], [1, 0, 0], [0, 1, 0]]]); n = np.tile([0., 0, 1], (1, 3, 1))
     >>> pos, nrm = pn_patch(p, n, np.array([[1/3, 1/3, 1/3]]))
-    >>> np.round(np.asarray(pos[0, 0]), 4).tolist(), np.asarray(nrm[0, 0]).tolist()
+    >>> [round(float(x), 4) for x in pos[0, 0]], [float(x) for x in nrm[0, 0]]
     ([0.3333, 0.3333, 0.0], [0.0, 0.0, 1.0])
 """
 
