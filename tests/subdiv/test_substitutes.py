@@ -443,3 +443,24 @@ def test_gradient_matches_finite_differences(irregular):
                 e[i, c] = 1e-6
                 fd = (loss(jnp.asarray(V + e), method) - loss(jnp.asarray(V - e), method)) / 2e-6
                 assert abs(g[i, c] - float(fd)) < 1e-5 * max(1.0, abs(float(fd))), (method, i, c, g[i, c], fd)
+
+
+def test_open_planar_mesh_stays_in_its_plane():
+    """An open planar grid (boundary rules in QAS's limit step): every substitute stays in the
+    plane with the plane's normal; linear, Phong and PN reproduce the flat triangles exactly."""
+    g = jaxrtg.mesh.grid(4, 4)
+    rng = np.random.default_rng(7)
+    V = np.asarray(g.vertices, np.float64).copy()
+    V[:, :2] += 0.05 * rng.normal(size=(len(V), 2))                    # irregular but planar
+    F = np.asarray(g.faces, np.int32)
+    plan = bft_plan(F, level=LEVEL)
+    flat = np.einsum("nk,nkc->nc", plan.source_bary, V[F[plan.source_face]])
+    with jax.enable_x64(True):
+        for method in METHODS:
+            out = substitute(jnp.asarray(V), F, method=method, level=LEVEL)
+            assert_close(np.asarray(out.positions)[:, 2], np.zeros(plan.num_vertices), atol=1e-12,
+                         name=f"{method} z")
+            assert_close(out.normals, np.tile([0.0, 0.0, 1.0], (plan.num_vertices, 1)), atol=1e-12,
+                         name=f"{method} normals")
+            if method != "qas":
+                assert_close(out.positions, flat, atol=1e-12, name=f"{method} = flat")
