@@ -9,8 +9,9 @@ How it runs (one jit function per plan, no Python loop over faces or vertices):
 
 1. per input triangle, Bézier control points from its corners and vertex normals (QAS: from the
    limit positions and limit normals of the six vertices one Loop step puts on it);
-2. one dense matmul ``basis (P × K) @ control points (K × 3·F)``, P = points per triangle;
-3. one gather of the welded vertices out of the (P·F, 3) grid (``plan.source_face``,
+2. one dense matmul ``basis (P × K) @ control points (K × F·T·3)``, P = points per triangle,
+   T frames minor (a single frame is T = 1);
+3. one gather of the welded vertices out of the (P·F, 3·T) grid (``plan.source_face``,
    ``plan.source_bary`` tell which triangle and which point each welded vertex is).
 
 Vertex normals of the input mesh (linear, Phong, PN) are **area-weighted**: the sum of the
@@ -30,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 from functools import lru_cache
+
 import jax
 import jax.numpy as jnp
 import numpy as np
