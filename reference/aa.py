@@ -15,7 +15,7 @@ import numpy as np
 
 from reference import aa_shade
 
-DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.05, light_tol=0.01)
+DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.01, light_tol=0.01)
 MAX_SAMPLES = 256
 OFFSET_GRID = 4096
 
@@ -172,7 +172,9 @@ def _shade_one(g, y, x, rep, members, table, mipmaps, lights, eye, model, mode):
     m = int(_np(g, "material_id")[y, x, rep])
     albedo, spec, shin, emission, _ = aa_shade.material_lookup(table, np.array([m]), uv[None], dx[None], dy[None],
                                                                  mipmaps, mode=mode)
-    p, n = get("position"), get("normal")
+    # Shaded at the cluster's mean position with its mean normal (see jaxrtg.aa.ClusterPlan).
+    p = _np(g, "position")[y, x, members].astype(np.float64).mean(axis=0)
+    n = _np(g, "normal")[y, x, members].astype(np.float64).sum(axis=0)
     n = n / max(np.linalg.norm(n), 1e-30)
     if np.dot(n, eye - p) < 0:
         n = -n  # two-sided

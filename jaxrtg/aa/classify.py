@@ -42,7 +42,7 @@ MAX_SAMPLES = 256
 OFFSET_GRID = 4096
 
 #: Documented defaults of the thresholds (see the module docstring for what each bounds).
-DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.05, light_tol=0.01)
+DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.01, light_tol=0.01)
 
 
 @jax.tree_util.register_dataclass
@@ -57,6 +57,12 @@ class ClusterPlan:
         count: (H, W, S) int32, samples in cluster c (0 for unused c).
         shade: (H, W, S) bool, cluster c is used and covers geometry (background clusters are not shaded).
         num_clusters: (H, W) int32, K per pixel.
+        position: (H, W, S, 3) float32, mean world position of cluster c's samples.
+        normal: (H, W, S, 3) float32, sum of cluster c's normals (normalise before use).
+
+    A cluster is shaded once, at its mean position with its mean normal (the geometric analogue
+    of the re-centred texture lookup: on a plane the mean position is the position at the
+    centroid of the samples, and shading there has no first-order error).
     """
 
     cluster: jax.Array
@@ -64,6 +70,8 @@ class ClusterPlan:
     count: jax.Array
     shade: jax.Array
     num_clusters: jax.Array
+    position: jax.Array
+    normal: jax.Array
 
     @property
     def spp(self) -> int:
@@ -101,7 +109,7 @@ def material_flags(materials) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return shin, spec, tex
 
 
-def _cluster_kernel(tri, mat, depth, normal, offsets, shin, spec, textured, texflag, lightflag, *, depth_tol,
+def _cluster_kernel(tri, mat, depth, position, normal, offsets, shin, spec, textured, texflag, lightflag, *, depth_tol,
                     cos_tol, specular_tol):
     """Greedy leader clustering; all arrays per sample (H, W, S[, c]); returns a ClusterPlan."""
     h, w, s = tri.shape
@@ -162,7 +170,13 @@ def _cluster_kernel(tri, mat, depth, normal, offsets, shin, spec, textured, texf
     rep = jnp.where(count > 0, best % MAX_SAMPLES, -1)
     rep_bg = jnp.take_along_axis(bg, jnp.maximum(rep, 0), axis=-1)
     shade = (rep >= 0) & ~rep_bg
+    psum = jnp.zeros((h * w * s, 3), position.dtype).at[slot].add(position.reshape(-1, 3))
+    # Raw (unit) normals, not the renormalised ``n``: a one-sample cluster then holds exactly the
+    # G-buffer normal, and shades bit-identically to SSAA.
+    nsum = jnp.zeros((h * w * s, 3), normal.dtype).at[slot].add(normal.reshape(-1, 3))
+    k = jnp.maximum(count, 1)[..., None].astype(position.dtype)
     return ClusterPlan(cluster=cluster, rep=rep, count=count, shade=shade,
+                       position=psum.reshape(h, w, s, 3) / k, normal=nsum.reshape(h, w, s, 3),
                        num_clusters=num)
 
 
@@ -193,7 +207,7 @@ def classify(g, *, materials=None, depth_tol: float | None = None, normal_tol_de
         depth_tol: relative depth jump that splits a cluster (default 0.02).
         normal_tol_deg: normal angle in degrees that splits a cluster (default 25).
         specular: use the specular-lobe term (``shininess * (1 - cos) < specular_tol``, default 0.25).
-        texture: use the texture term (band contrast > ``texture_tol``, default 0.05); needs
+        texture: use the texture term (band contrast > ``texture_tol``, default 0.01); needs
             ``textures`` (:func:`jaxrtg.aa.scene_tables`), otherwise it is off.
         light_tol: light term threshold on ``(r / d)²`` (default 0.01); needs ``lights`` (a
             ``LightArrays``), otherwise it is off.
@@ -240,7 +254,8 @@ def classify(g, *, materials=None, depth_tol: float | None = None, normal_tol_de
     if th["normal_tol_deg"] > 180.0:
         cos_tol = -2.0  # every angle is below the threshold
     return _cluster_jit(jnp.asarray(g.tri_id, jnp.int32), jnp.asarray(g.material_id, jnp.int32),
-                        jnp.asarray(g.depth, jnp.float32), jnp.asarray(g.normal, jnp.float32),
+                        jnp.asarray(g.depth, jnp.float32), jnp.asarray(g.position, jnp.float32),
+                        jnp.asarray(g.normal, jnp.float32),
                         jnp.asarray(g.sample_offsets, jnp.float32), jnp.asarray(shin),
                         jnp.asarray(spec), jnp.asarray(textured), texflag, lightflag,
                         depth_tol=jnp.float32(th["depth_tol"]), cos_tol=jnp.float32(cos_tol),

@@ -5,9 +5,9 @@ the adaptive scheduler agree bit for bit where they shade the same sample with t
 footprint:
 
 - :func:`shade_every_sample`: every sample with its own footprint (SSAA, single sample);
-- :func:`shade_list`: the compacted representatives of a :class:`ShadeList`, each filtering its
-  texture over the samples it stands for (re-centred and widened, see
-  :func:`jaxrtg.aa.widen_footprint`).
+- :func:`shade_list`: the compacted representatives of a :class:`ShadeList`, each shaded at its
+  cluster's mean position and normal and filtering its texture over the samples it stands for
+  (re-centred and widened, see :func:`jaxrtg.aa.widen_footprint`).
 
 Shading is two-sided: a normal that faces away from the eye is flipped. Background samples
 (``tri_id < 0``) get the ``background`` colour.
@@ -95,7 +95,9 @@ def shade_list(g, plan: ClusterPlan, lst: ShadeList, tables: SceneTables, lights
     offsets = jnp.broadcast_to(jnp.asarray(g.sample_offsets, jnp.float32), (idx.shape[0], s, 2))
     centroid, spread = represented_footprint(offsets, members, idx % s)
     take = lambda name, c: _flat(g, name, c)[idx]  # noqa: E731
-    out = shade_points(tables, lights, eye, _material(g)[idx], take("position", 3), take("normal", 3),
+    at = pixel * s + lst.cluster  # the slot's cluster in the plan's per-cluster arrays
+    out = shade_points(tables, lights, eye, _material(g)[idx], plan.position.reshape(-1, 3)[at],
+                       plan.normal.reshape(-1, 3)[at],
                        take("uv", 2), take("duv_dx", 2), take("duv_dy", 2), centroid, spread,
                        float(1.0 / np.sqrt(s)), model=model)
     return jnp.where(lst.valid[:, None], out, 0.0)

@@ -1,0 +1,89 @@
+"""``jaxrtg aa``: render a scene with one anti-aliasing method; write the image, an error map
+against an SSAA reference and a heat map of shaded samples per pixel."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("aa", help="render with an anti-aliasing method (ssaa, single, msaa, fxaa, adaptive)",
+                       description="Render a scene file (OBJ+MTL) or the built-in Cornell box with one "
+                                   "anti-aliasing method. Writes <out>/<name>_<method>.exr/.png, an error "
+                                   "map against an SSAA reference and a heat map of shaded samples.")
+    p.add_argument("scene", nargs="?", default="cornell",
+                   help="an .obj file, or 'cornell' (built-in box with a checker floor; default)")
+    p.add_argument("--texture", default=None, help="texture bound to untextured materials (e.g. Spot's PNG)")
+    p.add_argument("--method", default="adaptive", choices=["ssaa", "single", "msaa", "fxaa", "adaptive"])
+    p.add_argument("--spp", type=int, default=16, help="samples per pixel (default 16)")
+    p.add_argument("--pattern", default="rotated", choices=["rotated", "grid", "halton"])
+    p.add_argument("--model", default="blinn_phong", choices=["blinn_phong", "ggx"])
+    p.add_argument("--lights", type=int, default=0,
+                   help="use a grid of N point lights (jaxrtg.aa.light_grid) instead of the scene's own")
+    p.add_argument("--width", type=int, default=320)
+    p.add_argument("--height", type=int, default=240)
+    p.add_argument("--reference-spp", type=int, default=64,
+                   help="spp of the SSAA reference for the error map (0: no reference)")
+    p.add_argument("--exposure", type=float, default=1.0, help="display exposure for the PNG")
+    p.add_argument("--out", default="out/aa", help="output folder (default out/aa)")
+    for name in ("depth_tol", "normal_tol_deg", "specular_tol", "texture_tol", "light_tol"):
+        p.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, default=None,
+                       help=f"classifier threshold {name} (default: jaxrtg.aa.DEFAULTS)")
+    p.set_defaults(func=run)
+
+
+def load_scene(spec: str, *, texture=None, width: int, height: int):
+    """The built-in Cornell box (``"cornell"``) or an OBJ scene file, at the given image size."""
+    from jaxrtg.errors import InputError
+    from jaxrtg.scene import cornell_box, load
+
+    if spec == "cornell":
+        return cornell_box(floor_texture="checker", specular_blocks=True, width=width, height=height)
+    if not spec.lower().endswith(".obj"):
+        raise InputError(f"scene must be 'cornell' or an .obj file, got {spec!r}")
+    return load(spec, texture=texture, width=width, height=height)
+
+
+def scene_lights(scene, count: int):
+    """The scene's own lights, a grid of ``count`` lights, or (for a scene without lights) 16."""
+    from jaxrtg.aa import light_grid
+
+    if count <= 0 and scene.lights:
+        return None
+    inside = scene.name == "cornell_box"
+    return light_grid(scene, count if count > 0 else 16, height=0.8 if inside else 1.6,
+                      spread=0.6 if inside else 1.5)
+
+
+def run(args) -> int:
+    from jaxrtg.aa import render
+    from jaxrtg.image import colormap, error_map, flip, psnr, ssim, to_display, write
+
+    scene = load_scene(args.scene, texture=args.texture, width=args.width, height=args.height)
+    lights = scene_lights(scene, args.lights)
+    thresholds = {k: getattr(args, k) for k in ("depth_tol", "normal_tol_deg", "specular_tol", "texture_tol",
+                                                "light_tol") if getattr(args, k) is not None}
+    img, stats = render(scene, lights=lights, spp=args.spp, method=args.method, pattern=args.pattern,
+                        model=args.model, **thresholds)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    base = out / f"{Path(args.scene).stem}_{args.method}"
+    write(base.with_suffix(".exr"), img)
+    write(base.with_suffix(".png"), to_display(img, exposure=args.exposure))
+    write(Path(f"{base}_heat.png"), colormap(stats.shaded_per_pixel, vmin=0, vmax=args.spp))
+    summary = {"scene": args.scene, "method": args.method, "spp": args.spp, "width": args.width,
+               "height": args.height, "shaded_samples": stats.shaded_samples,
+               "shaded_fraction": stats.shaded_fraction,
+               "shaded_per_pixel": stats.shaded_samples / (args.width * args.height),
+               "timings_s": stats.timings, "cluster_histogram": stats.cluster_histogram.tolist()}
+    if args.reference_spp > 0:
+        ref, _ = render(scene, lights=lights, spp=args.reference_spp, method="ssaa", model=args.model)
+        a, b = to_display(ref, exposure=args.exposure), to_display(img, exposure=args.exposure)
+        write(Path(f"{base}_error.png"), error_map(a, b, vmax=0.1))
+        summary.update(reference_spp=args.reference_spp, psnr=psnr(a, b), ssim=ssim(a, b), flip=flip(a, b))
+    Path(f"{base}.json").write_text(json.dumps(summary, indent=1, default=float))
+    for k, v in summary.items():
+        print(f"{k:18s} {v}")
+    print(f"wrote {base}.exr/.png, {base}_heat.png" + (f", {base}_error.png" if args.reference_spp > 0 else ""))
+    return 0
