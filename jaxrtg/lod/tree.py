@@ -249,9 +249,13 @@ def _merge_spheres(c1, r1, c2, r2, margin):
     return c, r * (1 + margin) + margin * d
 
 
+def _angle(u, v):
+    """Angle between unit vectors; atan2 stays accurate near 0 where arccos(dot) does not."""
+    return jnp.arctan2(jnp.linalg.norm(jnp.cross(u, v), axis=-1), jnp.sum(u * v, axis=-1))
+
+
 def _merge_cones(a1, t1, a2, t2, margin):
-    cosphi = jnp.clip(jnp.sum(a1 * a2, axis=-1), -1.0, 1.0)
-    phi = jnp.arccos(cosphi)
+    phi = _angle(a1, a2)
     theta = (phi + t1 + t2) * 0.5
     step = theta - t1
     sphi = jnp.sin(phi)
@@ -267,9 +271,7 @@ def _merge_cones(a1, t1, a2, t2, margin):
     # opposite axes (phi ~ pi) or a merged cone past pi: the full sphere of directions
     theta = jnp.where((~in1 & ~in2 & ~ok) | (theta >= jnp.pi), jnp.pi, theta)
     # the rounded axis: keep both children inside
-    t_need = jnp.maximum(
-        jnp.arccos(jnp.clip(jnp.sum(axis * a1, -1), -1, 1)) + t1,
-        jnp.arccos(jnp.clip(jnp.sum(axis * a2, -1), -1, 1)) + t2)
+    t_need = jnp.maximum(_angle(axis, a1) + t1, _angle(axis, a2) + t2)
     theta = jnp.minimum(jnp.maximum(theta, t_need) + margin, jnp.pi)
     return axis, theta
 
@@ -297,7 +299,7 @@ def _refit_jit(topo, points, normals, areas, attrs):
     nlen = jnp.linalg.norm(nsum, axis=-1, keepdims=True)
     first_n = jnp.zeros((n_nodes, 3), dtype).at[seg[::-1]].set(n[::-1])
     ax = jnp.where(nlen > 1e-12 * safe[:, None], nsum / jnp.maximum(nlen, 1e-30), first_n)
-    ang = jax.ops.segment_max(jnp.arccos(jnp.clip(jnp.sum(n * ax[seg], -1), -1, 1)), seg, n_nodes)
+    ang = jax.ops.segment_max(_angle(n, ax[seg]), seg, n_nodes)
     many = count > 1
     ang = jnp.where(many, jnp.minimum(ang + margin, jnp.pi), 0.0)
     rad = jnp.where(many, rad * (1 + margin), rad)
