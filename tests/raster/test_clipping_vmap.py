@@ -1,0 +1,110 @@
+"""Near/far clipping (triangles crossing the near plane are clipped, not dropped) and vmap."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+import jaxrtg
+import reference.raster as ref
+from jaxrtg.raster import rasterize, sample_offsets
+from jaxrtg.scene import stack_cameras
+from tests.raster.conftest import PAD, camera
+from tests.raster.raycast import raycast
+
+
+def check_clipped(v, f, cam, spp=4, pattern="rotated"):
+    oracle = raycast(v, f, cam, sample_offsets(spp, pattern))
+    ok = ~oracle.ambiguous
+    g = rasterize(v, f, cam, spp=spp, pattern=pattern, **PAD)
+    r = ref.rasterize(v, f, cam, spp=spp, pattern=pattern)
+    for name, ids in (("jaxrtg", np.asarray(g.tri_id)), ("reference", r.tri_id)):
+        bad = ok & (ids != oracle.tri_id)
+        assert not bad.any(), f"{name}: {bad.sum()} samples differ from ray casting"
+    near = float(cam.near)
+    d = np.asarray(g.depth)
+    assert np.all(d[np.asarray(g.tri_id) >= 0] >= near * (1 - 1e-6))
+    return oracle, g
+
+
+@pytest.mark.parametrize("behind", [1, 2])
+def test_triangle_crossing_near_plane_keeps_its_visible_part(behind):
+    """One or two vertices behind the near plane (even behind the eye): the part in front is drawn."""
+    cam = camera([0.0, 0.0, 0.0], target=(0.0, 0.0, -1.0), near=0.5)
+    front = [[-2.0, -1.5, -3.0], [2.5, -1.0, -3.5], [0.3, 2.0, -2.5]]
+    v = np.array(front)
+    v[:behind, 2] = [1.0, 0.2][:behind]  # z = +1 is behind the eye (forward is -z)
+    oracle, g = check_clipped(v, np.array([[0, 1, 2]]), cam)
+    covered = (np.asarray(g.tri_id) >= 0).mean()
+    assert 0.05 < covered < 1.0, f"clipped triangle covers {covered:.1%} of the samples"
+
+
+def test_floor_under_the_camera_is_cut_at_near():
+    """A floor reaching under and behind the camera: samples whose hit is nearer than ``near``
+    are empty (exact per-sample clipping), farther ones are drawn."""
+    cam = camera([0.0, 1.0, 0.0], target=(0.0, 0.0, -3.0), near=1.5, fov=90.0)
+    v = np.array([[-5.0, 0.0, 5.0], [5.0, 0.0, 5.0], [5.0, 0.0, -20.0], [-5.0, 0.0, -20.0]])
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    oracle, g = check_clipped(v, f, cam)
+    ids = np.asarray(g.tri_id)
+    rows = (ids >= 0).any(axis=(1, 2))
+    assert rows.any() and not rows[-1], "the bottom rows (hits nearer than near) must be empty"
+
+
+def test_far_plane_clips_too():
+    cam = camera([0.0, 0.0, 4.0], far=4.2)
+    mesh = jaxrtg.mesh.icosahedron()
+    oracle, g = check_clipped(np.asarray(mesh.vertices), mesh.faces, cam)
+    assert np.all(np.asarray(g.depth)[np.asarray(g.tri_id) >= 0] <= 4.2 * (1 + 1e-6))
+
+
+def test_triangle_entirely_behind_is_empty():
+    cam = camera([0.0, 0.0, 0.0], target=(0.0, 0.0, -1.0), near=0.1)
+    v = np.array([[-1.0, -1, 2], [1, -1, 2], [0, 1, 2]])
+    g = rasterize(v, [[0, 1, 2]], cam, **PAD)
+    assert (np.asarray(g.tri_id) == -1).all()
+
+
+def test_vmap_over_cameras_equals_a_loop(torus_tri):
+    v, f = torus_tri
+    cams = [camera(e, near=0.3) for e in ([0.3, 2.0, 2.5], [2.5, 0.4, 0.2], [0.0, 0.1, 1.0], [1.2, 0.1, 0.1])]
+    batched = rasterize(v, f, stack_cameras(cams), spp=4, pattern="rotated")
+    assert batched.tri_id.shape == (4, 24, 32, 4) and batched.sample_offsets.shape == (4, 2)
+    for k, cam in enumerate(cams):
+        single = rasterize(v, f, cam, spp=4, pattern="rotated")
+        np.testing.assert_array_equal(np.asarray(batched.tri_id[k]), np.asarray(single.tri_id))
+        np.testing.assert_array_equal(np.asarray(batched.depth[k]), np.asarray(single.depth))
+        np.testing.assert_allclose(np.asarray(batched.bary[k]), np.asarray(single.bary), atol=1e-6)
+
+
+def test_back_face_culling_matches_ray_casting(torus_tri):
+    v, f = torus_tri
+    cam = camera([0.4, 1.8, 1.5])
+    oracle = raycast(v, f, cam, sample_offsets(4, "grid"), cull_backfaces=True)
+    g = rasterize(v, f, cam, spp=4, cull_backfaces=True, **PAD)
+    ok = ~oracle.ambiguous
+    assert not (ok & (np.asarray(g.tri_id) != oracle.tri_id)).any()
+    # Seen from outside, the nearest surface of a closed mesh faces the camera: culling is invisible.
+    full = rasterize(v, f, cam, spp=4, **PAD)
+    np.testing.assert_array_equal(np.asarray(full.tri_id)[ok], np.asarray(g.tri_id)[ok])
+
+
+def test_backfaces_seen_from_inside_are_culled(torus_tri):
+    v, f = torus_tri
+    cam = camera([1.0, 0.0, 0.05], target=(0.0, 1.0, 0.0), up=(0.0, 0.0, 1.0), near=0.01)  # inside the tube
+    g = rasterize(v, f, cam, spp=1, cull_backfaces=True, **PAD)
+    full = rasterize(v, f, cam, spp=1, **PAD)
+    assert (np.asarray(full.tri_id) >= 0).all()  # inside a closed surface every ray hits it
+    oracle = raycast(v, f, cam, sample_offsets(1, "grid"), cull_backfaces=True)
+    ok = ~oracle.ambiguous
+    assert not (ok & (np.asarray(g.tri_id) != oracle.tri_id)).any()
+    # The tube's inside is culled: rays escape it and see the torus' far side or nothing.
+    assert (np.asarray(g.tri_id) != np.asarray(full.tri_id)).mean() > 0.9
+
+
+def test_float64_kernel_under_x64(torus_tri, x64):
+    v, f = torus_tri
+    g = rasterize(np.asarray(v, np.float64), f, camera([0.3, 2.0, 2.5]), spp=1)
+    assert g.depth.dtype == np.float64 and g.bary.dtype == np.float64
+    assert jax.numpy.asarray(g.sample_offsets).dtype == np.float32
