@@ -78,12 +78,12 @@ def splat_points(points, depth, map_index, num_maps: int, resolution: int, *, re
         bad = int(np.argwhere(~np.isfinite(np.asarray(p)))[0, 0])
         raise InputError(f"point {bad} has non-finite coordinates")
     if not isinstance(d, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(d))):
-        bad = int(np.argwhere(~np.isfinite(np.asarray(d)))[0])
+        bad = int(np.flatnonzero(~np.isfinite(np.asarray(d)))[0])
         raise InputError(f"point {bad} has a non-finite depth")
     if not isinstance(m, jax.core.Tracer) and m.size:
         mm = np.asarray(m)
         if mm.min() < 0 or mm.max() >= num_maps:
-            bad = int(np.argwhere((mm < 0) | (mm >= num_maps))[0])
+            bad = int(np.flatnonzero((mm < 0) | (mm >= num_maps))[0])
             raise InputError(f"point {bad} has map_index {int(mm[bad])} outside [0, {num_maps})")
     return _splat(jnp.asarray(p), jnp.asarray(d), jnp.asarray(m), num_maps=int(num_maps),
                   resolution=int(resolution), return_ids=bool(return_ids))
