@@ -4,14 +4,14 @@
    it into one loop; an einsum over gathered taps does not fuse, see PERFORMANCE.md).
 2. M1 normals: face normals, summed over each vertex's incident faces (unrolled the same way),
    normalized.
-3. Per configuration group: one gather of the control points, laid out (S, frames x patches x 3),
-   and one dense matmul with the group's table rows (P' x S), for positions and again for the
-   M1 normals (``normals="shading"``); with ``normals="limit"`` the position and two tangent
+3. Per configuration group: one gather of the control points, laid out (S, patches x 3), and
+   one dense matmul with the group's table rows (P' x S), for positions and again for the M1
+   normals (``normals="shading"``); with ``normals="limit"`` the position and two tangent
    tables are stacked into one (3P' x S) matmul.
 4. The groups' outputs, concatenated, are the welded output (each vertex is owned by one patch).
 
-Frames are a leading axis: (T, V, 3) is evaluated with frames minor, (V, 3 T), so every gather
-and matmul moves T frames at once.
+Frames are a leading axis: (T, V, 3) runs the same per-frame program over the frames
+(``lax.map``); ``jax.vmap`` of :func:`evaluate` batches it instead.
 """
 
 from __future__ import annotations
@@ -35,8 +35,10 @@ class Subdivided(NamedTuple):
 
 
 def _unit(x):
-    return x * jax.lax.rsqrt(jnp.maximum(jnp.sum(x * x, axis=-1, keepdims=True),
-                                         jnp.finfo(x.dtype).tiny))
+    # Explicit components: a keepdims reduction over a minor axis of 3 vectorizes badly on CPU
+    # (6x slower measured on 1.5 M normals).
+    sq = x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1] + x[..., 2] * x[..., 2]
+    return x * jax.lax.rsqrt(jnp.maximum(sq, jnp.finfo(x.dtype).tiny))[..., None]
 
 
 def _tap_sum(x, idx: np.ndarray, w: np.ndarray | None):
@@ -51,43 +53,41 @@ def _dot(a, b):
     return jnp.dot(a, b, precision=jax.lax.Precision.HIGHEST)
 
 
-def _groups(plan: Plan, x, T: int, tables):
-    """Per group: gather control points (S, T, n, 3), one matmul, flatten to (T, P' n 3);
-    concatenated over groups along the point axis -> (T, rows, N, 3) with rows = table rows
-    stacked in ``tables`` (1 for plain weights, 3 for weights + two tangents)."""
+def _groups(plan: Plan, x, tables):
+    """Per group: gather the control points (S, n, 3), one matmul (k P' x S) @ (S x 3n), rows
+    flattened to (k, P' n 3); concatenated over groups along the point axis -> (k, N, 3), with k
+    the number of tables stacked (1 for plain weights, 3 for weights and two tangents)."""
     outs = []
     for g, tab in zip(plan.groups, tables):
         S, n = g.gather.shape
-        ctrl = jnp.transpose(x[g.gather].reshape(S, n, T, 3), (0, 2, 1, 3)).reshape(S, T * n * 3)
-        o = _dot(jnp.asarray(tab, x.dtype), ctrl)                      # (k P', T n 3)
-        k = tab.shape[0] // len(g.rows)
-        outs.append(jnp.transpose(o.reshape(k, len(g.rows), T, n * 3), (0, 2, 1, 3)).reshape(k, T, -1))
-    return jnp.concatenate(outs, axis=2).reshape(outs[0].shape[0], T, -1, 3)
+        o = _dot(jnp.asarray(tab, x.dtype), x[g.gather].reshape(S, n * 3))   # (k P', 3n)
+        outs.append(o.reshape(tab.shape[0] // len(g.rows), -1))
+    return jnp.concatenate(outs, axis=1).reshape(outs[0].shape[0], -1, 3)
+
+
+def _frame(plan: Plan, v: jax.Array) -> Subdivided:
+    """One frame: (V0, 3) -> (N, 3) positions and normals."""
+    p1 = jnp.concatenate([_tap_sum(v, idx, w) for idx, w in plan.taps])  # (V1, 3) internal order
+    if plan.normals == "limit":
+        tabs = [np.concatenate([g.weights, g.tangent_u, g.tangent_v]) for g in plan.groups]
+        pos, tu, tv = _groups(plan, p1, tabs)
+        return Subdivided(pos, _unit(jnp.cross(tu, tv)))
+    f = plan.m1_faces_internal
+    fn = jnp.cross(p1[f[:, 1]] - p1[f[:, 0]], p1[f[:, 2]] - p1[f[:, 0]])  # (F1, 3)
+    fn = jnp.concatenate([fn, jnp.zeros((1, 3), v.dtype)])               # padding face
+    n1 = _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in plan.normal_taps]))
+    tabs = [g.weights for g in plan.groups]
+    return Subdivided(_groups(plan, p1, tabs)[0], _unit(_groups(plan, n1, tabs)[0]))
 
 
 @partial(jax.jit, static_argnums=0)
 def _evaluate(plan: Plan, vertices: jax.Array) -> Subdivided:
-    T, V0, _ = vertices.shape
-    dt = vertices.dtype
-    x = jnp.moveaxis(vertices, 0, 1).reshape(V0, 3 * T)           # frames minor
-    p1 = jnp.concatenate([_tap_sum(x, idx, w) for idx, w in plan.taps])  # (V1, 3T) internal
-    V1 = p1.shape[0]
-    if plan.normals == "limit":
-        tabs = [np.concatenate([g.weights, g.tangent_u, g.tangent_v]) for g in plan.groups]
-        pos, tu, tv = _groups(plan, p1, T, tabs)
-        return Subdivided(pos, _unit(jnp.cross(tu, tv)))
-    p = p1.reshape(V1, T, 3)
-    f = plan.m1_faces_internal
-    fn = jnp.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])  # (F1, T, 3)
-    fn = jnp.concatenate([fn, jnp.zeros((1, T, 3), dt)])             # padding face
-    n1 = _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in plan.normal_taps]))
-    tabs = [g.weights for g in plan.groups]
-    pos = _groups(plan, p1, T, tabs)[0]
-    # Order the two halves so that their temporaries can share memory (fresh buffers above a
-    # few tens of MB page-fault on every call on CPU, see PERFORMANCE.md).
-    pos, n1 = jax.lax.optimization_barrier((pos, n1))
-    nrm = _unit(_groups(plan, n1.reshape(V1, 3 * T), T, tabs)[0])
-    return Subdivided(pos, nrm)
+    """(T, V0, 3) -> (T, N, 3). Frames run one after another (``lax.map``): on CPU a per-frame
+    pass keeps every temporary frame-sized, which measured 1.7x faster at 16 frames than one
+    frames-minor pass whose (T, N, 3) output needs a transposing copy."""
+    if vertices.shape[0] == 1:
+        return jax.tree.map(lambda a: a[None], _frame(plan, vertices[0]))
+    return jax.lax.map(lambda v: _frame(plan, v), vertices)
 
 
 def check_vertices(plan: Plan, vertices):
