@@ -46,14 +46,16 @@ def sin_half_angle(tau: float, pixel_angle: float) -> float:
 def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool):
     """Codes (int32, REFINE/EMIT/CULL) of (view, node) pairs; the kernel every pass calls.
 
-    ``tr``: ``sphere`` (N, 4) centre and radius, ``left`` (N,), ``cone`` (N, 4) axis and angle.
+    ``tr``: ``sphere`` (N, 4) centre and radius (negative for leaves), ``cone`` (N, 4) axis and
+    angle.
     ``va``: ``pose`` (K, 6) position and axis, ``planes`` (K, 12) or (K, 0). ``s``: scalar
     threshold from :func:`sin_half_angle`. ``nodes``, ``views``: int32 arrays of one shape.
     """
     sph = tr["sphere"][nodes]
     pose = va["pose"][views]
     w = sph[..., :3] - pose[..., :3]
-    r = sph[..., 3]
+    r = jnp.abs(sph[..., 3])  # radius, stored negative for leaves (saves a gather)
+    leaf = sph[..., 3] < 0
     d = jnp.sqrt(jnp.sum(w * w, axis=-1))
     culled = jnp.sum(w * pose[..., 3:], axis=-1) < -r
     if va["planes"].shape[-1]:
@@ -67,7 +69,6 @@ def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool):
         toward = -jnp.sum(cone[..., :3] * w, axis=-1) / jnp.where(pos, d, 1)
         culled |= pos & (ta < jnp.pi / 2) & (toward < -jnp.sin(ta))
     small = (d > r) & (r <= d * s)
-    leaf = tr["left"][nodes] < 0
     return jnp.where(culled, CULL, jnp.where(small | leaf, EMIT, REFINE)).astype(jnp.int32)
 
 
@@ -78,8 +79,9 @@ def tree_arrays(tree, dtype=None) -> dict:
         return cached
     center = jnp.asarray(tree.center)
     dtype = dtype or center.dtype
+    signed = jnp.where(jnp.asarray(tree.left) < 0, -1, 1) * jnp.asarray(tree.radius)
     tr = {
-        "sphere": jnp.concatenate([center, jnp.asarray(tree.radius)[:, None]], 1).astype(dtype),
+        "sphere": jnp.concatenate([center, signed[:, None]], 1).astype(dtype),
         "cone": jnp.concatenate([jnp.asarray(tree.cone_axis),
                                  jnp.asarray(tree.cone_angle)[:, None]], 1).astype(dtype),
         "left": jnp.asarray(tree.left),

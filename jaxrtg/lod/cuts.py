@@ -90,15 +90,14 @@ def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
 def _finish(st, cfg: Config, num_nodes: int):
     """Place emitted, pending (on overflow) and culled pairs view-major."""
     K = cfg.num_views
-    pend, pend_count = st.pending()
+    pend, pend_count = st.pending(cfg)
     # a pending (view, virtual root) entry stands for the root itself
     n_nodes = num_nodes
     pend = lax.cond(st.over, lambda: pend.at[:, 1].set(jnp.where(pend[:, 1] == n_nodes, 0,
                                                                  pend[:, 1])), lambda: pend)
-    sources = [(st.out, 0, st.ne, cfg.max_passes), (pend, 0, pend_count, 1)]
+    sources = st.sources(cfg, culled=False) + [(pend, 0, pend_count, 1)]
     ev, en, eo, ec = place(sources, K, cfg.emit_capacity + cfg.frontier_capacity)
-    cv, cn, co, cc = place([(st.out, cfg.emit_capacity, st.nc, cfg.max_passes)], K,
-                            cfg.cull_capacity)
+    cv, cn, co, cc = place(st.sources(cfg, culled=True), K, cfg.cull_capacity)
     stats = dict(tests=st.tests, evaluations=st.evals, passes=st.passes,
                  max_frontier=st.max_frontier, pending=pend_count)
     return dict(view=ev, node=en, offsets=eo, count=ec, culled_view=cv, culled_node=cn,
@@ -116,7 +115,7 @@ def _roots(cfg: Config, num_real, num_nodes: int):
 
 @partial(jax.jit, static_argnames=("cfg",))
 def _cut_jit(tr, va, s, cfg: Config):
-    N = tr["left"].shape[0]
+    N = tr["sphere"].shape[0]
     init, cnt = _roots(cfg, cfg.num_views, N)
     return _finish(bfs(with_super_root(tr), va, s, init, cnt, cfg), cfg, N)
 
@@ -128,7 +127,7 @@ def _sharded(tr, va, s, cfg: Config, devices, num_real):
     mesh = Mesh(np.asarray(devices), ("v",))
 
     def local(tr, va, s, real):
-        N = tr["left"].shape[0]
+        N = tr["sphere"].shape[0]
         init, _ = _roots(cfg, 0, N)
         out = _finish(bfs(with_super_root(tr), va, s, init, real[0], cfg), cfg, N)
         return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], out)

@@ -44,6 +44,14 @@ class Config(NamedTuple):
     cull_backfaces: bool
 
 
+def _children(tr, p):
+    """(chunk, 2) children of inner nodes ``p`` in pre-order (left = p + 1); the virtual root N
+    has the root as its only child."""
+    n_real = tr["sphere"].shape[0]
+    left = jnp.where(p == n_real, 0, p + 1)
+    return jnp.stack([left, tr["right"][p]], -1)
+
+
 def _expand(tr, va, s, v, p, valid, cfg: Config):
     """Test the descendants of each chunk entry's node ``p``, ``cfg.levels`` levels deep.
 
@@ -52,7 +60,7 @@ def _expand(tr, va, s, v, p, valid, cfg: Config):
     slots' nodes (chunk, S) with emit / cull masks, the bottom level's refining slots
     (chunk, 2**levels) (the next frontier) and the count of tests (reached slots).
     """
-    nodes = jnp.stack([tr["left"][p], tr["right"][p]], -1)
+    nodes = _children(tr, p)
     alive = valid[:, None] & (nodes >= 0)
     all_nodes, emit, cull = [], [], []
     tests = jnp.int32(0)
@@ -66,19 +74,18 @@ def _expand(tr, va, s, v, p, valid, cfg: Config):
         tests += jnp.sum(alive, dtype=jnp.int32)
         refine = alive & (code == REFINE)
         if j + 1 < cfg.levels:
-            safe = jnp.where(refine, nodes, 0)
-            nodes = jnp.stack([tr["left"][safe], tr["right"][safe]], -1).reshape(
-                nodes.shape[0], -1)
+            nodes = _children(tr, jnp.where(refine, nodes, 0)).reshape(nodes.shape[0], -1)
             alive = jnp.repeat(refine, 2, axis=1)
     cat = partial(jnp.concatenate, axis=1)
-    return cat(all_nodes), cat(emit), cat(cull), nodes, refine, tests
+    # refining slots of the bottom level go to the next frontier (upper ones were expanded here)
+    bottom = cat([jnp.zeros_like(e) for e in emit[:-1]] + [refine])
+    return cat(all_nodes), cat(emit), cat(cull), bottom, tests
 
 
 def with_super_root(tr: dict) -> dict:
     """Tree arrays with a virtual node N whose only child is the root, so that the roots enter
     the frontier as (view, N)."""
     out = dict(tr)
-    out["left"] = jnp.concatenate([tr["left"], jnp.zeros(1, tr["left"].dtype)])
     out["right"] = jnp.concatenate([tr["right"], jnp.full(1, -1, tr["right"].dtype)])
     return out
 
@@ -86,18 +93,19 @@ def with_super_root(tr: dict) -> dict:
 class State(NamedTuple):
     """Loop state.
 
-    ``out`` (emit_capacity + cull_capacity, 2) int32 rows (pass * K + view, node): emitted pairs
-    from row 0, culled markers from row emit_capacity. The frontier (view, node) rows of refining
-    pairs alternate between buffers ``a`` and ``b`` (frontier_capacity + chunk, 2): even passes
-    read ``a`` and write ``b``, odd passes the reverse; one loop iteration runs both, so no
-    buffer is swapped or read and written in one step (either makes XLA copy it). On overflow
-    the pending frontier is the source of the abandoned pass (``a`` if ``passes`` is even).
+    Two buffers ``y0``, ``y1`` of (E + Cc + W + chunk, 2) int32 rows, each with three regions:
+    emitted pairs (rows [0, E), (pass * K + view, node)), culled markers (rows [E, E + Cc)) and
+    the frontier (rows from E + Cc, (view, node) of refining pairs). Pass p writes all three
+    into ``y[p % 2]`` with ONE scatter (each tested slot has exactly one destination) and reads
+    its frontier from ``y[1 - p % 2]``; one loop iteration runs two passes, so no buffer is
+    swapped or read and written in one step (either makes XLA copy it). ``ne``/``nc``: (2,)
+    counts per buffer; capacities bound their sums. On overflow the pending frontier is the
+    source of the abandoned pass.
     """
 
-    a: jax.Array
-    b: jax.Array
+    y0: jax.Array
+    y1: jax.Array
     F: jax.Array
-    out: jax.Array
     ne: jax.Array
     nc: jax.Array
     passes: jax.Array
@@ -106,81 +114,96 @@ class State(NamedTuple):
     over: jax.Array
     max_frontier: jax.Array
 
-    def pending(self):
-        """(rows (frontier_capacity + chunk, 2) (view, node), count): refining pairs whose
-        children were not tested (count 0 unless overflowed)."""
-        even = self.passes % 2 == 0
-        buf = lax.cond(even, lambda: self.a, lambda: self.b)
-        return buf, jnp.where(self.over, self.F, 0)
+    def pending(self, cfg: "Config"):
+        """(rows (W + chunk, 2) (view, node), count): refining pairs whose children were not
+        tested (count 0 unless overflowed)."""
+        src = lax.cond(self.passes % 2 == 0, lambda: self.y1, lambda: self.y0)
+        start = cfg.emit_capacity + cfg.cull_capacity
+        return src[start:], jnp.where(self.over, self.F, 0)
+
+    def sources(self, cfg: "Config", culled: bool):
+        """Emitted (or culled) regions of both buffers as :func:`place` sources."""
+        base = cfg.emit_capacity if culled else 0
+        cnt = self.nc if culled else self.ne
+        return [(self.y0, base, cnt[0], cfg.max_passes), (self.y1, base, cnt[1], cfg.max_passes)]
+
+
+def buffer_rows(cfg: Config) -> int:
+    return cfg.emit_capacity + cfg.cull_capacity + cfg.frontier_capacity + cfg.chunk
 
 
 def bfs(tr, va, s, init, init_count, cfg: Config) -> State:
     """Run passes until the frontier is empty or a buffer would overflow (traced; call in jit).
 
-    ``tr`` from :func:`with_super_root`; ``init``: (frontier_capacity + chunk, 2) rows
-    (view, node) of refining pairs, sorted by view, ``init_count`` of them.
+    ``tr`` from :func:`with_super_root`; ``init``: (W + chunk, 2) rows (view, node) of refining
+    pairs, sorted by view, ``init_count`` of them.
     """
     C, K = cfg.chunk, cfg.num_views
     W, E, Cc = cfg.frontier_capacity, cfg.emit_capacity, cfg.cull_capacity
+    FR = E + Cc
     i32 = jnp.int32
     z = i32(0)
-    st = State(init, jnp.zeros_like(init), init_count.astype(i32), jnp.zeros((E + Cc, 2), i32),
-               z, z, z, z, z, jnp.bool_(False), init_count.astype(i32))
+    y1 = jnp.zeros((buffer_rows(cfg), 2), i32)
+    y1 = lax.dynamic_update_slice(y1, init, (FR, 0))
+    z2 = jnp.zeros(2, i32)
+    st = State(jnp.zeros_like(y1), y1, init_count.astype(i32), z2, z2, z, z, z,
+               jnp.bool_(False), init_count.astype(i32))
 
-    def one_pass(st: State, src, dst):
+    def one_pass(st: State, src, dst, q):
         pass_key = st.passes * K
+        ne_all, nc_all = jnp.sum(st.ne), jnp.sum(st.nc)
 
         def chunk_step(c):
-            off, dst, nf, out, ne, nc, tests, evals, over = c
-            vn = lax.dynamic_slice(src, (off, i32(0)), (C, 2))
+            off, dst, nf, ne, nc, tests, evals, over = c
+            vn = lax.dynamic_slice(src, (FR + off, i32(0)), (C, 2))
             v, p = vn[:, 0], vn[:, 1]
             valid = off + jnp.arange(C, dtype=i32) < st.F
-            nodes, emit, cull, bottom, refine, t = _expand(tr, va, s, v, jnp.where(valid, p, 0),
-                                                           valid, cfg)
-            # emitted and culled: one prefix sum (counts packed in 16-bit halves), one scatter
+            nodes, emit, cull, refine, t = _expand(tr, va, s, v, jnp.where(valid, p, 0), valid,
+                                                   cfg)
+            # one destination per tested slot: emitted, culled or next frontier
             em, cu = emit.reshape(-1).astype(i32), cull.reshape(-1).astype(i32)
-            both = em + (cu << 16)
+            rf = refine.reshape(-1).astype(i32)
+            both = em + (cu << 16)  # emitted and culled ranks in 16-bit halves of one sum
             packed = jnp.cumsum(both)
             n_e, n_c = packed[-1] & 0xFFFF, packed[-1] >> 16
             excl = packed - both
+            rrank = jnp.cumsum(rf)
+            n_f = rrank[-1]
             de = ne + (excl & 0xFFFF)
             dc = E + nc + (excl >> 16)
+            df = FR + nf + rrank - 1
             dest = jnp.where((em > 0) & (de < E), de,
-                             jnp.where((cu > 0) & (dc < E + Cc), dc, E + Cc))
-            key = pass_key + jnp.broadcast_to(v[:, None], nodes.shape)
-            out = out.at[dest].set(jnp.stack([key.reshape(-1), nodes.reshape(-1)], -1),
-                                   mode="drop", unique_indices=True)
-            # the next frontier: the refining bottom slots
-            rf = refine.reshape(-1)
-            rank = jnp.cumsum(rf.astype(i32))
-            n_f = rank[-1]
-            drow = nf + rank - 1
-            drow = jnp.where(rf & (drow < W), drow, dst.shape[0])
-            vb = jnp.broadcast_to(v[:, None], refine.shape).reshape(-1)
-            dst = dst.at[drow].set(jnp.stack([vb, bottom.reshape(-1)], -1),
-                                   mode="drop", unique_indices=True)
-            bad = (ne + n_e > E) | (nc + n_c > Cc) | (nf + n_f > W)
-            return (off + C, dst, nf + n_f, out, ne + n_e, nc + n_c, tests + t,
-                    evals + jnp.sum(valid, dtype=i32) * nodes.shape[1], over | bad)
+                             jnp.where((cu > 0) & (dc < FR), dc,
+                                       jnp.where((rf > 0) & (df < FR + W), df, dst.shape[0])))
+            nodes = nodes.reshape(-1)
+            vb = jnp.broadcast_to(v[:, None], emit.shape).reshape(-1)
+            first = jnp.where(rf > 0, vb, pass_key + vb)
+            dst = dst.at[dest].set(jnp.stack([first, nodes], -1), mode="drop",
+                                   unique_indices=True)
+            bad = (ne_all - st.ne[q] + ne + n_e > E) | (nc_all - st.nc[q] + nc + n_c > Cc) \
+                | (nf + n_f > W)
+            return (off + C, dst, nf + n_f, ne + n_e, nc + n_c, tests + t,
+                    evals + jnp.sum(valid, dtype=i32) * nodes.shape[0] // C, over | bad)
 
-        c0 = (z, dst, z, st.out, st.ne, st.nc, st.tests, st.evals, st.over)
+        c0 = (z, dst, z, st.ne[q], st.nc[q], st.tests, st.evals, st.over)
         go = (st.F > 0) & ~st.over & (st.passes < cfg.max_passes)
         c = lax.while_loop(lambda c: go & (c[0] < st.F) & ~c[-1], chunk_step, c0)
-        _, dst, nf, out, ne, nc, tests, evals, over = c
+        _, dst, nf, ne, nc, tests, evals, over = c
         # overflow: abandon this pass (counts back to its start); the pending frontier stays in
         # the source buffer
         ok = go & ~over
-        st = st._replace(F=jnp.where(ok, nf, st.F), out=out, ne=jnp.where(ok, ne, st.ne),
-                         nc=jnp.where(ok, nc, st.nc), passes=st.passes + ok.astype(i32),
+        st = st._replace(F=jnp.where(ok, nf, st.F), ne=st.ne.at[q].set(jnp.where(ok, ne, st.ne[q])),
+                         nc=st.nc.at[q].set(jnp.where(ok, nc, st.nc[q])),
+                         passes=st.passes + ok.astype(i32),
                          tests=jnp.where(ok, tests, st.tests), evals=evals, over=over,
                          max_frontier=jnp.maximum(st.max_frontier, jnp.where(ok, nf, 0)))
         return st, dst
 
     def two_passes(st: State) -> State:
-        st, b = one_pass(st, st.a, st.b)
-        st = st._replace(b=b)
-        st, a = one_pass(st, st.b, st.a)
-        return st._replace(a=a)
+        st, y0 = one_pass(st, st.y1, st.y0, 0)
+        st = st._replace(y0=y0)
+        st, y1 = one_pass(st, st.y0, st.y1, 1)
+        return st._replace(y1=y1)
 
     return lax.while_loop(lambda st: (st.F > 0) & ~st.over & (st.passes < cfg.max_passes),
                           two_passes, st)

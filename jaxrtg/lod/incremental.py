@@ -104,9 +104,9 @@ def _update_jit(tr, va, s, prev, active, cfg: Config):
     fv, fn, _, _ = place([(xb, 0, nx, 2)], K, x_cap)
     st = bfs(with_super_root(tr), va, s, jnp.stack([fv, fn], -1), nx, cfg)
     over = st.over | (nx > cfg.frontier_capacity)
-    ev, en2, eo, ec = place([(eb, 0, ne, 2), (st.out, 0, st.ne, cfg.max_passes)],
+    ev, en2, eo, ec = place([(eb, 0, ne, 2)] + st.sources(cfg, culled=False),
                             K, cfg.emit_capacity + cfg.frontier_capacity)
-    cv, cn2, co, cc = place([(cb, 0, nc, 2), (st.out, cfg.emit_capacity, st.nc, cfg.max_passes)],
+    cv, cn2, co, cc = place([(cb, 0, nc, 2)] + st.sources(cfg, culled=True),
                             K, cfg.cull_capacity)
     over |= (eo[-1] > cfg.emit_capacity + cfg.frontier_capacity) | (co[-1] > cfg.cull_capacity)
     stats = dict(tests=st.tests + 2 * (prev["count_e"] + prev["count_c"]),
