@@ -1,0 +1,45 @@
+"""``jaxrtg subdivide`` and the demo part."""
+
+from __future__ import annotations
+
+import igl
+import numpy as np
+
+import jaxrtg
+from jaxrtg.cli import main
+from tests.subdiv.util import diagonal, match
+
+
+def test_subdivide_command_matches_igl(tmp_path, capsys):
+    m = jaxrtg.mesh.irregular()
+    src, dst = tmp_path / "in.obj", tmp_path / "out.obj"
+    jaxrtg.mesh.save(src, m)
+    assert main(["subdivide", str(src), str(dst), "--level", "2"]) == 0
+    out = jaxrtg.mesh.load(dst)
+    Vi, Fi = igl.loop(np.asarray(m.vertices), np.asarray(m.faces, np.int64), 2)
+    match(out.vertices, Vi, 1e-9 * diagonal(Vi))
+    assert out.faces.shape == Fi.shape
+    assert "-> " in capsys.readouterr().out
+
+
+def test_subdivide_command_limit_and_errors(tmp_path, capsys):
+    src = tmp_path / "quads.obj"
+    jaxrtg.mesh.save(src, jaxrtg.mesh.cube(quads=True))
+    assert main(["subdivide", str(src), str(tmp_path / "o.obj"), "--level", "1"]) == 2
+    assert "needs triangles" in capsys.readouterr().err
+    tri = tmp_path / "tri.off"
+    jaxrtg.mesh.save(tri, jaxrtg.mesh.icosahedron())
+    assert main(["subdivide", str(tri), str(tmp_path / "o.off"), "-L", "1", "--limit"]) == 0
+    assert main(["subdivide", str(tri), str(tmp_path / "o.off"), "-L", "0"]) == 2
+    assert "level must be >= 1" in capsys.readouterr().err
+
+
+def test_demo_part_writes_image_and_mesh(tmp_path):
+    from jaxrtg.demos import subdiv as part
+
+    rows = part.run(tmp_path)
+    img = jaxrtg.image.read(tmp_path / "subdiv_levels.png")
+    assert img.shape[0] == part.SIZE and img.std() > 0.05
+    obj = jaxrtg.mesh.load(tmp_path / "subdiv_level3.obj")
+    assert obj.faces.shape == (len(jaxrtg.mesh.irregular().faces) * 64, 3)
+    assert any("configurations" in r["what"] for r in rows)
