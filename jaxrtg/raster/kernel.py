@@ -8,8 +8,9 @@ Pipeline (one jitted function per :class:`~jaxrtg.raster.plan.RasterPlan`):
    (triangle, pixel) pair slots; a scatter-max + cumulative max turns that into the owner
    triangle of every slot (no search);
 3. pass 1, chunk by chunk: test the S samples of each pair (edge functions, top-left rule,
-   near/far) and scatter-min the fragment depth into a (H*W*S,) z-buffer;
-4. pass 2, same chunks recomputed: among fragments whose depth equals the z-buffer,
+   near/far) and scatter-min the pair's row of S depths into a (H*W, S) z-buffer (one index
+   per pair: rows scatter S times cheaper than single samples);
+4. pass 2, same chunks recomputed: among samples whose depth equals the z-buffer,
    scatter-min the triangle id (smallest id wins exact ties: deterministic, no 64-bit keys);
 5. barycentrics of the winning triangle, recomputed per sample.
 """
@@ -70,8 +71,13 @@ def _pair_slots(plan: RasterPlan, cls):
 
 
 def _chunk_fragments(plan: RasterPlan, cls, owner, starts, total, chunk, camera, offsets):
-    """Fragments of chunk ``chunk``: flat (sample index or N for none, depth, triangle id)."""
-    w, s, n = plan.width, plan.spp, plan.width * plan.height * plan.spp
+    """Fragments of chunk ``chunk``, one row of S samples per (triangle, pixel) pair.
+
+    Returns (pixel index (C,), H*W where no sample is covered; depth (C, S), +inf where not
+    covered; triangle id (C,)). Scattering whole rows (one index per pixel, not per sample)
+    makes the scatter S times cheaper.
+    """
+    w, npix = plan.width, plan.width * plan.height
     dtype = cls["coef"].dtype
     j = chunk * plan.chunk + jnp.arange(plan.chunk, dtype=jnp.int32)
     tri = jax.lax.dynamic_slice(owner, (chunk * plan.chunk,), (plan.chunk,))
@@ -95,13 +101,13 @@ def _chunk_fragments(plan: RasterPlan, cls, owner, starts, total, chunk, camera,
         e_sum = e_sum + e
     depth = g("absdet")[:, None] / e_sum
     inside = inside & (depth >= camera.near.astype(dtype)) & (depth <= camera.far.astype(dtype))
-    idx = jnp.where(inside, (y * w + x)[:, None] * s + jnp.arange(s, dtype=jnp.int32), n)
-    return idx.reshape(-1), depth.reshape(-1), jnp.broadcast_to(tri[:, None], idx.shape).reshape(-1)
+    pix = jnp.where(jnp.any(inside, axis=1), y * w + x, npix)
+    return pix, jnp.where(inside, depth, jnp.inf), tri
 
 
 def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces):
     """Rasterize for one camera. Returns (GBuffer, overflow bool)."""
-    n = plan.width * plan.height * plan.spp
+    npix, s = plan.width * plan.height, plan.spp
     cls = classify(vertices, faces, camera, cull_backfaces)
     dtype = cls["coef"].dtype
     offsets = jnp.asarray(offsets, dtype)
@@ -110,19 +116,19 @@ def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfac
     chunks = plan.pairs // plan.chunk
 
     def depth_pass(c, zbuf):
-        idx, depth, _ = frags(c)
-        return zbuf.at[idx].min(depth, mode="drop")
+        pix, depth, _ = frags(c)
+        return zbuf.at[pix].min(depth, mode="drop")
 
     def id_pass(c, ibuf):
-        idx, depth, tri = frags(c)
-        win = zbuf.at[idx].get(mode="fill", fill_value=-jnp.inf) == depth
-        return ibuf.at[jnp.where(win, idx, n)].min(tri, mode="drop")
+        pix, depth, tri = frags(c)
+        win = (zbuf.at[pix].get(mode="fill", fill_value=-jnp.inf) == depth) & (depth < jnp.inf)
+        return ibuf.at[pix].min(jnp.where(win, tri[:, None], _NO_TRI), mode="drop")
 
-    zbuf = jax.lax.fori_loop(0, chunks, depth_pass, jnp.full((n,), jnp.inf, dtype))
-    ibuf = jax.lax.fori_loop(0, chunks, id_pass, jnp.full((n,), _NO_TRI, jnp.int32))
-    tri_id = jnp.where(ibuf == _NO_TRI, -1, ibuf).reshape(plan.height, plan.width, plan.spp)
+    zbuf = jax.lax.fori_loop(0, chunks, depth_pass, jnp.full((npix, s), jnp.inf, dtype))
+    ibuf = jax.lax.fori_loop(0, chunks, id_pass, jnp.full((npix, s), _NO_TRI, jnp.int32))
+    tri_id = jnp.where(ibuf == _NO_TRI, -1, ibuf).reshape(plan.height, plan.width, s)
     bary = barycentrics(cls["coef"], tri_id, offsets)
-    depth = zbuf.reshape(plan.height, plan.width, plan.spp)
+    depth = zbuf.reshape(plan.height, plan.width, s)
     return GBuffer(tri_id=tri_id, depth=depth, bary=bary, sample_offsets=offsets.astype(jnp.float32)), overflow
 
 
