@@ -25,7 +25,8 @@ def _np(g, name):
 
 
 def texture_flags(g, table, mipmaps, *, tol, mode="aniso"):
-    """(H, W) bool: sample 0's albedo over one sample's footprint vs over the pixel differs by > tol."""
+    """(H, W) bool: the first textured sample's albedo over one sample's footprint vs over the pixel
+    differs by > tol."""
     tri, mat = _np(g, "tri_id"), _np(g, "material_id")
     h, w, s = tri.shape
     off = _np(g, "sample_offsets").astype(np.float64)
@@ -33,13 +34,15 @@ def texture_flags(g, table, mipmaps, *, tol, mode="aniso"):
     flags = np.zeros((h, w), bool)
     for y in range(h):
         for x in range(w):
-            m = int(mat[y, x, 0]) if tri[y, x, 0] >= 0 else -1
-            if m < 0 or table["texture_id"][m] < 0:
+            textured = [k for k in range(s) if tri[y, x, k] >= 0 and table["texture_id"][mat[y, x, k]] >= 0]
+            if not textured:
                 continue
-            uv, dx, dy = (_np(g, k)[y, x, 0].astype(np.float64) for k in ("uv", "duv_dx", "duv_dy"))
+            k = textured[0]  # the pixel's first textured sample
+            m = int(mat[y, x, k])
+            uv, dx, dy = (_np(g, f)[y, x, k].astype(np.float64) for f in ("uv", "duv_dx", "duv_dy"))
             fine = aa_shade.material_lookup(table, np.array([m]), uv[None], dx[None] * sw, dy[None] * sw,
                                             mipmaps, mode=mode)[0][0]
-            centroid, spread = off.mean(axis=0) - off[0], off.std(axis=0)
+            centroid, spread = off.mean(axis=0) - off[k], off.std(axis=0)
             puv, pdx, pdy = aa_shade.widen_footprint(uv, dx, dy, centroid=centroid, spread=spread, sample_width=sw)
             coarse = aa_shade.material_lookup(table, np.array([m]), puv[None], pdx[None], pdy[None],
                                               mipmaps, mode=mode)[0][0]

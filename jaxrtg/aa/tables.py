@@ -91,8 +91,8 @@ def scene_tables(scene, *, mode: str = "aniso") -> SceneTables:
 def texture_flags(g, tables: SceneTables, *, tol: float) -> jax.Array:
     """(H, W) bool: pixels whose texture has content between the sample and the pixel scale.
 
-    For each pixel, sample 0's texture is looked up twice: over one sample's footprint and over
-    the whole pixel's (re-centred and widened with :func:`jaxrtg.aa.widen_footprint`). Where the
+    For each pixel, the texture of its first textured sample is looked up twice: over one sample's
+    footprint and over the whole pixel's (re-centred and widened with :func:`jaxrtg.aa.widen_footprint`). Where the
     albedos differ by more than ``tol`` (max over channels), the texture varies inside the pixel
     at a frequency that one filtered lookup reproduces only approximately, so the classifier
     shades those textured samples one by one.
@@ -109,12 +109,15 @@ def _texture_flags(material_id, uv, duv_dx, duv_dy, offsets, tri_id, tables, tol
     if not tables.mips:
         return jnp.zeros((h, w), bool)
     sw = 1.0 / np.sqrt(s)
-    m = jnp.where(tri_id[:, :, 0] >= 0, material_id[:, :, 0], -1)
-    uv0, dx0, dy0 = uv[:, :, 0], duv_dx[:, :, 0], duv_dy[:, :, 0]
+    tex_of = jnp.asarray(np.asarray(tables.materials["texture_id"], np.int32))
+    has_tex = (tri_id >= 0) & (tex_of[jnp.clip(material_id, 0, tex_of.shape[0] - 1)] >= 0)
+    k = jnp.argmax(has_tex, axis=-1).astype(jnp.int32)  # first textured sample of the pixel
+    pick = lambda a: jnp.take_along_axis(a, k[:, :, None, None], axis=2)[:, :, 0]  # noqa: E731
+    m = jnp.where(jnp.any(has_tex, axis=-1), jnp.take_along_axis(material_id, k[:, :, None], axis=2)[:, :, 0], -1)
+    uv0, dx0, dy0 = pick(uv), pick(duv_dx), pick(duv_dy)
     fine = tables.lookup(m, uv0, dx0 * sw, dy0 * sw).albedo
-    centroid, spread = represented_footprint(offsets, jnp.ones(s, bool), jnp.int32(0))
+    centroid, spread = represented_footprint(jnp.broadcast_to(offsets, (h, w, s, 2)), jnp.ones((h, w, s), bool), k)
     puv, pdx, pdy = widen_footprint(uv0, dx0, dy0, centroid=centroid, spread=spread, sample_width=sw)
     coarse = tables.lookup(m, puv, pdx, pdy).albedo
-    tex_id = jnp.asarray(np.asarray(tables.materials["texture_id"], np.int32))[jnp.maximum(m, 0)]
-    textured = (tex_id >= 0) & (m >= 0)
+    textured = m >= 0
     return textured & (jnp.max(jnp.abs(fine - coarse), axis=-1) > tol)
