@@ -18,6 +18,7 @@ from reference import aa_shade
 DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.01, light_tol=0.01)
 MAX_SAMPLES = 256
 OFFSET_GRID = 4096
+GROWN_CLUSTERS = 4
 
 
 def _np(g, name):
@@ -137,15 +138,24 @@ def classify(g, *, materials=None, depth_tol=None, normal_tol_deg=None, specular
                     return False
                 return not (loner(k) or loner(j))
 
-            leaders, cluster = [], np.zeros(s, np.int64)
+            # Greedy in sample order: join the first compatible grown leader, else lead a new one
+            # while fewer than GROWN_CLUSTERS have been grown, else stand alone (loners always do).
+            leaders, grown, cluster = [], [], np.zeros(s, np.int64)
             for k in range(s):
-                for c, j in enumerate(leaders):
+                if t[k] < 0:  # background samples form one cluster, led by the first of them
+                    first = next(j for j in range(s) if t[j] < 0)
+                    if first < k:
+                        cluster[k] = cluster[first]
+                        continue
+                for j in grown if t[k] >= 0 else ():
                     if compatible(k, j):
-                        cluster[k] = c
+                        cluster[k] = leaders.index(j)
                         break
                 else:
                     cluster[k] = len(leaders)
                     leaders.append(k)
+                    if t[k] >= 0 and not loner(k) and len(grown) < GROWN_CLUSTERS:
+                        grown.append(k)
             out["cluster"][y, x] = cluster
             out["num_clusters"][y, x] = len(leaders)
             out["rep"][y, x] = -1

@@ -14,13 +14,13 @@ __all__: list[str] = []
 __all__ += ["MipMap", "build_mipmap", "sample", "widen_footprint", "represented_footprint"]
 __all__ += ["shade", "material_lookup", "Surface"]
 
-from jaxrtg.aa.classify import DEFAULTS, ClusterPlan, classify
+from jaxrtg.aa.clustering import DEFAULTS, ClusterPlan, classify
 from jaxrtg.aa.deferred import box_filter, resolve, resolve_samples, shade_every_sample, shade_list
-from jaxrtg.aa.fxaa import fxaa
+from jaxrtg.aa.postfx import fxaa
 from jaxrtg.aa.gbuffer_io import read_gbuffer, write_gbuffer
 from jaxrtg.aa.lights import light_grid
-from jaxrtg.aa.render import METHODS, RenderStats, render
-from jaxrtg.aa.schedule import ShadeList, allocate, compact, schedule
+from jaxrtg.aa.methods import METHODS, RenderStats, render
+from jaxrtg.aa.shadelist import ShadeList, allocate, compact, schedule
 from jaxrtg.aa.tables import SceneTables, scene_tables
 from jaxrtg.aa.validate import check_gbuffer
 

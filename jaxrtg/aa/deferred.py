@@ -21,8 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.aa.classify import ClusterPlan
-from jaxrtg.aa.schedule import ShadeList
+from jaxrtg.aa.clustering import ClusterPlan
+from jaxrtg.aa.shadelist import ShadeList
 from jaxrtg.aa.shade import shade
 from jaxrtg.aa.tables import SceneTables
 from jaxrtg.aa.texture import represented_footprint, widen_footprint

@@ -22,10 +22,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.aa.classify import DEFAULTS, ClusterPlan, classify, resolve_thresholds
+from jaxrtg.aa.clustering import DEFAULTS, ClusterPlan, classify, resolve_thresholds
 from jaxrtg.aa.deferred import light_arrays, resolve, resolve_samples, shade_every_sample, shade_list
-from jaxrtg.aa.fxaa import fxaa
-from jaxrtg.aa.schedule import schedule, shaded_per_pixel
+from jaxrtg.aa.postfx import fxaa
+from jaxrtg.aa.shadelist import schedule, shaded_per_pixel
 from jaxrtg.aa.shade import MODELS
 from jaxrtg.aa.tables import scene_tables
 from jaxrtg.aa.validate import as_arrays, check_gbuffer

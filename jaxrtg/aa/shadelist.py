@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.aa.classify import ClusterPlan
+from jaxrtg.aa.clustering import ClusterPlan
 from jaxrtg.errors import CapacityError, InputError
 
 

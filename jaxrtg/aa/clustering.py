@@ -21,7 +21,8 @@ compatible when
   per pixel and light: a small fraction of the shading cost).
 
 All comparisons are strict, so with every threshold at zero each covered sample is its own cluster
-and the adaptive renderer equals SSAA exactly.
+and the adaptive renderer equals SSAA exactly. At most ``GROWN_CLUSTERS`` (4) clusters are grown
+per pixel; samples that fit none of them are shaded one by one (conservative: never coarser).
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ from jaxrtg.errors import InputError
 #: which sample offsets are compared when picking a representative.
 MAX_SAMPLES = 256
 OFFSET_GRID = 4096
+#: Clusters grown per pixel (loners aside); samples left over are shaded one by one.
+GROWN_CLUSTERS = 4
 
 #: Documented defaults of the thresholds (see the module docstring for what each bounds).
 DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.01, light_tol=0.01)
@@ -123,8 +126,9 @@ def _cluster_kernel(tri, mat, depth, position, normal, offsets, shin, spec, text
     idx = jnp.arange(s, dtype=jnp.int32)
 
     def compatible(k):
-        """(H, W, S) bool: sample k is compatible with each sample j."""
-        pick = lambda a: jax.lax.dynamic_index_in_dim(a, k, axis=2, keepdims=True)  # noqa: E731
+        """(H, W, S) bool: sample k[y, x] of each pixel is compatible with each of its samples j."""
+        pick = lambda a: jnp.take_along_axis(  # noqa: E731
+            a, k.reshape(h, w, 1, *([1] * (a.ndim - 3))), axis=2)
         tk, mk, zk, nk, bk = pick(tri), pick(mat), pick(depth), pick(n), pick(bg)
         same = (tri == tk) & ((mat == mk) | bg)
         zmin = jnp.minimum(depth, zk)
@@ -136,17 +140,25 @@ def _cluster_kernel(tri, mat, depth, position, normal, offsets, shin, spec, text
         ok = dz & geo & lobe & ~loner & ~pick(loner)
         return same & (bk | ok) & (bg == bk)
 
-    def body(k, state):
-        leader, lead_of = state
-        c = compatible(k) & leader & (idx < k)
-        has = jnp.any(c, axis=-1)
-        first = jnp.argmax(c, axis=-1).astype(jnp.int32)
-        leader = leader.at[:, :, k].set(~has)
-        lead_of = lead_of.at[:, :, k].set(jnp.where(has, first, k))
-        return leader, lead_of
+    # The greedy rule in sample order ("join the first compatible leader, else lead") equals
+    # growing one cluster at a time: the first unassigned sample leads, every unassigned sample
+    # compatible with it joins (compatibility is symmetric). Loners lead themselves up front; after
+    # GROWN_CLUSTERS rounds the samples still unassigned are shaded alone (never coarser than the
+    # rule, and a pixel that needs more clusters is close to needing all of them); background samples
+    # form one cluster up front. The cost is
+    # a fixed few passes over the samples instead of S.
+    def body(_, state):
+        lead_of, free = state
+        active = jnp.any(free, axis=-1)
+        k = jnp.argmax(free, axis=-1).astype(jnp.int32)
+        join = free & (compatible(k) | (idx == k[..., None])) & active[..., None]
+        return jnp.where(join, k[..., None], lead_of), free & ~join
 
-    init = (jnp.zeros((h, w, s), bool), jnp.zeros((h, w, s), jnp.int32))
-    leader, lead_of = jax.lax.fori_loop(0, s, body, init)
+    first_bg = jnp.argmax(bg, axis=-1).astype(jnp.int32)[..., None]  # background: one cluster
+    lead_of = jnp.where(loner, idx, jnp.where(bg, first_bg, -1))
+    lead_of, free = jax.lax.fori_loop(0, min(GROWN_CLUSTERS, s), body, (lead_of, lead_of < 0))
+    lead_of = jnp.where(free, idx, lead_of)
+    leader = lead_of == idx
     # Leaders are numbered in sample order: cluster id = rank of the leader among leaders.
     rank = jnp.cumsum(leader, axis=-1, dtype=jnp.int32) - 1
     cluster = jnp.take_along_axis(rank, lead_of, axis=-1)
