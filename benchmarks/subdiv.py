@@ -17,7 +17,8 @@ Peers:
   ``jaxrtg.subdiv.substitute`` exists, one row per substitute method (the baselines engineer's
   hook: import it, nothing to edit here).
 
-Run: ``.venv/bin/python benchmarks/subdiv.py`` (``--quick`` for L <= 3 only).
+Run: ``.venv/bin/python benchmarks/subdiv.py`` (``--quick`` for L <= 3 only; ``--stats`` prints
+the configurations / table bytes of every shared Loop mesh instead).
 """
 
 from __future__ import annotations
@@ -75,6 +76,28 @@ def _substitute_peers():
     return [make(m) for m in methods]
 
 
+def table_stats(levels=(3, 5)) -> str:
+    """Markdown table: configurations, groups, support and table bytes of every shared Loop mesh."""
+    import jaxrtg
+
+    lines = ["| mesh | faces | configurations | groups (L=5) | max support | tables L=3 (KB) "
+             "| tables L=5 (KB) | plan L=5 (s) |", "|---|---|---|---|---|---|---|---|"]
+    for path in sorted((SHARED_DATA / "meshes" / "loop").iterdir()):
+        m = jaxrtg.mesh.load(path)
+        try:
+            stats = []
+            for L in levels:
+                t0 = time.perf_counter()
+                stats.append((jaxrtg.subdiv.plan(m.faces, level=L).table_stats(), time.perf_counter() - t0))
+        except jaxrtg.InputError as err:
+            lines.append(f"| `{path.name}` | {len(m.faces)} | refused: {err} | | | | | |")
+            continue
+        (a, _), (b, t) = stats
+        lines.append(f"| `{path.name}` | {len(m.faces)} | {b['configurations']} | {b['groups']} | "
+                     f"{b['max_support']} | {a['table_bytes'] / 1024:.1f} | {b['table_bytes'] / 1024:.1f} | {t:.2f} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> None:
     import igl
     import jax
@@ -89,6 +112,9 @@ def main(argv=None) -> None:
     from reference.subdiv import loop as ref_loop
 
     argv = sys.argv[1:] if argv is None else argv
+    if "--stats" in argv:
+        print(table_stats())
+        return
     levels = [2, 3] if "--quick" in argv else LEVELS
     rep = Report("subdiv", "Loop subdivision: basis function tables vs peers (float32)", [
         "mesh", "L", "frames", "out_tris", "method", "ms_per_frame", "Mtris_per_s", "Mverts_per_s",

@@ -77,7 +77,12 @@ def _frame(plan: Plan, v: jax.Array) -> Subdivided:
     fn = jnp.concatenate([fn, jnp.zeros((1, 3), v.dtype)])               # padding face
     n1 = _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in plan.normal_taps]))
     tabs = [g.weights for g in plan.groups]
-    return Subdivided(_groups(plan, p1, tabs)[0], _unit(_groups(plan, n1, tabs)[0]))
+    pos = _groups(plan, p1, tabs)[0]
+    # Finish the positions before the normals start, so that the two halves' matmul outputs can
+    # share one temporary buffer: past 32 MB a buffer is mmap-ed fresh, and page-faulted, on every
+    # call (BigGuy at L = 5 crosses it: 2.4x slower without this).
+    pos, n1 = jax.lax.optimization_barrier((pos, n1))
+    return Subdivided(pos, _unit(_groups(plan, n1, tabs)[0]))
 
 
 @partial(jax.jit, static_argnums=0)

@@ -34,12 +34,14 @@ def test_subdivide_command_limit_and_errors(tmp_path, capsys):
     assert "level must be >= 1" in capsys.readouterr().err
 
 
-def test_demo_part_writes_image_and_mesh(tmp_path):
+def test_demo_part_writes_image_and_mesh(tmp_path, monkeypatch):
     from jaxrtg.demos import subdiv as part
 
+    monkeypatch.setattr(part, "LEVELS", (0, 2))   # the real demo renders 0..3; keep the test short
+    monkeypatch.setattr(part, "SIZE", 64)
     rows = part.run(tmp_path)
     img = jaxrtg.image.read(tmp_path / "subdiv_levels.png")
-    assert img.shape[0] == part.SIZE and img.std() > 0.05
-    obj = jaxrtg.mesh.load(tmp_path / "subdiv_level3.obj")
-    assert obj.faces.shape == (len(jaxrtg.mesh.irregular().faces) * 64, 3)
+    assert img.shape[:2] == (64, 2 * 64 + 3) and img.std() > 0.05
+    obj = jaxrtg.mesh.load(tmp_path / "subdiv_level2.obj")
+    assert obj.faces.shape == (len(jaxrtg.mesh.irregular().faces) * 16, 3)
     assert any("configurations" in r["what"] for r in rows)
