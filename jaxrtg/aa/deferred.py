@@ -63,6 +63,23 @@ def shade_points(tables: SceneTables, lights, eye, material_id, position, normal
     return jnp.where(surf.valid[:, None], out, 0.0)
 
 
+#: Points shaded per batch: larger batches are split into chunks of this many points under
+#: ``lax.map`` so that the per-light temporaries stay bounded (a 1280x720x64 G-buffer has 59 M samples).
+CHUNK = 1 << 20
+
+
+def _chunked(fn, *arrays):
+    """``fn(*arrays)`` on the leading axis in chunks of :data:`CHUNK` (one call when it fits)."""
+    n = arrays[0].shape[0]
+    if n <= CHUNK:
+        return fn(*arrays)
+    k = -(-n // CHUNK)
+    pad = k * CHUNK - n
+    split = [jnp.pad(a, [(0, pad)] + [(0, 0)] * (a.ndim - 1)).reshape(k, CHUNK, *a.shape[1:]) for a in arrays]
+    out = jax.lax.map(lambda xs: fn(*xs), split)
+    return out.reshape(k * CHUNK, *out.shape[2:])[:n]
+
+
 def _flat(g, name, c):
     a = jnp.asarray(getattr(g, name))
     return a.reshape((-1, c) if c else (-1,))
@@ -77,10 +94,14 @@ def _material(g):
 def shade_every_sample(g, tables: SceneTables, lights, eye, *, model: str) -> jax.Array:
     """(H, W, S, 3) radiance of every sample, each over its own 1/S-pixel footprint."""
     h, w, s = g.tri_id.shape
-    zeros = jnp.zeros((h * w * s, 2), jnp.float32)
-    out = shade_points(tables, lights, eye, _material(g), _flat(g, "position", 3), _flat(g, "normal", 3),
-                       _flat(g, "uv", 2), _flat(g, "duv_dx", 2), _flat(g, "duv_dy", 2), zeros, zeros,
-                       float(1.0 / np.sqrt(s)), model=model)
+    sw = float(1.0 / np.sqrt(s))
+
+    def one(mat, p, n, uv, dx, dy):
+        zeros = jnp.zeros(uv.shape, jnp.float32)
+        return shade_points(tables, lights, eye, mat, p, n, uv, dx, dy, zeros, zeros, sw, model=model)
+
+    out = _chunked(one, _material(g), _flat(g, "position", 3), _flat(g, "normal", 3), _flat(g, "uv", 2),
+                   _flat(g, "duv_dx", 2), _flat(g, "duv_dy", 2))
     return out.reshape(h, w, s, 3)
 
 
@@ -96,10 +117,13 @@ def shade_list(g, plan: ClusterPlan, lst: ShadeList, tables: SceneTables, lights
     centroid, spread = represented_footprint(offsets, members, idx % s)
     take = lambda name, c: _flat(g, name, c)[idx]  # noqa: E731
     at = pixel * s + lst.cluster  # the slot's cluster in the plan's per-cluster arrays
-    out = shade_points(tables, lights, eye, _material(g)[idx], plan.position.reshape(-1, 3)[at],
-                       plan.normal.reshape(-1, 3)[at],
-                       take("uv", 2), take("duv_dx", 2), take("duv_dy", 2), centroid, spread,
-                       float(1.0 / np.sqrt(s)), model=model)
+    sw = float(1.0 / np.sqrt(s))
+
+    def one(mat, p, n, uv, dx, dy, c, sp):
+        return shade_points(tables, lights, eye, mat, p, n, uv, dx, dy, c, sp, sw, model=model)
+
+    out = _chunked(one, _material(g)[idx], plan.position.reshape(-1, 3)[at], plan.normal.reshape(-1, 3)[at],
+                   take("uv", 2), take("duv_dx", 2), take("duv_dy", 2), centroid, spread)
     return jnp.where(lst.valid[:, None], out, 0.0)
 
 
