@@ -170,3 +170,17 @@ def test_table_stats_and_source_layout():
     assert s["table_bytes"] == sum(t.weights.size * 4 for t in p.tables)
     assert p.source_face.shape == (p.num_vertices,) and p.source_bary.shape == (p.num_vertices, 3)
     assert p.m1_faces.shape == (4 * len(m.faces), 3) and p.stencil.num_rows == p.m1_faces.max() + 1
+
+
+@pytest.mark.parametrize("normals", ["shading", "limit"])
+def test_evaluate_under_strict_promotion(normals, strict_promotion):
+    m = mesh("irregular")
+    p = plan(m.faces, level=2, normals=normals)
+    out = evaluate(p, jnp.asarray(m.vertices, jnp.float32))
+    assert out.positions.dtype == jnp.float32 and out.normals.dtype == jnp.float32
+
+
+def test_evaluate_float64_under_strict_promotion(x64, strict_promotion):
+    m = mesh("irregular")
+    out = evaluate(plan(m.faces, level=2), np.asarray(m.vertices, np.float64))
+    assert out.positions.dtype == jnp.float64 and out.normals.dtype == jnp.float64
