@@ -184,3 +184,24 @@ def test_evaluate_float64_under_strict_promotion(x64, strict_promotion):
     m = mesh("irregular")
     out = evaluate(plan(m.faces, level=2), np.asarray(m.vertices, np.float64))
     assert out.positions.dtype == jnp.float64 and out.normals.dtype == jnp.float64
+
+
+def test_rule_level_input_errors():
+    from jaxrtg.subdiv import beta_weight, loop_step
+    from jaxrtg.subdiv.patches import HalfEdges
+
+    with pytest.raises(jaxrtg.InputError, match="beta must be one of"):
+        beta_weight(3, "stam")
+    with pytest.raises(jaxrtg.InputError, match="boundary must be one of"):
+        loop_step(TET, 4, boundary="crease")
+    with pytest.raises(jaxrtg.InputError, match=r"half-edge \(0 -> 1\) is used twice"):
+        HalfEdges.of(np.array([[0, 1, 2], [0, 1, 3]]), 4)
+
+
+def test_beta_weights_agree_where_they_should():
+    """Warren's and Loop's beta coincide at valence 3 and 6 only (TECHNIQUES.md)."""
+    from jaxrtg.subdiv import beta_weight
+
+    n = np.arange(3, 13)
+    same = np.isclose(beta_weight(n, "warren"), beta_weight(n, "loop"))
+    assert same.tolist() == [k in (3, 6) for k in n]
