@@ -65,18 +65,17 @@ def _derivatives(tri_id, offsets, view_vertices, faces, attribute, camera):
     coef = triangle_setup(view_vertices, faces, camera)[0]
     h, w, _ = tri_id.shape
     px, py = sample_positions(w, h, offsets.astype(coef.dtype))
-    e = edge_values(coef, tri_id, px, py)  # (H, W, S, 3)
-    c = jnp.take(coef, jnp.maximum(tri_id, 0), axis=0)  # (H, W, S, 3, 3)
-    total = jnp.sum(e, axis=-1, keepdims=True)
+    e, c = edge_values(coef, tri_id, px, py)  # 3 x (H, W, S); c[i][k]: A, B, C of edge i
+    total = e[0] + e[1] + e[2]
     safe = jnp.where(total != 0, total, 1.0)
-    b = e / safe
     vals = jnp.take(attribute, jnp.take(faces, jnp.maximum(tri_id, 0), axis=0), axis=0)  # (H,W,S,3,C)
+    hit = (tri_id >= 0)[..., None]
     out = []
     for k in (0, 1):  # d/dpx uses A, d/dpy uses B: db_i = (dE_i - b_i * sum dE) / sum E
-        de = c[..., k]
-        db = (de - b * jnp.sum(de, axis=-1, keepdims=True)) / safe
-        d = jnp.einsum("...k,...kc->...c", db.astype(vals.dtype), vals)
-        out.append(jnp.where((tri_id >= 0)[..., None], d, 0.0))
+        de_sum = c[0][k] + c[1][k] + c[2][k]
+        d = sum(((c[i][k] - e[i] / safe * de_sum) / safe)[..., None].astype(vals.dtype) * vals[..., i, :]
+                for i in range(3))
+        out.append(jnp.where(hit, d, 0.0))
     return out[0], out[1]
 
 

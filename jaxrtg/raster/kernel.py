@@ -2,14 +2,15 @@
 
 Pipeline (one jitted function per :class:`~jaxrtg.raster.plan.RasterPlan`):
 
-1. setup every triangle: homogeneous edge functions, clipped pixel box
-   (:func:`~jaxrtg.raster.plan.classify`);
-2. an exclusive prefix sum of the box areas gives each triangle a contiguous range of
-   (triangle, pixel) pair slots; a scatter-max + cumulative max turns that into the owner
-   triangle of every slot (no search);
-3. pass 1, chunk by chunk: test the S samples of each pair (edge functions, top-left rule,
-   near/far) and scatter-min the pair's row of S depths into a (H*W, S) z-buffer (one index
-   per pair: rows scatter S times cheaper than single samples);
+1. setup every triangle: homogeneous edge functions, clipped pixel box, size class
+   (:func:`~jaxrtg.raster.plan.classify`): small triangles are drawn per pixel of their box,
+   large ones per BLOCK x BLOCK block of it;
+2. an exclusive prefix sum of the per-triangle counts (box pixels, or blocks) gives each
+   triangle a contiguous range of slots; a scatter-max + cumulative max turns that into the
+   owner triangle of every slot (no search);
+3. pass 1, chunk by chunk: test the S samples of each pixel (edge functions, top-left rule,
+   near/far) and scatter-min the row of S depths into an (H, W, S) z-buffer, one index per
+   pixel, or one (BLOCK, BLOCK, S) window per block;
 4. pass 2, same chunks recomputed: among samples whose depth equals the z-buffer,
    scatter-min the triangle id (smallest id wins exact ties: deterministic, no 64-bit keys);
 5. barycentrics of the winning triangle, recomputed per sample.
@@ -26,7 +27,7 @@ import numpy as np
 
 from jaxrtg.errors import CapacityError
 from jaxrtg.raster.patterns import sample_offsets
-from jaxrtg.raster.plan import RasterPlan, classify, compute_dtype, pad_mesh, plan_raster
+from jaxrtg.raster.plan import BLOCK, RasterPlan, classify, compute_dtype, pad_mesh, plan_raster
 from jaxrtg.raster.setup import edge_inside, ray_norm, top_left
 
 _NO_TRI = np.iinfo(np.int32).max
@@ -58,78 +59,133 @@ class GBuffer:
         return int(self.tri_id.shape[-1])
 
 
-def _pair_slots(plan: RasterPlan, cls):
-    """Owner triangle and first slot of every (triangle, pixel) pair slot; overflow flag."""
-    area = cls["area"]
-    ends = jnp.cumsum(area)
-    starts = ends - area
+def _slots(counts, capacity: int):
+    """Owner triangle of every slot when triangle t owns counts[t] consecutive slots, each
+    triangle's first slot, the total and an overflow flag."""
+    ends = jnp.cumsum(counts)
+    starts = ends - counts
     total = ends[-1]
-    owner = jnp.zeros((plan.pairs,), jnp.int32).at[jnp.where(area > 0, starts, plan.pairs)].max(
-        jnp.arange(area.shape[0], dtype=jnp.int32), mode="drop")
+    owner = jnp.zeros((capacity,), jnp.int32).at[jnp.where(counts > 0, starts, capacity)].max(
+        jnp.arange(counts.shape[0], dtype=jnp.int32), mode="drop")
     owner = jax.lax.cummax(owner)  # slot j belongs to the last triangle starting at or before j
-    return owner, starts, total, total > plan.pairs
+    return owner, starts, total, total > capacity
 
 
-def _chunk_fragments(plan: RasterPlan, cls, owner, starts, total, chunk, camera, offsets):
-    """Fragments of chunk ``chunk``, one row of S samples per (triangle, pixel) pair.
-
-    Returns (pixel index (C,), H*W where no sample is covered; depth (C, S), +inf where not
-    covered; triangle id (C,)). Scattering whole rows (one index per pixel, not per sample)
-    makes the scatter S times cheaper.
-    """
-    w, npix = plan.width, plan.width * plan.height
+def _coverage(cls, tri, x, y, valid, camera, offsets):
+    """Sample tests of triangles ``tri`` (C,) at pixels x, y (C, P): depth (C, P, S), +inf
+    where the sample is not covered (or ``valid`` (C, P) is False)."""
     dtype = cls["coef"].dtype
-    j = chunk * plan.chunk + jnp.arange(plan.chunk, dtype=jnp.int32)
-    tri = jax.lax.dynamic_slice(owner, (chunk * plan.chunk,), (plan.chunk,))
-    g = lambda k: cls[k][tri]  # noqa: E731
-    local = j - starts[tri]
-    x0, y0 = g("x0"), g("y0")
-    bw = g("x1") - x0 + 1
-    x = x0 + local % bw
-    y = y0 + local // bw
-    px = x.astype(dtype)[:, None] + offsets[:, 0]  # (C, S)
-    py = y.astype(dtype)[:, None] + offsets[:, 1]
-    coef = g("coef")  # (C, 3, 3)
-    tl = top_left(coef)  # (C, 3)
-    noise = g("noise")  # (C, 3)
+    px = x.astype(dtype)[..., None] + offsets[:, 0]  # (C, P, S)
+    py = y.astype(dtype)[..., None] + offsets[:, 1]
+    coef = cls["coef"][tri][:, None, None]  # (C, 1, 1, 3, 3)
+    tl = top_left(coef)  # (C, 1, 1, 3)
+    noise = cls["noise"][tri][:, None, None]  # (C, 1, 1, 3)
     dn = ray_norm(px, py, camera, dtype)
-    inside = (j < total)[:, None]
+    inside = valid[..., None]
     e_sum = jnp.zeros_like(px)
     for i in range(3):
-        e = coef[:, i, 0:1] * px + coef[:, i, 1:2] * py + coef[:, i, 2:3]
-        inside = inside & edge_inside(e, noise[:, i : i + 1] * dn, tl[:, i : i + 1])
+        e = coef[..., i, 0] * px + coef[..., i, 1] * py + coef[..., i, 2]
+        inside = inside & edge_inside(e, noise[..., i] * dn, tl[..., i])
         e_sum = e_sum + e
-    depth = g("absdet")[:, None] / e_sum
+    depth = cls["absdet"][tri][:, None, None] / e_sum
     inside = inside & (depth >= camera.near.astype(dtype)) & (depth <= camera.far.astype(dtype))
-    pix = jnp.where(jnp.any(inside, axis=1), y * w + x, npix)
-    return pix, jnp.where(inside, depth, jnp.inf), tri
+    return jnp.where(inside, depth, jnp.inf)
+
+
+def _pixel_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
+    """Chunk ``chunk`` of the (small triangle, pixel) pairs: (y, x) (C,) pixel indices (y = -1
+    where nothing is covered), depth rows (C, S) (+inf where not covered), triangle ids (C,)."""
+    owner, starts, total, _ = slots
+    j = chunk * plan.chunk + jnp.arange(plan.chunk, dtype=jnp.int32)
+    tri = jax.lax.dynamic_slice(owner, (chunk * plan.chunk,), (plan.chunk,))
+    local = j - starts[tri]
+    bw = cls["x1"][tri] - cls["x0"][tri] + 1
+    x = cls["x0"][tri] + local % bw
+    y = cls["y0"][tri] + local // bw
+    depth = _coverage(cls, tri, x[:, None], y[:, None], (j < total)[:, None], camera, offsets)[:, 0]
+    y = jnp.where(jnp.any(depth < jnp.inf, axis=1), y, -1)
+    return y, x, depth, tri
+
+
+def _block_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
+    """Chunk ``chunk`` of the (large triangle, BLOCK x BLOCK block) pairs: block origins (C,),
+    depth windows (C, BLOCK, BLOCK, S) (+inf where not covered), triangle ids (C,)."""
+    owner, starts, total, _ = slots
+    c = plan.block_chunk
+    j = chunk * c + jnp.arange(c, dtype=jnp.int32)
+    tri = jax.lax.dynamic_slice(owner, (chunk * c,), (c,))
+    local = j - starts[tri]
+    nbx = cls["nbx"][tri]
+    bx = cls["x0"][tri] + (local % nbx) * BLOCK
+    by = cls["y0"][tri] + (local // nbx) * BLOCK
+    gx = np.tile(np.arange(BLOCK, dtype=np.int32), BLOCK)
+    gy = np.repeat(np.arange(BLOCK, dtype=np.int32), BLOCK)
+    x = bx[:, None] + gx  # (C, BLOCK * BLOCK)
+    y = by[:, None] + gy
+    valid = (j < total)[:, None] & (x <= cls["x1"][tri][:, None]) & (y <= cls["y1"][tri][:, None])
+    depth = _coverage(cls, tri, x, y, valid, camera, offsets)
+    return by, bx, depth.reshape(c, BLOCK, BLOCK, -1), tri
+
+
+_WINDOWS = jax.lax.ScatterDimensionNumbers(update_window_dims=(1, 2, 3), inserted_window_dims=(),
+                                           scatter_dims_to_operand_dims=(0, 1))
+
+
+def _window_min(buf, by, bx, values):
+    """buf[by:by+B, bx:bx+B] = min(buf[...], values) for every block (one index per block)."""
+    return jax.lax.scatter_min(buf, jnp.stack([by, bx], axis=1), values, _WINDOWS,
+                               mode=jax.lax.GatherScatterMode.FILL_OR_DROP)
+
+
+def _windows(buf, by, bx):
+    """(C, B, B, S) windows of buf at the block origins."""
+    take = lambda y, x: jax.lax.dynamic_slice(buf, (y, x, jnp.zeros((), y.dtype)),  # noqa: E731
+                                              (BLOCK, BLOCK, buf.shape[2]))
+    return jax.vmap(take)(by, bx)
 
 
 def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces):
     """Rasterize for one camera. Returns (GBuffer, overflow bool)."""
-    npix, s = plan.width * plan.height, plan.spp
+    h, w, s = plan.height, plan.width, plan.spp
     cls = classify(vertices, faces, camera, cull_backfaces)
     dtype = cls["coef"].dtype
     offsets = jnp.asarray(offsets, dtype)
-    owner, starts, total, overflow = _pair_slots(plan, cls)
-    frags = functools.partial(_chunk_fragments, plan, cls, owner, starts, total, camera=camera, offsets=offsets)
-    chunks = plan.pairs // plan.chunk
+    pix_slots = _slots(cls["area"], plan.pairs)
+    blk_slots = _slots(cls["nblocks"], plan.blocks)
+    overflow = pix_slots[3] | blk_slots[3]
+    pixels = functools.partial(_pixel_fragments, plan, cls, pix_slots, camera=camera, offsets=offsets)
+    blocks = functools.partial(_block_fragments, plan, cls, blk_slots, camera=camera, offsets=offsets)
+    n_pix, n_blk = plan.pairs // plan.chunk, plan.blocks // plan.block_chunk
+    # Buffers padded by one block right and below, so that every block window fits.
+    shape = (h + BLOCK, w + BLOCK, s)
 
-    def depth_pass(c, zbuf):
-        pix, depth, _ = frags(c)
-        return zbuf.at[pix].min(depth, mode="drop")
+    def depth_pixels(c, zbuf):
+        y, x, depth, _ = pixels(c)
+        return zbuf.at[y, x].min(depth, mode="drop")  # y = -1: dropped
 
-    def id_pass(c, ibuf):
-        pix, depth, tri = frags(c)
-        win = (zbuf.at[pix].get(mode="fill", fill_value=-jnp.inf) == depth) & (depth < jnp.inf)
-        return ibuf.at[pix].min(jnp.where(win, tri[:, None], _NO_TRI), mode="drop")
+    def depth_blocks(c, zbuf):
+        by, bx, depth, _ = blocks(c)
+        return _window_min(zbuf, by, bx, depth)
 
-    zbuf = jax.lax.fori_loop(0, chunks, depth_pass, jnp.full((npix, s), jnp.inf, dtype))
-    ibuf = jax.lax.fori_loop(0, chunks, id_pass, jnp.full((npix, s), _NO_TRI, jnp.int32))
-    tri_id = jnp.where(ibuf == _NO_TRI, -1, ibuf).reshape(plan.height, plan.width, s)
+    zbuf = jax.lax.fori_loop(0, n_pix, depth_pixels, jnp.full(shape, jnp.inf, dtype))
+    zbuf = jax.lax.fori_loop(0, n_blk, depth_blocks, zbuf)
+
+    def ids_pixels(c, ibuf):
+        y, x, depth, tri = pixels(c)
+        win = (zbuf.at[y, x].get(mode="fill", fill_value=-jnp.inf) == depth) & (depth < jnp.inf)
+        return ibuf.at[y, x].min(jnp.where(win, tri[:, None], _NO_TRI), mode="drop")
+
+    def ids_blocks(c, ibuf):
+        by, bx, depth, tri = blocks(c)
+        win = (_windows(zbuf, by, bx) == depth) & (depth < jnp.inf)
+        return _window_min(ibuf, by, bx, jnp.where(win, tri[:, None, None, None], _NO_TRI))
+
+    ibuf = jax.lax.fori_loop(0, n_pix, ids_pixels, jnp.full(shape, _NO_TRI, jnp.int32))
+    ibuf = jax.lax.fori_loop(0, n_blk, ids_blocks, ibuf)
+    ibuf = ibuf[:h, :w]
+    tri_id = jnp.where(ibuf == _NO_TRI, -1, ibuf)
     bary = barycentrics(cls["coef"], tri_id, offsets)
-    depth = zbuf.reshape(plan.height, plan.width, s)
-    return GBuffer(tri_id=tri_id, depth=depth, bary=bary, sample_offsets=offsets.astype(jnp.float32)), overflow
+    return GBuffer(tri_id=tri_id, depth=zbuf[:h, :w], bary=bary, sample_offsets=offsets.astype(jnp.float32)), overflow
 
 
 def sample_positions(width: int, height: int, offsets):
@@ -141,19 +197,28 @@ def sample_positions(width: int, height: int, offsets):
 
 
 def edge_values(coef, tri_id, px, py):
-    """Edge functions (..., 3) of triangle ``tri_id`` at (px, py); zeros where tri_id < 0."""
-    c = jnp.take(coef, jnp.maximum(tri_id, 0), axis=0)  # (..., 3, 3)
-    e = c[..., 0] * px[..., None] + c[..., 1] * py[..., None] + c[..., 2]
-    return jnp.where((tri_id >= 0)[..., None], e, 0.0)
+    """Edge functions [E_0, E_1, E_2] of triangle ``tri_id`` at (px, py), zeros where tri_id < 0,
+    and the gathered coefficients c[i][k] (A, B, C of edge i), each shaped like tri_id.
+
+    One scalar gather per coefficient fuses with the arithmetic; gathering (..., 3, 3) blocks
+    would materialise 36 bytes per sample first (3x slower at 1280x720x16).
+    """
+    t = jnp.maximum(tri_id, 0)
+    flat = coef.reshape(coef.shape[0], 9).T  # (9, F)
+    c = [[flat[3 * i + k][t] for k in range(3)] for i in range(3)]
+    hit = tri_id >= 0
+    e = [jnp.where(hit, a * px + b * py + cc, 0.0) for a, b, cc in c]
+    return e, c
 
 
 def barycentrics(coef, tri_id, offsets):
     """(H, W, S, 3) perspective-correct barycentrics b_i = E_i / sum E of the hit triangles."""
     h, w, _ = tri_id.shape
     px, py = sample_positions(w, h, offsets.astype(coef.dtype))
-    e = edge_values(coef, tri_id, px, py)
-    total = jnp.sum(e, axis=-1, keepdims=True)
-    return jnp.where(total != 0, e / jnp.where(total != 0, total, 1.0), 0.0)
+    e, _ = edge_values(coef, tri_id, px, py)
+    total = e[0] + e[1] + e[2]
+    inv = jnp.where(total != 0, 1.0 / jnp.where(total != 0, total, 1.0), 0.0)
+    return jnp.stack([ei * inv for ei in e], axis=-1)
 
 
 @functools.partial(jax.jit, static_argnames=("plan", "batched"))

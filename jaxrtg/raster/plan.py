@@ -1,10 +1,12 @@
 """Host side of the rasterizer: input validation and the static plan (fragment capacity).
 
-The kernel enumerates exactly the (triangle, pixel) pairs inside each triangle's clipped,
-screen-clamped pixel bounding box: an exclusive prefix sum of the box areas gives every
-triangle a contiguous range of pair slots, so a triangle costs its box area, large ones never
-a fixed worst-case budget, and all triangles share one code path (one compile). Pairs are
-processed in fixed-size chunks to bound memory. How many pairs there are depends on the camera,
+The kernel enumerates exactly the (triangle, pixel) pairs inside each small triangle's
+clipped, screen-clamped pixel bounding box: an exclusive prefix sum of the box areas gives
+every triangle a contiguous range of pair slots, so a triangle costs its box area, never a
+fixed worst-case budget. Large triangles (whose box is covered by BLOCK x BLOCK blocks with
+little waste) are enumerated the same way as (triangle, block) pairs, and each block is
+tested and scattered as one window. Both lists are processed in fixed-size chunks to bound
+memory. How many pairs there are depends on the camera,
 so :func:`plan_raster` counts them with the same jitted classifier the kernel uses and rounds
 the count up to a small set of sizes, so that similar inputs share one compiled kernel.
 """
@@ -25,6 +27,10 @@ from jaxrtg.scene.camera import Camera
 
 #: (triangle, pixel) pairs tested per chunk of the kernel (times spp samples each).
 CHUNK = 1 << 15
+#: Large triangles are drawn in BLOCK x BLOCK pixel blocks: one index per block, not per pixel.
+BLOCK = 8
+#: (triangle, block) pairs per chunk: about as many samples as a pixel chunk.
+BLOCK_CHUNK = CHUNK // (BLOCK * BLOCK)
 #: Most pairs one call may enumerate (int32 prefix sums).
 MAX_PAIRS = 2**31 - 2 * CHUNK
 
@@ -52,8 +58,11 @@ class RasterPlan:
             argument of the kernel, so that every pattern shares one compile).
         num_faces: padded face count the kernel is compiled for (>= the real count).
         num_vertices: padded vertex count.
-        pairs: capacity of the (triangle, pixel) pair list; a multiple of ``chunk``.
+        pairs: capacity of the (small triangle, pixel) pair list; a multiple of ``chunk``.
         chunk: pairs per chunk (the kernel loops over ``pairs // chunk`` chunks).
+        blocks: capacity of the (large triangle, BLOCK x BLOCK pixel block) list, a multiple
+            of ``block_chunk``.
+        block_chunk: blocks per chunk.
 
     Back-face culling is an argument of the kernel, not part of the plan (no recompile).
     """
@@ -65,21 +74,24 @@ class RasterPlan:
     num_vertices: int
     pairs: int
     chunk: int
+    blocks: int = 1
+    block_chunk: int = 1
 
     def fragment_budget(self) -> int:
         """Sample tests the kernel evaluates per camera."""
-        return self.pairs * self.spp
+        return (self.pairs + self.blocks * BLOCK * BLOCK) * self.spp
 
     def grown(self) -> "RasterPlan":
-        """The same plan with twice the pair capacity (retry after an overflow)."""
-        return dataclasses.replace(self, **_pair_capacity(2 * self.pairs))
+        """The same plan with twice the capacities (retry after an overflow)."""
+        return dataclasses.replace(self, **_capacity(2 * self.pairs, CHUNK, "pairs", "chunk"),
+                                   **_capacity(2 * self.blocks, BLOCK_CHUNK, "blocks", "block_chunk"))
 
 
-def _pair_capacity(pairs: int) -> dict:
-    cap = round_capacity(max(int(pairs), 1))
-    if cap <= CHUNK:
-        return dict(pairs=cap, chunk=cap)
-    return dict(pairs=-(-cap // CHUNK) * CHUNK, chunk=CHUNK)
+def _capacity(count: int, chunk: int, name: str, chunk_name: str) -> dict:
+    cap = round_capacity(max(int(count), 1))
+    if cap <= chunk:
+        return {name: cap, chunk_name: cap}
+    return {name: -(-cap // chunk) * chunk, chunk_name: chunk}
 
 
 def compute_dtype(vertices) -> jnp.dtype:
@@ -95,20 +107,31 @@ def classify(vertices, faces, camera, cull_backfaces):
     """Per-triangle setup and pixel box (traceable; the kernel and the plan share it).
 
     Returns:
-        dict with coef (F,3,3), absdet (F,), noise (F,3), x0, x1, y0, y1 (F,) int32 inclusive pixel box,
-        area (F,) int32 box area in pixels (0 for culled triangles).
+        dict with coef (F,3,3), absdet (F,), noise (F,3), x0, x1, y0, y1 (F,) int32 inclusive
+        pixel box; area (F,) int32 box area in pixels for triangles drawn per pixel, else 0;
+        nblocks (F,) int32 number of BLOCK x BLOCK blocks covering the box for triangles drawn
+        per block, else 0; nbx (F,) blocks per box row. Culled triangles have area = nblocks = 0.
     """
     view = camera.to_view(vertices)
     coef, absdet, front, tri, noise = triangle_setup(view, faces, camera)
     x0, x1, y0, y1, visible = clipped_bbox(tri, camera)
     valid = visible & (absdet > 0) & (front | ~jnp.asarray(cull_backfaces, bool))
-    area = jnp.where(valid, (x1 - x0 + 1) * (y1 - y0 + 1), 0)
-    return dict(coef=coef, absdet=absdet, noise=noise, x0=x0, x1=x1, y0=y0, y1=y1, area=area)
+    w, h = x1 - x0 + 1, y1 - y0 + 1
+    nbx, nby = (w + BLOCK - 1) // BLOCK, (h + BLOCK - 1) // BLOCK
+    # Blocks when they waste little (the block area is at most 1.5x the box): large triangles.
+    large = 2 * nbx * nby * BLOCK * BLOCK <= 3 * w * h
+    area = jnp.where(valid & ~large, w * h, 0)
+    nblocks = jnp.where(valid & large, nbx * nby, 0)
+    return dict(coef=coef, absdet=absdet, noise=noise, x0=x0, x1=x1, y0=y0, y1=y1, area=area,
+                nblocks=nblocks, nbx=nbx)
 
 
 @functools.partial(jax.jit, static_argnames=("batched",))
 def _box_areas(vertices, faces, camera, cull_backfaces, batched: bool):
-    one = lambda cam: classify(vertices, faces, cam, cull_backfaces)["area"]  # noqa: E731
+    def one(cam):
+        c = classify(vertices, faces, cam, cull_backfaces)
+        return c["area"], c["nblocks"]
+
     return jax.vmap(one)(camera) if batched else one(camera)
 
 
@@ -178,11 +201,14 @@ def plan_raster(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
     nv = round_capacity(max(len(v), min_faces), 64)
     vp, fp = pad_mesh(v, f, nv, nf)
     dtype = compute_dtype(v)
-    areas = np.asarray(_box_areas(jnp.asarray(vp, dtype), jnp.asarray(fp), camera,
-                                  cull_backfaces=bool(cull_backfaces), batched=batched), np.int64)
-    pairs = int(areas.sum(axis=-1).max()) if areas.size else 0
-    if pairs > MAX_PAIRS:
-        raise InputError(f"{pairs} (triangle, pixel) pairs exceed the kernel's int32 limit {MAX_PAIRS}; "
-                         "split the mesh or lower the resolution")
+    areas, nblocks = (np.asarray(a, np.int64) for a in _box_areas(
+        jnp.asarray(vp, dtype), jnp.asarray(fp), camera, cull_backfaces=bool(cull_backfaces), batched=batched))
+    pairs = int(areas.sum(axis=-1).max())
+    blocks = int(nblocks.sum(axis=-1).max())
+    if max(pairs, blocks * BLOCK * BLOCK) > MAX_PAIRS:
+        raise InputError(f"{pairs} (triangle, pixel) pairs and {blocks} blocks exceed the kernel's int32 "
+                         f"limit {MAX_PAIRS}; split the mesh or lower the resolution")
     return RasterPlan(width=int(camera.width), height=int(camera.height), spp=spp, num_faces=nf,
-                      num_vertices=nv, **_pair_capacity(max(pairs, int(min_capacity))))
+                      num_vertices=nv, **_capacity(max(pairs, int(min_capacity)), CHUNK, "pairs", "chunk"),
+                      **_capacity(max(blocks, int(min_capacity) // (BLOCK * BLOCK)), BLOCK_CHUNK,
+                                  "blocks", "block_chunk"))
