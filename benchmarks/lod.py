@@ -75,7 +75,9 @@ def jax_cut_compile_s(tree, views, tau, capacity):
     cfg = cuts_mod.make_config(tree, views.num_views, capacity, False)
     s = jnp.asarray(sin_half_angle(tau, views.pixel_angle), jnp.float32)
     t0 = time.perf_counter()
-    cuts_mod._cut_jit.lower(tr, views.arrays(), s, cfg=cfg).compile()
+    ws = cuts_mod.take_workspace(cfg)
+    cuts_mod._cut_jit.lower(tr, views.arrays(), s, cfg=cfg, ws=ws).compile()
+    cuts_mod.give_workspace(cfg, ws)
     return time.perf_counter() - t0, cfg
 
 
@@ -126,6 +128,12 @@ def main():
         rows["jaxrtg update (small motion)"] = dict(
             t=t_upd.median, tests=u.stats["tests"], passes=u.stats["passes"], compile=float("nan"),
             mem=jax_memory_mb(cfg))
+        sub = lod.round_robin(K, max(K // 8, 1), 1)
+        ua = lod.update(tree, c, mv, tau, capacity=cap, views_subset=sub)
+        t_am = time_call(lod.update, tree, c, mv, tau, capacity=cap, views_subset=sub, repeat=3)
+        rows["jaxrtg update, 1/8 of views (round robin)"] = dict(
+            t=t_am.median, tests=ua.stats["tests"], passes=ua.stats["passes"],
+            compile=float("nan"), mem=float("nan"))
         rows["jaxrtg cut (moved views)"] = dict(t=t_fresh.median, tests=fresh.stats["tests"],
                                                 passes=fresh.stats["passes"],
                                                 compile=float("nan"), mem=jax_memory_mb(cfg))
@@ -163,7 +171,7 @@ def main():
                                          "x numpy": t_np / x["t"]})
         summary.append(dict(case=case, cut=t_cut.median, numpy=t_np,
                             numba2=rows["numba DFS 2 threads"]["t"], update=t_upd.median,
-                            fresh=t_fresh.median, build=build_s))
+                            fresh=t_fresh.median, build=build_s, amortized=t_am.median))
         rep.note(f"{case}: tree build {build_s:.2f} s (host topology + jit refit, compile "
                  f"included); {pairs} cut pairs, {len(c.culled)} culled markers; update expanded "
                  f"{u.stats['expanded']} and collapsed {u.stats['collapsed']} pairs")
@@ -171,7 +179,8 @@ def main():
         rep.note(f"{srow['case']}: cut vs numpy BFS {srow['numpy'] / srow['cut']:.2f}x "
                  f"(target >= 2), vs numba 2 threads {srow['numba2'] / srow['cut']:.2f}x "
                  f"(target >= 0.5); update vs fresh cut {srow['fresh'] / srow['update']:.2f}x "
-                 "(target >= 2)")
+                 f"(target >= 2); amortized update of 1/8 of the views vs fresh cut "
+                 f"{srow['fresh'] / srow['amortized']:.2f}x")
     rep.note("Timings are medians of 3 steady-state runs after a warm-up; `compile s` is XLA "
              "lower+compile of the cut (numba: first call incl. compile). 'tests' are the "
              "(view, node) tests of a breadth-first traversal. The 2 cores are shared with other "

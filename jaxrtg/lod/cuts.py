@@ -13,7 +13,7 @@ from jax import lax
 
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.criterion import check_tau, sin_half_angle, tree_arrays
-from jaxrtg.lod.engine import Config, bfs, place, with_super_root
+from jaxrtg.lod.engine import Config, bfs, buffer_rows, place, with_super_root
 from jaxrtg.lod.views import Views
 
 __all__ = ["Cut", "Pairs", "cut"]
@@ -106,18 +106,36 @@ def _finish(st, cfg: Config, num_nodes: int):
 
 def _roots(cfg: Config, num_real, num_nodes: int):
     """Initial frontier: (view, virtual root N) for every view, so the first pass tests roots."""
-    pad = cfg.frontier_capacity + cfg.chunk
     K = cfg.num_views
     roots = jnp.stack([jnp.arange(K, dtype=jnp.int32), jnp.full(K, num_nodes, jnp.int32)], -1)
-    init = jnp.zeros((pad, 2), jnp.int32).at[:K].set(roots)
-    return init, jnp.asarray(num_real, jnp.int32)
+    return roots, jnp.asarray(num_real, jnp.int32)
 
 
-@partial(jax.jit, static_argnames=("cfg",))
-def _cut_jit(tr, va, s, cfg: Config):
+_WORKSPACES: dict = {}
+
+
+def take_workspace(cfg: Config):
+    """A (y0, y1) pass workspace for ``cfg``, reused across calls (it is donated to the jit and
+    handed back), so frames do not pay for fresh buffers."""
+    ws = _WORKSPACES.pop(cfg, None)
+    if ws is None:
+        rows = buffer_rows(cfg)
+        ws = (jnp.zeros((rows, 2), jnp.int32), jnp.zeros((rows, 2), jnp.int32))
+    return ws
+
+
+def give_workspace(cfg: Config, ws) -> None:
+    if len(_WORKSPACES) > 4:  # keep memory bounded: a few configurations at most
+        _WORKSPACES.clear()
+    _WORKSPACES[cfg] = ws
+
+
+@partial(jax.jit, static_argnames=("cfg",), donate_argnames=("ws",))
+def _cut_jit(tr, va, s, cfg: Config, ws):
     N = tr["sphere"].shape[0]
     init, cnt = _roots(cfg, cfg.num_views, N)
-    return _finish(bfs(with_super_root(tr), va, s, init, cnt, cfg), cfg, N)
+    st = bfs(with_super_root(tr), va, s, init, cnt, cfg, ws)
+    return _finish(st, cfg, N), (st.y0, st.y1)
 
 
 def _sharded(tr, va, s, cfg: Config, devices, num_real):
@@ -200,7 +218,8 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
     while True:
         cfg = make_config(tree, k_local, max(cap, k_local), cull_backfaces, chunk, levels)
         if devices is None:
-            out = _cut_jit(tr, views.arrays(dtype), s, cfg)
+            out, ws = _cut_jit(tr, views.arrays(dtype), s, cfg, take_workspace(cfg))
+            give_workspace(cfg, ws)
             over = bool(out["overflow"])
             res = _assemble([out], cfg, [0], t, cull_backfaces, retries)
         else:

@@ -132,21 +132,25 @@ def buffer_rows(cfg: Config) -> int:
     return cfg.emit_capacity + cfg.cull_capacity + cfg.frontier_capacity + cfg.chunk
 
 
-def bfs(tr, va, s, init, init_count, cfg: Config) -> State:
+def bfs(tr, va, s, init, init_count, cfg: Config, ws=None) -> State:
     """Run passes until the frontier is empty or a buffer would overflow (traced; call in jit).
 
-    ``tr`` from :func:`with_super_root`; ``init``: (W + chunk, 2) rows (view, node) of refining
-    pairs, sorted by view, ``init_count`` of them.
+    ``tr`` from :func:`with_super_root`; ``init``: (n, 2) rows (view, node) of refining pairs,
+    n <= W + chunk, sorted by view, ``init_count`` of them. ``ws``: optional (y0, y1) workspace
+    of :func:`buffer_rows` rows each (contents ignored; pass donated buffers to avoid fresh
+    allocations, whose page faults cost more than the work on small frames).
     """
     C, K = cfg.chunk, cfg.num_views
     W, E, Cc = cfg.frontier_capacity, cfg.emit_capacity, cfg.cull_capacity
     FR = E + Cc
     i32 = jnp.int32
     z = i32(0)
-    y1 = jnp.zeros((buffer_rows(cfg), 2), i32)
-    y1 = lax.dynamic_update_slice(y1, init, (FR, 0))
+    if ws is None:
+        ws = (jnp.zeros((buffer_rows(cfg), 2), i32), jnp.zeros((buffer_rows(cfg), 2), i32))
+    y0, y1 = ws
+    y1 = lax.dynamic_update_slice(y1, init.astype(i32), (i32(FR), i32(0)))
     z2 = jnp.zeros(2, i32)
-    st = State(jnp.zeros_like(y1), y1, init_count.astype(i32), z2, z2, z, z, z,
+    st = State(y0, y1, init_count.astype(i32), z2, z2, z, z, z,
                jnp.bool_(False), init_count.astype(i32))
 
     def one_pass(st: State, src, dst, q):
@@ -235,35 +239,48 @@ def place(sources, num_views: int, out_capacity: int):
     Returns (view (out_capacity,), node (out_capacity,), offsets (K+1,), counts (K,)), -1 past
     the end.
     """
+    counts, starts = source_counts(sources, num_views)
+    per_view = jnp.sum(counts, 0)
+    offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(per_view).astype(jnp.int32)])
+    out = jnp.full((out_capacity, 2), -1, jnp.int32)
+    out = place_into(out, sources, counts, starts, offsets[:-1], num_views)
+    return out[:, 0], out[:, 1], offsets, per_view
+
+
+def source_counts(sources, num_views: int):
+    """((G, K) pairs per group and view, [per-source key run starts]) of :func:`place` sources."""
     K = num_views
     starts, counts = [], []
     for rows, base, count, groups in sources:
         st = _lower_bound(rows, base, count, jnp.arange(groups * K + 1, dtype=jnp.int32))
         starts.append(st)
         counts.append((st[1:] - st[:-1]).reshape(groups, K))
-    allc = jnp.concatenate(counts, 0)  # (G, K)
-    per_view = jnp.sum(allc, 0)
-    offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(per_view).astype(jnp.int32)])
-    before = jnp.cumsum(allc, 0) - allc  # (G, K) earlier groups of the same view
-    out = jnp.full((out_capacity, 2), -1, jnp.int32)
+    return jnp.concatenate(counts, 0), starts
+
+
+def place_into(out, sources, counts, starts, base, num_views: int):
+    """Scatter the sources' pairs into ``out`` rows (view, node): the pairs of view v go from
+    row ``base[v]``, group after group (``counts`` from :func:`source_counts`)."""
+    K = num_views
+    before = jnp.cumsum(counts, 0) - counts  # (G, K) earlier groups of the same view
     g0 = 0
-    for (rows, base, count, groups), st in zip(sources, starts):
+    for (rows, rbase, count, groups), st in zip(sources, starts):
         # only the live prefix, chunk by chunk: cost follows the count, not the capacity
         cp = min(PLACE_CHUNK, rows.shape[0])
 
-        def body(c, rows=rows, base=base, count=count, st=st, g0=g0):
+        def body(c, rows=rows, rbase=rbase, count=count, st=st, g0=g0):
             off, out = c
             i = off + jnp.arange(cp, dtype=jnp.int32)
             ok = i < count
-            kn = rows[jnp.minimum(base + i, rows.shape[0] - 1)]
+            kn = rows[jnp.minimum(rbase + i, rows.shape[0] - 1)]
             k = jnp.where(ok, kn[:, 0], 0)
             g, v = k // K, k % K
-            dest = offsets[v] + before[g0 + g, v] + (i - st[k])
-            dest = jnp.where(ok, dest, out_capacity)
+            dest = base[v] + before[g0 + g, v] + (i - st[k])
+            dest = jnp.where(ok, dest, out.shape[0])
             out = out.at[dest].set(jnp.stack([v, kn[:, 1]], -1), mode="drop",
                                    unique_indices=True)
             return off + cp, out
 
         _, out = lax.while_loop(lambda c, count=count: c[0] < count, body, (jnp.int32(0), out))
         g0 += groups
-    return out[:, 0], out[:, 1], offsets, per_view
+    return out

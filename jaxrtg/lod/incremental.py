@@ -26,29 +26,39 @@ from jax import lax
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_half_angle, \
     tree_arrays
-from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, make_config
-from jaxrtg.lod.engine import Config, bfs, place, with_super_root
+from jaxrtg.lod.cuts import Cut, Pairs, _assemble, _check_views, _pow2, cut, give_workspace, \
+    make_config, take_workspace
+from jaxrtg.lod.engine import Config, bfs, place, place_into, source_counts, with_super_root
 
 __all__ = ["update"]
 
 ITEM_CHUNK = 1 << 15
+SPARSE = 64  # expansions per chunk written by a gather-based compaction (more: full scatter)
+DROP = 3
 
 
-def _settle(tr, va, s, views, nodes, count, status, active, cfg: Config, bufs, group):
-    """Settle the previous items ``nodes[:count]`` (all of one ``status``), chunk by chunk,
-    appending kept/collapsed emitted, culled and to-expand pairs to ``bufs``."""
+def _outcomes(tr, va, s, views, nodes, count, status, active, cfg: Config, x, group):
+    """Settle the previous items ``nodes[:count]`` (all of one ``status``), chunk by chunk.
+
+    Returns dense per-item arrays (written with contiguous slices, no scatter): the outcome code
+    (EMIT, CULL, REFINE = expand, DROP = collapsed into another item), the outcome node, and
+    running counts of EMIT and CULL outcomes (inclusive prefix sums); plus ``x``, the buffer of
+    items to expand, appended with a sparse compaction.
+    """
     K = cfg.num_views
-    cp = min(ITEM_CHUNK, nodes.shape[0])
+    cp = ITEM_CHUNK
     i32 = jnp.int32
+    n_items = nodes.shape[0]
+    dense = tuple(jnp.zeros(n_items + cp, i32) for _ in range(4))
 
     def codes(n, v):
         return node_codes(tr, va, s, jnp.maximum(n, 0), v, cull_backfaces=cfg.cull_backfaces)
 
     def body(c):
-        off, bufs = c
+        off, dense, x, run_e, run_c = c
         i = off + jnp.arange(cp, dtype=i32)
         ok = i < count
-        safe = jnp.minimum(i, nodes.shape[0] - 1)
+        safe = jnp.minimum(i, n_items - 1)
         v = jnp.where(ok, views[safe], 0)
         n = jnp.where(ok, nodes[safe], 0)
         act = active[v]
@@ -57,64 +67,160 @@ def _settle(tr, va, s, views, nodes, count, status, active, cfg: Config, bufs, g
         code_p = jnp.where(p >= 0, codes(p, v), REFINE)
         stay = (p < 0) | (code_p == REFINE) | ~act
 
-        def up(c):
-            a, moving = c
-            pa = tr["parent"][a]
-            step = moving & (pa >= 0)
-            step &= codes(pa, v) != REFINE
-            return jnp.where(step, pa, a), step
+        # collapse: walk up from the parent while the next parent does not refine either, on a
+        # compacted list of the (few) collapsing lanes
+        cm = (ok & ~stay).astype(i32)
+        cr = jnp.cumsum(cm)
+        ncol = cr[-1]
 
-        a, _ = lax.while_loop(lambda c: jnp.any(c[1]), up, (p, ok & ~stay))
+        def walk(lanes):
+            a, code_a, vv = p[lanes], code_p[lanes], v[lanes]
+
+            def up(c):
+                a, code_a, moving = c
+                pa = tr["parent"][a]
+                code_pa = codes(pa, vv)
+                step = moving & (pa >= 0) & (code_pa != REFINE)
+                return jnp.where(step, pa, a), jnp.where(step, code_pa, code_a), step
+
+            a, code_a, _ = lax.while_loop(lambda c: jnp.any(c[2]), up,
+                                          (a, code_a, jnp.ones(lanes.shape, bool)))
+            return a, code_a
+
+        def sparse_walk():
+            j = jnp.arange(SPARSE, dtype=i32)
+            lanes = jnp.minimum(jnp.searchsorted(cr, j + 1, method="scan_unrolled"), cp - 1)
+            a_s, c_s = walk(lanes)
+            tgt = jnp.where(j < ncol, lanes, cp)
+            return (p.at[tgt].set(a_s, mode="drop", unique_indices=True),
+                    code_p.at[tgt].set(c_s, mode="drop", unique_indices=True))
+
+        def full_walk():
+            a, code_a = walk(jnp.arange(cp, dtype=i32))
+            return jnp.where(stay, p, a), jnp.where(stay, code_p, code_a)
+
+        a, code_a = lax.cond(ncol == 0, lambda: (p, code_p),
+                             lambda: lax.cond(ncol <= SPARSE, sparse_walk, full_walk))
         rep = ~stay & (tr["first"][n] == tr["first"][jnp.maximum(a, 0)])
-        code_a = codes(a, v)
         out_n = jnp.where(stay, n, a)
         out_c = jnp.where(act, jnp.where(stay, code_n, code_a), status)
-        live = ok & (stay | rep)
-        key = group * K + v
-        new = []
-        rows = jnp.stack([key, out_n], -1)
-        for (buf, cnt), want in zip(bufs, (EMIT, CULL, REFINE)):
-            m = live & (out_c == want)
-            rank = jnp.cumsum(m.astype(i32)) - m
-            dest = jnp.where(m, cnt + rank, buf.shape[0])
-            buf = buf.at[dest].set(rows, mode="drop", unique_indices=True)
-            new.append((buf, cnt + jnp.sum(m, dtype=i32)))
-        return off + cp, tuple(new)
+        out_c = jnp.where(ok & (stay | rep), out_c, DROP)
+        em = (out_c == EMIT).astype(i32)
+        cu = (out_c == CULL).astype(i32)
+        cse = run_e + jnp.cumsum(em)
+        csc = run_c + jnp.cumsum(cu)
+        dense = tuple(lax.dynamic_update_slice(d, val, (off,))
+                      for d, val in zip(dense, (out_c, out_n, cse, csc)))
+        # the (few) items to expand: gather-based compaction of at most SPARSE per chunk
+        xm = (out_c == REFINE).astype(i32)
+        xr = jnp.cumsum(xm)
+        nxc = xr[-1]
+        xbuf, xcnt = x
+        rows = jnp.stack([group * K + v, out_n], -1)
 
-    return lax.while_loop(lambda c: c[0] < count, body, (jnp.int32(0), bufs))[1]
+        def sparse(xbuf):
+            j = jnp.arange(SPARSE, dtype=i32)
+            src = jnp.minimum(jnp.searchsorted(xr, j + 1, method="scan_unrolled"), cp - 1)
+            dest = jnp.where(j < nxc, xcnt + j, xbuf.shape[0])
+            return xbuf.at[dest].set(rows[src], mode="drop", unique_indices=True)
+
+        def full(xbuf):
+            dest = jnp.where(xm > 0, xcnt + xr - 1, xbuf.shape[0])
+            return xbuf.at[dest].set(rows, mode="drop", unique_indices=True)
+
+        xbuf = lax.cond(nxc <= SPARSE, sparse, full, xbuf)
+        return off + cp, dense, (xbuf, xcnt + nxc), cse[-1], csc[-1]
+
+    c0 = (jnp.int32(0), dense, x, jnp.int32(0), jnp.int32(0))
+    _, dense, x, _, _ = lax.while_loop(lambda c: c[0] < count, body, c0)
+    return dense, x
 
 
-@partial(jax.jit, static_argnames=("cfg",))
-def _update_jit(tr, va, s, prev, active, cfg: Config):
+def _per_view(cs, offsets):
+    """Per-view counts from an inclusive running count over view-sorted items."""
+    def at(i):
+        return jnp.where(i >= 0, cs[jnp.maximum(i, 0)], 0)
+
+    return at(offsets[1:] - 1) - at(offsets[:-1] - 1)
+
+
+def _scatter_items(out, views, count, dense, offsets, base_e, base_c):
+    """Write each kept item at its final row: emitted from ``base_e[v]``, culled from
+    ``base_c[v]``, in item order within the view."""
+    code, node, cse, csc = dense
+    cp = ITEM_CHUNK
+    n_items = views.shape[0]
+    i32 = jnp.int32
+
+    def at(cs, i):
+        return jnp.where(i >= 0, cs[jnp.maximum(i, 0)], 0)
+
+    def body(c):
+        off, out = c
+        i = off + jnp.arange(cp, dtype=i32)
+        ok = i < count
+        v = jnp.where(ok, views[jnp.minimum(i, n_items - 1)], 0)
+        cd = lax.dynamic_slice(code, (off,), (cp,))
+        nd = lax.dynamic_slice(node, (off,), (cp,))
+        ce = lax.dynamic_slice(cse, (off,), (cp,))
+        cc = lax.dynamic_slice(csc, (off,), (cp,))
+        start = offsets[v] - 1
+        de = base_e[v] + ce - 1 - at(cse, start)
+        dc = base_c[v] + cc - 1 - at(csc, start)
+        dest = jnp.where(ok & (cd == EMIT), de, jnp.where(ok & (cd == CULL), dc, out.shape[0]))
+        out = out.at[dest].set(jnp.stack([v, nd], -1), mode="drop", unique_indices=True)
+        return off + cp, out
+
+    return lax.while_loop(lambda c: c[0] < count, body, (jnp.int32(0), out))[1]
+
+
+@partial(jax.jit, static_argnames=("cfg",), donate_argnames=("ws",))
+def _update_jit(tr, va, s, prev, active, cfg: Config, ws):
     K = cfg.num_views
     i32 = jnp.int32
-    e_cap, c_cap = prev["view"].shape[0], prev["culled_view"].shape[0]
     x_cap = cfg.frontier_capacity + cfg.chunk
-
-    def buf(n):
-        return (jnp.zeros((n, 2), i32), i32(0))
-
-    bufs = (buf(e_cap), buf(c_cap), buf(x_cap))
-    bufs = _settle(tr, va, s, prev["view"], prev["node"], prev["count_e"], EMIT, active, cfg,
-                   bufs, 0)
-    bufs = _settle(tr, va, s, prev["culled_view"], prev["culled_node"], prev["count_c"], CULL,
-                   active, cfg, bufs, 1)
-    (eb, ne), (cb, nc), (xb, nx) = bufs
+    e_out = cfg.emit_capacity + cfg.frontier_capacity
+    x = (jnp.zeros((x_cap, 2), i32), i32(0))
+    lists = [(prev["view"], prev["node"], prev["count_e"], EMIT, prev["offsets"]),
+             (prev["culled_view"], prev["culled_node"], prev["count_c"], CULL,
+              prev["culled_offsets"])]
+    dense = []
+    for g, (lv, ln, cnt, status, _) in enumerate(lists):
+        d, x = _outcomes(tr, va, s, lv, ln, cnt, status, active, cfg, x, g)
+        dense.append(d)
+    xb, nx = x
     # the items to expand, view-sorted, become the first frontier
     fv, fn, _, _ = place([(xb, 0, nx, 2)], K, x_cap)
-    st = bfs(with_super_root(tr), va, s, jnp.stack([fv, fn], -1), nx, cfg)
+    st = bfs(with_super_root(tr), va, s, jnp.stack([fv, fn], -1), nx, cfg, ws)
     over = st.over | (nx > cfg.frontier_capacity)
-    ev, en2, eo, ec = place([(eb, 0, ne, 2)] + st.sources(cfg, culled=False),
-                            K, cfg.emit_capacity + cfg.frontier_capacity)
-    cv, cn2, co, cc = place([(cb, 0, nc, 2)] + st.sources(cfg, culled=True),
-                            K, cfg.cull_capacity)
-    over |= (eo[-1] > cfg.emit_capacity + cfg.frontier_capacity) | (co[-1] > cfg.cull_capacity)
-    stats = dict(tests=st.tests + 2 * (prev["count_e"] + prev["count_c"]),
-                 evaluations=st.evals + 2 * (prev["count_e"] + prev["count_c"]),
+    # per-view counts: kept items of each list, then the expansion's passes
+    ke = [_per_view(d[2], lst[4]) for d, lst in zip(dense, lists)]
+    kc = [_per_view(d[3], lst[4]) for d, lst in zip(dense, lists)]
+    be_counts, be_starts = source_counts(st.sources(cfg, culled=False), K)
+    bc_counts, bc_starts = source_counts(st.sources(cfg, culled=True), K)
+    tot_e = ke[0] + ke[1] + jnp.sum(be_counts, 0)
+    tot_c = kc[0] + kc[1] + jnp.sum(bc_counts, 0)
+    zero = jnp.zeros(1, i32)
+    eo = jnp.concatenate([zero, jnp.cumsum(tot_e).astype(i32)])
+    co = jnp.concatenate([zero, jnp.cumsum(tot_c).astype(i32)])
+    over |= (eo[-1] > e_out) | (co[-1] > cfg.cull_capacity)
+    out = jnp.full((e_out + cfg.cull_capacity, 2), -1, i32)
+    base_e = eo[:-1]
+    base_c = e_out + co[:-1]
+    for d, (lv, _, cnt, _, offs), k_e, k_c in zip(dense, lists, ke, kc):
+        out = _scatter_items(out, lv, cnt, d, offs, base_e, base_c)
+        base_e, base_c = base_e + k_e, base_c + k_c
+    out = place_into(out, st.sources(cfg, culled=False), be_counts, be_starts, base_e, K)
+    out = place_into(out, st.sources(cfg, culled=True), bc_counts, bc_starts, base_c, K)
+    n_prev = prev["count_e"] + prev["count_c"]
+    collapsed = n_prev - jnp.sum(tot_e - jnp.sum(be_counts, 0)) - \
+        jnp.sum(tot_c - jnp.sum(bc_counts, 0)) - nx
+    stats = dict(tests=st.tests + 2 * n_prev, evaluations=st.evals + 2 * n_prev,
                  passes=st.passes, max_frontier=st.max_frontier, pending=jnp.int32(0),
-                 expanded=nx, collapsed=(prev["count_e"] + prev["count_c"]) - ne - nc - nx)
-    return dict(view=ev, node=en2, offsets=eo, count=ec, culled_view=cv, culled_node=cn2,
-                culled_offsets=co, culled_count=cc, overflow=over, stats=stats)
+                 expanded=nx, collapsed=collapsed)
+    return dict(view=out[:e_out, 0], node=out[:e_out, 1], offsets=eo, count=tot_e,
+                culled_view=out[e_out:, 0], culled_node=out[e_out:, 1], culled_offsets=co,
+                culled_count=tot_c, overflow=over, stats=stats), (st.y0, st.y1)
 
 
 def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset=None,
@@ -157,10 +263,14 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
         idx = np.asarray(views_subset).reshape(-1)
         if idx.size and (idx.min() < -K or idx.max() >= K):
             raise InputError(f"views_subset indices must be in [0, {K})")
-        active[:] = False
-        active[idx] = True
-        if views.num_views != K:
-            raise InputError("views_subset needs views for all K views")
+        sub = np.unique(idx % K)
+        if sub.size < K:
+            res = _amortized(tree, previous, views, t, sub, capacity, cbf, strict, retry)
+            if res is not None:
+                return res
+            # the merged cut does not fit the previous buffers: masked full update below
+            active[:] = False
+            active[sub] = True
     tr = tree_arrays(tree)
     dtype = tr["sphere"].dtype
     s = jnp.asarray(sin_half_angle(t, views.pixel_angle), dtype)
@@ -182,7 +292,11 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             args = {k: prev[k] for k in ("view", "node", "culled_view", "culled_node")}
             args["count_e"] = jnp.int32(len(previous))
             args["count_c"] = jnp.int32(len(previous.culled))
-            out = _update_jit(tr, views.arrays(dtype), s, args, jnp.asarray(active), cfg)
+            args["offsets"] = jnp.asarray(previous.offsets, jnp.int32)
+            args["culled_offsets"] = jnp.asarray(previous.culled.offsets, jnp.int32)
+            out, ws = _update_jit(tr, views.arrays(dtype), s, args, jnp.asarray(active), cfg,
+                                  take_workspace(cfg))
+            give_workspace(cfg, ws)
             if not bool(out["overflow"]):
                 res = _assemble([out], cfg, [0], t, cbf, retries)
                 res.buffers["num_nodes"] = tree.num_nodes
@@ -193,6 +307,103 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             raise CapacityError(f"update needs more than capacity={cap} pairs per buffer")
         cap = _pow2(cap * 4)
         retries += 1
+
+
+def _subset_index(offsets: np.ndarray, sub: np.ndarray):
+    """(item indices, subset-local view of each) of the items of views ``sub``."""
+    lengths = offsets[sub + 1] - offsets[sub]
+    total = int(lengths.sum())
+    starts = np.repeat(offsets[sub] - (np.cumsum(lengths) - lengths), lengths)
+    return (starts + np.arange(total)).astype(np.int32), \
+        np.repeat(np.arange(sub.size, dtype=np.int32), lengths)
+
+
+def _amortized(tree, previous: Cut, views, tau, sub, capacity, cbf, strict, retry):
+    """Update only the views ``sub``: cut out their items, update them as a K' = |sub| problem,
+    and merge back with the other views' unchanged pairs (cost ~ the subset's items plus one
+    copy of the rest). None when the merged cut would not fit the previous buffers."""
+    K = views.num_views
+    e_cap = previous.buffers["view"].shape[0]
+    c_cap = previous.buffers["culled_view"].shape[0]
+    items = [_subset_index(np.asarray(p.offsets), sub) for p in (previous, previous.culled)]
+    ne, nc = items[0][0].size, items[1][0].size
+    # the subset problem gets buffers for its own size (pow2 buckets share compilations)
+    cap_sub = int(capacity) if capacity is not None else _pow2(int(max(ne, nc, sub.size) * 1.5)
+                                                             + 64)
+    scfg = make_config(tree, int(sub.size), cap_sub, cbf)
+    lengths = (scfg.emit_capacity + scfg.frontier_capacity, scfg.cull_capacity)
+    if ne > lengths[0] or nc > lengths[1]:
+        return None
+    parts = []
+    for pairs, (idx, local), length in zip((previous, previous.culled), items, lengths):
+        node = jnp.full(length, -1, jnp.int32).at[:idx.size].set(jnp.asarray(pairs.node)[idx])
+        view = jnp.full(length, -1, jnp.int32).at[:idx.size].set(jnp.asarray(local))
+        cnt = np.asarray(pairs.count)[sub]
+        offs = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int32)
+        parts.append((view, node, idx.size, offs, cnt))
+    (ev, en, ne, eo, ec), (cv, cn, nc, co, cc) = parts
+    pcfg: Config = previous.buffers["cfg"]
+    sub_prev = Cut(ev[:ne], en[:ne], jnp.asarray(eo), jnp.asarray(ec),
+                   Pairs(cv[:nc], cn[:nc], jnp.asarray(co), jnp.asarray(cc)), False, {},
+                   previous.tau, previous.cull_backfaces,
+                   {"view": ev, "node": en, "culled_view": cv, "culled_node": cn,
+                    "cfg": scfg, "num_nodes": previous.buffers["num_nodes"]})
+    new = update(tree, sub_prev, views.take(sub), tau, capacity=cap_sub, cull_backfaces=cbf,
+                 strict=strict, retry=retry)
+    keep = np.ones(K, bool)
+    keep[sub] = False
+    out = {}
+    for name, old, fresh, cap in (("", previous, new, e_cap),
+                                  ("culled_", previous.culled, new.culled, c_cap)):
+        counts = np.asarray(old.count).copy()
+        counts[sub] = np.asarray(fresh.count)
+        offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        if offsets[-1] > cap:
+            return None
+        v, n = _merge_jit(previous.buffers[name + "view"], previous.buffers[name + "node"],
+                          jnp.int32(len(old)), jnp.asarray(old.offsets), jnp.asarray(keep),
+                          jnp.asarray(offsets), new.buffers[name + "view"],
+                          new.buffers[name + "node"], jnp.int32(len(fresh)),
+                          jnp.asarray(sub, jnp.int32), jnp.asarray(fresh.offsets))
+        out[name] = (v, n, offsets, counts)
+    stats = dict(new.stats, updated_views=int(sub.size))
+    total = int(out[""][2][-1]), int(out["culled_"][2][-1])
+    (v, n, o, c), (cv2, cn2, co2, cc2) = out[""], out["culled_"]
+    buffers = {"view": v, "node": n, "culled_view": cv2, "culled_node": cn2, "cfg": pcfg,
+               "num_nodes": tree.num_nodes}
+    return Cut(v[:total[0]], n[:total[0]], jnp.asarray(o), jnp.asarray(c),
+               Pairs(cv2[:total[1]], cn2[:total[1]], jnp.asarray(co2), jnp.asarray(cc2)),
+               bool(new.overflow), stats, tau, cbf, buffers)
+
+
+@jax.jit
+def _merge_jit(old_v, old_n, old_count, old_off, keep, new_off, sub_v, sub_n, sub_count, sub,
+               sub_off):
+    """Pairs of kept views moved to their new offsets, the subset's new pairs placed after."""
+    cap = old_v.shape[0]
+    cp = ITEM_CHUNK
+    i32 = jnp.int32
+
+    def body(c):
+        off, out_v, out_n = c
+        i = off + jnp.arange(cp, dtype=i32)
+        safe = jnp.minimum(i, cap - 1)
+        v = jnp.maximum(old_v[safe], 0)
+        ok = (i < old_count) & keep[v]
+        dest = jnp.where(ok, new_off[v] + i - old_off[v], cap)
+        out_v = out_v.at[dest].set(v, mode="drop", unique_indices=True)
+        out_n = out_n.at[dest].set(old_n[safe], mode="drop", unique_indices=True)
+        return off + cp, out_v, out_n
+
+    init = (jnp.int32(0), jnp.full(cap, -1, i32), jnp.full(cap, -1, i32))
+    _, out_v, out_n = lax.while_loop(lambda c: c[0] < old_count, body, init)
+    j = jnp.arange(sub_v.shape[0], dtype=i32)
+    lv = jnp.maximum(sub_v, 0)
+    gv = sub[lv]
+    dest = jnp.where(j < sub_count, new_off[gv] + j - sub_off[lv], cap)
+    out_v = out_v.at[dest].set(gv, mode="drop", unique_indices=True)
+    out_n = out_n.at[dest].set(sub_n, mode="drop", unique_indices=True)
+    return out_v, out_n
 
 
 def _resized(previous: Cut, cfg: Config) -> dict:

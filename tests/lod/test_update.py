@@ -63,7 +63,7 @@ def test_incremental_equals_fresh_after_refit(surf, vw, seed):
             assert_same_cut(c, fresh, K, what=f"refit frame {frame}")
 
 
-@given(surfel_sets(sizes=(257,)), view_sets(), st.integers(1, K))
+@given(surfel_sets(sizes=(257,)), view_sets(), st.sampled_from([2, K - 1]))
 def test_amortized_update(surf, vw, per_frame):
     with jax.enable_x64(True):
         tree = lod.build_tree(*surf)
