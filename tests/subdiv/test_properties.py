@@ -111,3 +111,29 @@ def test_grad_of_normals_is_finite(x64):
     p = jaxrtg.subdiv.plan(m.faces, level=1)
     g = jax.grad(lambda v: jnp.sum(jaxrtg.subdiv.evaluate(p, v).normals[:, 2]))(jnp.asarray(m.vertices))
     assert np.all(np.isfinite(np.asarray(g))) and np.abs(np.asarray(g)).max() > 0
+
+
+@settings(max_examples=6, suppress_health_check=X64)
+@given(m=triangle_meshes, level=st.integers(1, 2), opts=options)
+def test_random_meshes_match_reference(m, level, opts, x64):
+    """Random closed and open meshes, every option: evaluate == reference.subdiv.loop."""
+    from reference.subdiv import loop
+
+    p = jaxrtg.subdiv.plan(m.faces, level=level, **opts)
+    P = np.asarray(jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices)).positions)
+    Vr, Fr = loop(m.vertices, m.faces, level, **opts)
+    match(P, Vr, 1e-12 * diagonal(m.vertices))
+
+
+def test_pinned_flipped_octahedron_with_coincident_points(x64):
+    """Hypothesis found it: an octahedron after two edge flips whose level-1 mesh has two
+    coincident vertices (a matching by position alone is then ambiguous, see util.match)."""
+    from reference.subdiv import loop
+
+    F = np.array([[1, 4, 0], [0, 4, 2], [4, 3, 2], [3, 5, 2], [0, 2, 5], [1, 0, 5], [1, 5, 4], [5, 3, 4]])
+    V = np.asarray(jaxrtg.mesh.octahedron().vertices)
+    for level, opts in ((1, {"limit": True}), (2, {"beta": "loop"})):
+        p = jaxrtg.subdiv.plan(F, level=level, **opts)
+        P = np.asarray(jaxrtg.subdiv.evaluate(p, V).positions)
+        Vr, _ = loop(V, F, level, **opts)
+        match(P, Vr, 1e-12 * diagonal(V))

@@ -35,14 +35,33 @@ def diagonal(V) -> float:
 
 
 def match(ours, theirs, tol: float) -> np.ndarray:
-    """Index into ``theirs`` of each row of ``ours``; asserts a bijection within ``tol``."""
+    """Index into ``theirs`` of each row of ``ours``; asserts a bijection within ``tol``.
+
+    Oracle points closer than ``tol`` to each other (symmetric random meshes can make two
+    subdivided points coincide) are interchangeable: each such cluster must receive exactly as
+    many of our points as it has members, which are then handed out in order.
+    """
     ours, theirs = np.asarray(ours, np.float64), np.asarray(theirs, np.float64)
     assert ours.shape == theirs.shape, f"vertex count {ours.shape} != {theirs.shape}"
-    dist, idx = cKDTree(theirs).query(ours)
+    tree = cKDTree(theirs)
+    dist, idx = tree.query(ours)
     worst = int(np.argmax(dist))
     assert dist[worst] <= tol, f"vertex {worst} is {dist[worst]:.3e} from the oracle (tol {tol:.1e})"
-    assert len(np.unique(idx)) == len(idx), "matching is not one-to-one"
-    return idx
+    if len(np.unique(idx)) == len(idx):
+        return idx
+    rep = np.arange(len(theirs))
+    for a, b in sorted(tree.query_pairs(max(tol, 1e-300))):
+        ra, rb = rep[a], rep[b]
+        rep[rep == max(ra, rb)] = min(ra, rb)
+    group = rep[idx]
+    out = idx.copy()
+    for g in np.unique(group):
+        mine = np.flatnonzero(group == g)
+        members = np.flatnonzero(rep == g)
+        assert len(mine) == len(members), f"{len(mine)} vertices match a cluster of {len(members)}"
+        out[mine] = members
+    assert len(np.unique(out)) == len(out), "matching is not one-to-one"
+    return out
 
 
 def canonical_faces(F) -> np.ndarray:
