@@ -73,11 +73,10 @@ def check_gbuffer(g, *, values: bool = True) -> tuple[int, int, int]:
         InputError: naming the field, pixel (y, x) and sample of the first bad value.
 
     Example:
-        >>> import types, numpy as np
-        >>> check_gbuffer(types.SimpleNamespace(tri_id=np.zeros((1, 1, 1))))
-        Traceback (most recent call last):
-        ...
-        jaxrtg.errors.InputError: G-buffer lacks fields ['material_id', ...
+        >>> from jaxrtg.raster import gbuffer
+        >>> from jaxrtg.scene import cornell_box
+        >>> check_gbuffer(gbuffer(cornell_box(width=8, height=6), spp=4))
+        (6, 8, 4)
     """
     h, w, s = gbuffer_shape(g)
     if values:

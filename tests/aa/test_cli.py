@@ -1,0 +1,30 @@
+"""``jaxrtg aa``: writes the image (EXR + PNG), heat map, error map and a summary; bad input -> exit 2."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from jaxrtg.cli import main
+from jaxrtg.image import read
+
+
+def test_cli_writes_outputs(tmp_path):
+    rc = main(["aa", "cornell", "--method", "adaptive", "--width", "24", "--height", "18", "--spp", "4",
+               "--reference-spp", "16", "--lights", "4", "--out", str(tmp_path)])
+    assert rc == 0
+    exr = read(tmp_path / "cornell_adaptive.exr")
+    assert exr.shape == (18, 24, 3) and np.all(np.isfinite(exr))
+    for suffix in ("png", "heat.png", "error.png"):
+        name = f"cornell_adaptive.{suffix}" if suffix == "png" else f"cornell_adaptive_{suffix}"
+        assert read(tmp_path / name).shape[:2] == (18, 24)
+    summary = json.loads((tmp_path / "cornell_adaptive.json").read_text())
+    assert 0 < summary["shaded_fraction"] <= 1 and summary["psnr"] > 20
+    assert sum(summary["cluster_histogram"]) == 24 * 18
+
+
+def test_cli_bad_scene(tmp_path, capsys):
+    rc = main(["aa", str(tmp_path / "scene.ply"), "--out", str(tmp_path)])
+    assert rc == 2
+    assert "scene must be 'cornell' or an .obj file" in capsys.readouterr().err
