@@ -93,8 +93,8 @@ def _coverage(cls, tri, x, y, valid, camera, offsets):
 
 
 def _pixel_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
-    """Chunk ``chunk`` of the (small triangle, pixel) pairs: (y, x) (C,) pixel indices (y = -1
-    where nothing is covered), depth rows (C, S) (+inf where not covered), triangle ids (C,)."""
+    """Chunk ``chunk`` of the (small triangle, pixel) pairs: (y, x) (C,) pixel indices (y out of
+    bounds where nothing is covered), depth rows (C, S) (+inf where not covered), triangle ids."""
     owner, starts, total, _ = slots
     j = chunk * plan.chunk + jnp.arange(plan.chunk, dtype=jnp.int32)
     tri = jax.lax.dynamic_slice(owner, (chunk * plan.chunk,), (plan.chunk,))
@@ -103,7 +103,8 @@ def _pixel_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
     x = cls["x0"][tri] + local % bw
     y = cls["y0"][tri] + local // bw
     depth = _coverage(cls, tri, x[:, None], y[:, None], (j < total)[:, None], camera, offsets)[:, 0]
-    y = jnp.where(jnp.any(depth < jnp.inf, axis=1), y, -1)
+    # Out of bounds (not -1: negative indices wrap around before "drop" applies).
+    y = jnp.where(jnp.any(depth < jnp.inf, axis=1), y, plan.height + BLOCK)
     return y, x, depth, tri
 
 
@@ -118,11 +119,17 @@ def _block_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
     nbx = cls["nbx"][tri]
     bx = cls["x0"][tri] + (local % nbx) * BLOCK
     by = cls["y0"][tri] + (local // nbx) * BLOCK
+    # Keep every window inside the image: a block overhanging the right or bottom edge moves
+    # back; it then re-tests pixels of its neighbour block of the same triangle, which the
+    # min-scatters absorb (same depth, same id).
+    bx = jnp.maximum(jnp.minimum(bx, plan.width - BLOCK), 0)
+    by = jnp.maximum(jnp.minimum(by, plan.height - BLOCK), 0)
     gx = np.tile(np.arange(BLOCK, dtype=np.int32), BLOCK)
     gy = np.repeat(np.arange(BLOCK, dtype=np.int32), BLOCK)
     x = bx[:, None] + gx  # (C, BLOCK * BLOCK)
     y = by[:, None] + gy
-    valid = (j < total)[:, None] & (x <= cls["x1"][tri][:, None]) & (y <= cls["y1"][tri][:, None])
+    valid = ((j < total)[:, None] & (x >= cls["x0"][tri][:, None]) & (x <= cls["x1"][tri][:, None])
+             & (y >= cls["y0"][tri][:, None]) & (y <= cls["y1"][tri][:, None]))
     depth = _coverage(cls, tri, x, y, valid, camera, offsets)
     return by, bx, depth.reshape(c, BLOCK, BLOCK, -1), tri
 
@@ -156,8 +163,8 @@ def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfac
     pixels = functools.partial(_pixel_fragments, plan, cls, pix_slots, camera=camera, offsets=offsets)
     blocks = functools.partial(_block_fragments, plan, cls, blk_slots, camera=camera, offsets=offsets)
     n_pix, n_blk = plan.pairs // plan.chunk, plan.blocks // plan.block_chunk
-    # Buffers padded by one block right and below, so that every block window fits.
-    shape = (h + BLOCK, w + BLOCK, s)
+    # Images smaller than a block are padded so that a window fits; others are not padded.
+    shape = (max(h, BLOCK), max(w, BLOCK), s)
 
     def depth_pixels(c, zbuf):
         y, x, depth, _ = pixels(c)
@@ -182,10 +189,11 @@ def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfac
 
     ibuf = jax.lax.fori_loop(0, n_pix, ids_pixels, jnp.full(shape, _NO_TRI, jnp.int32))
     ibuf = jax.lax.fori_loop(0, n_blk, ids_blocks, ibuf)
-    ibuf = ibuf[:h, :w]
+    if shape[:2] != (h, w):
+        ibuf, zbuf = ibuf[:h, :w], zbuf[:h, :w]
     tri_id = jnp.where(ibuf == _NO_TRI, -1, ibuf)
     bary = barycentrics(cls["coef"], tri_id, offsets)
-    return GBuffer(tri_id=tri_id, depth=zbuf[:h, :w], bary=bary, sample_offsets=offsets.astype(jnp.float32)), overflow
+    return GBuffer(tri_id=tri_id, depth=zbuf, bary=bary, sample_offsets=offsets.astype(jnp.float32)), overflow
 
 
 def sample_positions(width: int, height: int, offsets):

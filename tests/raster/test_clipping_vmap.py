@@ -108,3 +108,18 @@ def test_float64_kernel_under_x64(torus_tri, x64):
     g = rasterize(np.asarray(v, np.float64), f, camera([0.3, 2.0, 2.5]), spp=1)
     assert g.depth.dtype == np.float64 and g.bary.dtype == np.float64
     assert jax.numpy.asarray(g.sample_offsets).dtype == np.float32
+
+
+@pytest.mark.parametrize("size", [(5, 3), (37, 29), (8, 8)])
+def test_image_sizes_smaller_than_or_not_multiple_of_a_block(size):
+    """Large triangles are drawn in 8x8 blocks: blocks at the border and images smaller than a
+    block must give the same ids as the reference and as ray casting."""
+    scene = jaxrtg.scene.cornell_box(width=size[0], height=size[1])
+    cam = scene.camera
+    oracle = raycast(scene.vertices, scene.faces, cam, sample_offsets(4, "rotated"))
+    ok = ~oracle.ambiguous
+    g = np.asarray(rasterize(scene.vertices, scene.faces, cam, spp=4, pattern="rotated").tri_id)
+    r = ref.rasterize(scene.vertices, scene.faces, cam, spp=4, pattern="rotated").tri_id
+    assert ok.mean() > 0.9 and (g >= 0).mean() > 0.5
+    assert not (ok & (g != oracle.tri_id)).any()
+    assert not (ok & (r != oracle.tri_id)).any()
