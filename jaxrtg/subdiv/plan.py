@@ -30,6 +30,7 @@ from jaxrtg.subdiv.patches import Patches, build_patches
 from jaxrtg.subdiv.rules import BETAS, BOUNDARIES, loop_step
 from jaxrtg.subdiv.stencil import Stencil, readonly
 from jaxrtg.subdiv.tables import BasisTable, dyadic_points, dyadic_triangles, table
+from jaxrtg.subdiv.weld import point_keys, source_barycentrics
 
 SCHEMES = ("loop",)
 NORMALS = ("shading", "limit")
@@ -136,6 +137,14 @@ class Plan:
     normal_taps: tuple = ()   # stage 2: (idx (K, n) into M1 faces, F1 = zero pad), internal order
     m1_faces_internal: np.ndarray | None = None
 
+    @property
+    def tessellation(self) -> tuple[np.ndarray, np.ndarray]:
+        """(points (P, 2) int32 (i, j), triangles (4**(L-1), 3) int32 rows into points): the
+        uniform split of every M1 triangle at n = 2**(L-1) segments per edge; point (i, j) is
+        c0 + i/n (c1 - c0) + j/n (c2 - c0) in the patch's canonical corner order."""
+        n = 2 ** (self.level - 1)
+        return dyadic_points(n), dyadic_triangles(n)
+
     def table_stats(self) -> dict:
         """Configurations, groups, table bytes (float32 as evaluated) and support sizes."""
         return {
@@ -218,28 +227,6 @@ def check_faces(faces, *, level, scheme, beta, boundary, normals, num_vertices=N
     return f, nv
 
 
-def _ownership(F1, nf0, eid, n):
-    """Owned points per M1 triangle in its natural frame: (corner (F1,3), edge (F1,3)) bool."""
-    t = np.arange(len(F1))
-    kind = t // nf0
-    corner_tri = kind < 3
-    e_count = np.bincount(eid.ravel(), minlength=int(eid.max()) + 1)
-    edge_own = np.zeros((len(F1), 3), bool)
-    edge_own[~corner_tri] = True
-    edge_own[corner_tri, 0] = True
-    edge_own[corner_tri, 2] = e_count[eid[corner_tri, 2]] == 1
-    corner_own = np.zeros((len(F1), 3), bool)
-    if n >= 1:
-        for slot in (0, 1):
-            verts = F1[corner_tri, slot]
-            tris = t[corner_tri]
-            order = np.lexsort((tris, verts))
-            first = np.ones(len(order), bool)
-            first[1:] = verts[order][1:] != verts[order][:-1]
-            corner_own[tris[order[first]], slot] = True
-    return corner_own, edge_own
-
-
 def _build(f, nv0, level, beta, boundary, limit, normals, cache_dir) -> Plan:
     nf0 = len(f)
     n = 2 ** (level - 1)
@@ -251,58 +238,12 @@ def _build(f, nv0, level, beta, boundary, limit, normals, cache_dir) -> Plan:
     tables = tuple(table(k, level=level, beta=beta, boundary=boundary, limit=limit,
                          tangents=tangents, cache_dir=cache_dir) for k in patches.keys)
     pts = dyadic_points(n)
-    P = len(pts)
 
-    # M1 edges and the global key of every tessellation point of every M1 triangle.
+    # Global key and owner of every tessellation point of every M1 triangle.
     e1 = mesh_edges(F1.astype(np.int32))
-    eid_nat = e1.face_edges.astype(np.int64)  # natural frame: side k = corner k -> k+1
-    E1 = e1.num_edges
-    rot = patches.rotation.astype(np.int64)
-    k3 = (rot[:, None] + np.arange(3)[None, :]) % 3
-    C = np.take_along_axis(F1, k3, 1)                  # canonical corners
-    eid = np.take_along_axis(eid_nat, k3, 1)           # canonical side k = C[k] -> C[k+1]
-    i, j = pts[:, 0].astype(np.int64), pts[:, 1].astype(np.int64)
-    kind = np.full(P, -1)
-    cls_corner = {(0, 0): 0, (n, 0): 1, (0, n): 2}
-    for p, (a, b) in enumerate(zip(i.tolist(), j.tolist())):
-        if (a, b) in cls_corner:
-            kind[p] = cls_corner[(a, b)]
-        elif b == 0:
-            kind[p] = 3      # side 0, param i from C0
-        elif a + b == n:
-            kind[p] = 4      # side 1, param j from C1
-        elif a == 0:
-            kind[p] = 5      # side 2, param n - j from C2
-    interior = kind < 0
-    pint = int(interior.sum())
-    interior_index = np.cumsum(interior) - 1
+    k3 = (patches.rotation.astype(np.int64)[:, None] + np.arange(3)[None, :]) % 3
+    key, own = point_keys(F1, e1, k3, nf0, n)
     T = len(F1)
-    key = np.zeros((T, P), np.int64)
-    for c in range(3):
-        key[:, kind == c] = C[:, [c]]
-    for s, par in ((0, i), (1, j), (2, n - j)):
-        cols = kind == 3 + s
-        if not cols.any():
-            continue
-        a, b = C[:, s], C[:, (s + 1) % 3]
-        q = np.where((a < b)[:, None], par[cols][None, :], n - par[cols][None, :])
-        key[:, cols] = V1 + eid[:, [s]] * (n - 1) + (q - 1)
-    key[:, interior] = V1 + E1 * (n - 1) + np.arange(T)[:, None] * pint + interior_index[interior][None, :]
-
-    # Ownership: natural frame -> canonical frame.
-    c_own_nat, e_own_nat = _ownership(F1, nf0, eid_nat, n)
-    c_own = np.take_along_axis(c_own_nat, k3, 1)
-    e_own = np.take_along_axis(e_own_nat, k3, 1)
-    own = np.zeros((T, P), bool)
-    own[:, interior] = True
-    for c in range(3):
-        own[:, kind == c] = c_own[:, [c]]
-        own[:, kind == 3 + c] = e_own[:, [c]]
-    owners = np.bincount(key[own], minlength=key.max() + 1)
-    used = np.zeros(key.max() + 1, bool)
-    used[key.ravel()] = True
-    if np.any(owners[used] != 1):
-        raise AssertionError("welding: a tessellation point has no owner or several")
 
     # Internal M1 order: stencil rows grouped by tap count (the fused initial step).
     taps, order = [], []
@@ -344,19 +285,8 @@ def _build(f, nv0, level, beta, boundary, limit, normals, cache_dir) -> Plan:
     tri_local = dyadic_triangles(n)
     out_faces = weld[:, tri_local].reshape(-1, 3)
 
-    # Source face and barycentrics of every output vertex.
     src_t = np.concatenate(src_t_parts)
-    src_p = np.concatenate(src_p_parts)
-    eye = np.eye(3)
-    nat = np.zeros((4, 3, 3))
-    for k in range(3):
-        nat[k] = [eye[k], (eye[k] + eye[(k + 1) % 3]) / 2, (eye[k] + eye[(k + 2) % 3]) / 2]
-    nat[3] = [(eye[0] + eye[1]) / 2, (eye[1] + eye[2]) / 2, (eye[2] + eye[0]) / 2]
-    corners_b = nat[src_t // nf0]                                     # (N, 3, 3) natural
-    corners_b = np.take_along_axis(corners_b, k3[src_t][:, :, None], 1)  # canonical
-    u = i[src_p] / n
-    v = j[src_p] / n
-    bary = (1 - u - v)[:, None] * corners_b[:, 0] + u[:, None] * corners_b[:, 1] + v[:, None] * corners_b[:, 2]
+    bary = source_barycentrics(src_t, np.concatenate(src_p_parts), k3, nf0, pts)
 
     # M1 normal table, and its padded per-tap-group layout for evaluation.
     vf_off, vf = vertex_faces(F1.astype(np.int32), num_vertices=V1)

@@ -205,3 +205,10 @@ def test_beta_weights_agree_where_they_should():
     n = np.arange(3, 13)
     same = np.isclose(beta_weight(n, "warren"), beta_weight(n, "loop"))
     assert same.tolist() == [k in (3, 6) for k in n]
+
+
+def test_tessellation_and_weld_give_the_faces():
+    p = plan(mesh("irregular").faces, level=3)
+    pts, tris = p.tessellation
+    assert pts.shape == (15, 2) and tris.shape == (16, 3)
+    np.testing.assert_array_equal(p.weld[:, tris].reshape(-1, 3), p.faces)
