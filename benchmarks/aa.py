@@ -102,7 +102,8 @@ def main(argv=None) -> int:
                 shading.setdefault((name, f"{w}x{h}"), {}).setdefault(method, {})[n] = stats.timings["shade"]
             if truth is not None:
                 hh, ww = truth.shape[:2]
-                crop = (hh // 2, hh // 2 + hh // 4, ww // 4, ww // 4 + ww // 3) if name == "cornell" else \
+                # Cornell: floor checker, short block and wall edges; Spot: head and texture.
+                crop = (hh * 9 // 16, hh * 13 // 16, ww * 7 // 16, ww * 12 // 16) if name == "cornell" else \
                        (hh // 4, hh // 4 + hh // 3, ww // 3, ww // 3 + ww // 3)
                 strip = comparison_strip(images, truth, heat, spp=16, crop=crop, scale=2)
                 path = RESULTS / f"{report.name}_strip_{name}.png"

@@ -15,7 +15,7 @@ import numpy as np
 
 from reference import aa_shade
 
-DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.01, light_tol=0.01)
+DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.002, light_tol=0.01)
 MAX_SAMPLES = 256
 OFFSET_GRID = 4096
 GROWN_CLUSTERS = 4

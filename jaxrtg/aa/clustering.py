@@ -45,7 +45,7 @@ OFFSET_GRID = 4096
 GROWN_CLUSTERS = 4
 
 #: Documented defaults of the thresholds (see the module docstring for what each bounds).
-DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.01, light_tol=0.01)
+DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.002, light_tol=0.01)
 
 
 @jax.tree_util.register_dataclass
@@ -219,7 +219,7 @@ def classify(g, *, materials=None, depth_tol: float | None = None, normal_tol_de
         depth_tol: relative depth jump that splits a cluster (default 0.02).
         normal_tol_deg: normal angle in degrees that splits a cluster (default 25).
         specular: use the specular-lobe term (``shininess * (1 - cos) < specular_tol``, default 0.25).
-        texture: use the texture term (band contrast > ``texture_tol``, default 0.01); needs
+        texture: use the texture term (band contrast > ``texture_tol``, default 0.002); needs
             ``textures`` (:func:`jaxrtg.aa.scene_tables`), otherwise it is off.
         light_tol: light term threshold on ``(r / d)²`` (default 0.01); needs ``lights`` (a
             ``LightArrays``), otherwise it is off.
