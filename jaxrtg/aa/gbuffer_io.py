@@ -101,25 +101,19 @@ def read_gbuffer(path):
     import OpenImageIO as oiio
     import jax.numpy as jnp
 
+    from jaxrtg.image import read_channels
     from jaxrtg.raster import SceneGBuffer
 
     path = Path(path)
     if not path.exists():
         raise InputError(f"G-buffer file not found: {path}")
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise InputError(f"cannot open G-buffer {path}: {oiio.geterror()}")
-    try:
-        spec = inp.spec()
-        pixels = inp.read_image("float")
-        names = list(spec.channelnames)
-        offsets_attr = spec.getattribute("jaxrtg:sample_offsets")
-        pattern = spec.getattribute("jaxrtg:pattern") or "unknown"
-    finally:
-        inp.close()
-    if pixels is None:
-        raise InputError(f"cannot read pixels of G-buffer {path}")
-    pixels = np.asarray(pixels, np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    pixels, names = read_channels(path)
+    names = list(names)
+    inp = oiio.ImageInput.open(str(path))  # header attributes (read_channels gives pixels only)
+    spec = inp.spec()
+    offsets_attr = spec.getattribute("jaxrtg:sample_offsets")
+    pattern = spec.getattribute("jaxrtg:pattern") or "unknown"
+    inp.close()
     samples = sorted({int(m.group(1)) for n in names if (m := _SAMPLE.match(n))})
     if not samples:
         raise InputError(f"{path}: no per-sample channels (S00.N.x ...); the file has {names[:8]}...")

@@ -20,9 +20,6 @@ field              shape / dtype     meaning
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -96,24 +93,13 @@ def check_gbuffer(g, *, values: bool = True) -> tuple[int, int, int]:
     return h, w, s
 
 
-class GArrays(NamedTuple):
-    """The array fields of a G-buffer as one pytree (int32 ids, float32 values), for the jitted stages."""
+def as_arrays(g):
+    """The G-buffer as a ``jaxrtg.raster.SceneGBuffer`` pytree of jax arrays (int32 ids, float32
+    values), whatever object it came as, for the jitted stages (no checks: call
+    :func:`check_gbuffer` first)."""
+    from jaxrtg.raster import SceneGBuffer
 
-    tri_id: jax.Array
-    material_id: jax.Array
-    depth: jax.Array
-    position: jax.Array
-    normal: jax.Array
-    uv: jax.Array
-    duv_dx: jax.Array
-    duv_dy: jax.Array
-    sample_offsets: jax.Array
-
-
-def as_arrays(g) -> GArrays:
-    """:class:`GArrays` of any G-buffer-like object (no checks: call :func:`check_gbuffer` first)."""
-    if isinstance(g, GArrays):
-        return g
     ints = ("tri_id", "material_id")
-    return GArrays(**{f: jnp.asarray(getattr(g, f), jnp.int32 if f in ints else jnp.float32)
-                      for f in GArrays._fields})
+    fields = {f: jnp.asarray(getattr(g, f), jnp.int32 if f in ints else jnp.float32)
+              for f in tuple(PER_SAMPLE) + ("sample_offsets",)}
+    return SceneGBuffer(**fields, pattern=str(getattr(g, "pattern", "unknown")))
