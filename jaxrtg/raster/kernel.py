@@ -71,23 +71,23 @@ def _slots(counts, capacity: int):
     return owner, starts, total, total > capacity
 
 
-def _coverage(cls, tri, x, y, valid, camera, offsets):
-    """Sample tests of triangles ``tri`` (C,) at pixels x, y (C, P): depth (C, P, S), +inf
-    where the sample is not covered (or ``valid`` (C, P) is False)."""
+def _coverage(cls, tri, rows, x, y, valid, camera, offsets):
+    """Sample tests of triangles ``tri`` (C,) (their packed rows ``cls["ftab"][tri]``) at
+    pixels x, y (C, P): depth (C, P, S), +inf where the sample is not covered (or ``valid``
+    (C, P) is False)."""
     dtype = cls["coef"].dtype
     px = x.astype(dtype)[..., None] + offsets[:, 0]  # (C, P, S)
     py = y.astype(dtype)[..., None] + offsets[:, 1]
-    coef = cls["coef"][tri][:, None, None]  # (C, 1, 1, 3, 3)
-    tl = top_left(coef)  # (C, 1, 1, 3)
-    noise = cls["noise"][tri][:, None, None]  # (C, 1, 1, 3)
+    r = rows[:, None, None, :]  # (C, 1, 1, 13): coef (9), noise (3), |det|
     dn = ray_norm(px, py, camera, dtype)
     inside = valid[..., None]
     e_sum = jnp.zeros_like(px)
     for i in range(3):
-        e = coef[..., i, 0] * px + coef[..., i, 1] * py + coef[..., i, 2]
-        inside = inside & edge_inside(e, noise[..., i] * dn, tl[..., i])
+        a, b, c = r[..., 3 * i], r[..., 3 * i + 1], r[..., 3 * i + 2]
+        e = a * px + b * py + c
+        inside = inside & edge_inside(e, r[..., 9 + i] * dn, top_left(a, b))
         e_sum = e_sum + e
-    depth = cls["absdet"][tri][:, None, None] / e_sum
+    depth = r[..., 12] / e_sum
     inside = inside & (depth >= camera.near.astype(dtype)) & (depth <= camera.far.astype(dtype))
     return jnp.where(inside, depth, jnp.inf)
 
@@ -98,11 +98,13 @@ def _pixel_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
     owner, starts, total, _ = slots
     j = chunk * plan.chunk + jnp.arange(plan.chunk, dtype=jnp.int32)
     tri = jax.lax.dynamic_slice(owner, (chunk * plan.chunk,), (plan.chunk,))
+    ib = cls["itab"][tri]  # (C, 5): x0, x1, y0, y1, nbx
     local = j - starts[tri]
-    bw = cls["x1"][tri] - cls["x0"][tri] + 1
-    x = cls["x0"][tri] + local % bw
-    y = cls["y0"][tri] + local // bw
-    depth = _coverage(cls, tri, x[:, None], y[:, None], (j < total)[:, None], camera, offsets)[:, 0]
+    bw = ib[:, 1] - ib[:, 0] + 1
+    x = ib[:, 0] + local % bw
+    y = ib[:, 2] + local // bw
+    depth = _coverage(cls, tri, cls["ftab"][tri], x[:, None], y[:, None], (j < total)[:, None],
+                      camera, offsets)[:, 0]
     # Out of bounds (not -1: negative indices wrap around before "drop" applies).
     y = jnp.where(jnp.any(depth < jnp.inf, axis=1), y, plan.height + BLOCK)
     return y, x, depth, tri
@@ -115,10 +117,10 @@ def _block_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
     c = plan.block_chunk
     j = chunk * c + jnp.arange(c, dtype=jnp.int32)
     tri = jax.lax.dynamic_slice(owner, (chunk * c,), (c,))
+    ib = cls["itab"][tri]  # (C, 5): x0, x1, y0, y1, nbx
     local = j - starts[tri]
-    nbx = cls["nbx"][tri]
-    bx = cls["x0"][tri] + (local % nbx) * BLOCK
-    by = cls["y0"][tri] + (local // nbx) * BLOCK
+    bx = ib[:, 0] + (local % ib[:, 4]) * BLOCK
+    by = ib[:, 2] + (local // ib[:, 4]) * BLOCK
     # Keep every window inside the image: a block overhanging the right or bottom edge moves
     # back; it then re-tests pixels of its neighbour block of the same triangle, which the
     # min-scatters absorb (same depth, same id).
@@ -128,9 +130,8 @@ def _block_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
     gy = np.repeat(np.arange(BLOCK, dtype=np.int32), BLOCK)
     x = bx[:, None] + gx  # (C, BLOCK * BLOCK)
     y = by[:, None] + gy
-    valid = ((j < total)[:, None] & (x >= cls["x0"][tri][:, None]) & (x <= cls["x1"][tri][:, None])
-             & (y >= cls["y0"][tri][:, None]) & (y <= cls["y1"][tri][:, None]))
-    depth = _coverage(cls, tri, x, y, valid, camera, offsets)
+    valid = ((j < total)[:, None] & (x >= ib[:, 0:1]) & (x <= ib[:, 1:2]) & (y >= ib[:, 2:3]) & (y <= ib[:, 3:4]))
+    depth = _coverage(cls, tri, cls["ftab"][tri], x, y, valid, camera, offsets)
     return by, bx, depth.reshape(c, BLOCK, BLOCK, -1), tri
 
 

@@ -122,8 +122,12 @@ def classify(vertices, faces, camera, cull_backfaces):
     large = 2 * nbx * nby * BLOCK * BLOCK <= 3 * w * h
     area = jnp.where(valid & ~large, w * h, 0)
     nblocks = jnp.where(valid & large, nbx * nby, 0)
+    # Packed rows for the kernel: one row gather per fragment group is ~2.5x cheaper than a
+    # gather per field. ftab: coef (9), noise (3), |det|; itab: x0, x1, y0, y1, nbx.
+    ftab = jnp.concatenate([coef.reshape(-1, 9), noise, absdet[:, None]], axis=1)
+    itab = jnp.stack([x0, x1, y0, y1, nbx], axis=1)
     return dict(coef=coef, absdet=absdet, noise=noise, x0=x0, x1=x1, y0=y0, y1=y1, area=area,
-                nblocks=nblocks, nbx=nbx)
+                nblocks=nblocks, nbx=nbx, ftab=ftab, itab=itab)
 
 
 @functools.partial(jax.jit, static_argnames=("batched",))

@@ -122,13 +122,12 @@ def edge_inside(e, tol, owns):
     return (e > tol) | ((jnp.abs(e) <= tol) & owns)
 
 
-def top_left(coef):
-    """(..., 3) bool: edge owns samples exactly on it (top-left rule, y down).
+def top_left(a, b):
+    """Edge owns samples exactly on it (top-left rule, y down), from its coefficients A, B.
 
     An edge is *left* when the inside lies to its right (A > 0) and *top* when it is horizontal
     with the inside below (A == 0, B > 0).
     """
-    a, b = coef[..., 0], coef[..., 1]
     return (a > 0) | ((a == 0) & (b > 0))
 
 
