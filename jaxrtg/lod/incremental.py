@@ -379,31 +379,33 @@ def _amortized(tree, previous: Cut, views, tau, sub, capacity, cbf, strict, retr
 @jax.jit
 def _merge_jit(old_v, old_n, old_count, old_off, keep, new_off, sub_v, sub_n, sub_count, sub,
                sub_off):
-    """Pairs of kept views moved to their new offsets, the subset's new pairs placed after."""
+    """The merged view-major list, written chunk by chunk with contiguous stores (no scatter):
+    output row j belongs to view v = the run of ``new_off`` holding j (binary search over K+1
+    offsets); kept views copy from the previous list, updated views from the subset's."""
     cap = old_v.shape[0]
     cp = ITEM_CHUNK
     i32 = jnp.int32
+    K = keep.shape[0]
+    local = jnp.zeros(K, i32).at[sub].set(jnp.arange(sub.shape[0], dtype=i32))
+    total = new_off[-1]
 
     def body(c):
         off, out_v, out_n = c
-        i = off + jnp.arange(cp, dtype=i32)
-        safe = jnp.minimum(i, cap - 1)
-        v = jnp.maximum(old_v[safe], 0)
-        ok = (i < old_count) & keep[v]
-        dest = jnp.where(ok, new_off[v] + i - old_off[v], cap)
-        out_v = out_v.at[dest].set(v, mode="drop", unique_indices=True)
-        out_n = out_n.at[dest].set(old_n[safe], mode="drop", unique_indices=True)
+        j = off + jnp.arange(cp, dtype=i32)
+        v = jnp.clip(jnp.searchsorted(new_off, j, side="right", method="scan_unrolled") - 1,
+                     0, K - 1).astype(i32)
+        rank = j - new_off[v]
+        src_old = jnp.clip(old_off[v] + rank, 0, cap - 1)
+        src_sub = jnp.clip(sub_off[local[v]] + rank, 0, sub_n.shape[0] - 1)
+        ok = j < total
+        n = jnp.where(keep[v], old_n[src_old], sub_n[src_sub])
+        out_v = lax.dynamic_update_slice(out_v, jnp.where(ok, v, -1), (off,))
+        out_n = lax.dynamic_update_slice(out_n, jnp.where(ok, n, -1), (off,))
         return off + cp, out_v, out_n
 
-    init = (jnp.int32(0), jnp.full(cap, -1, i32), jnp.full(cap, -1, i32))
-    _, out_v, out_n = lax.while_loop(lambda c: c[0] < old_count, body, init)
-    j = jnp.arange(sub_v.shape[0], dtype=i32)
-    lv = jnp.maximum(sub_v, 0)
-    gv = sub[lv]
-    dest = jnp.where(j < sub_count, new_off[gv] + j - sub_off[lv], cap)
-    out_v = out_v.at[dest].set(gv, mode="drop", unique_indices=True)
-    out_n = out_n.at[dest].set(sub_n, mode="drop", unique_indices=True)
-    return out_v, out_n
+    init = (jnp.int32(0), jnp.full(cap + cp, -1, i32), jnp.full(cap + cp, -1, i32))
+    _, out_v, out_n = lax.while_loop(lambda c: c[0] < total, body, init)
+    return out_v[:cap], out_n[:cap]
 
 
 def _resized(previous: Cut, cfg: Config) -> dict:
