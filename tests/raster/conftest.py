@@ -9,8 +9,8 @@ import pytest
 from jaxrtg.scene import Camera
 
 W, H = 32, 24
-#: Every test pads to this many faces and gives every bucket this capacity: one compile per spp.
-PAD = dict(min_faces=256, min_capacity=256)
+#: Every test pads to this many faces and (triangle, pixel) pairs: one compile per spp and dtype.
+PAD = dict(min_faces=256, min_capacity=8192)
 
 
 def camera(eye, target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=60.0, *, near=1e-3, far=1e6, width=W, height=H):

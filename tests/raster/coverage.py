@@ -31,12 +31,13 @@ def jax_coverage(vertices, faces, camera, spp, pattern):
     plan = plan_raster(vertices, faces[:1], camera, spp=spp, pattern=pattern,
                        min_capacity=camera.width * camera.height, min_faces=64)
     vp, _ = pad_mesh(np.asarray(vertices), faces[:1], plan.num_vertices, plan.num_faces)
-    each = np.zeros((len(faces), plan.num_faces, 3), np.int32)
-    each[:, 0] = faces
+    # The batch is padded to a multiple of 128 (degenerate faces) so that tests share compiles.
+    each = np.zeros((-(-len(faces) // 128) * 128, plan.num_faces, 3), np.int32)
+    each[: len(faces), 0] = faces
     covered, overflow = _each(plan, jnp.asarray(vp, jnp.float32), jnp.asarray(each), camera,
                               jnp.asarray(sample_offsets(spp, pattern), jnp.float32))
     assert not bool(overflow)
-    return np.asarray(covered)
+    return np.asarray(covered)[: len(faces)]
 
 
 def reference_coverage(vertices, faces, camera, spp, pattern):

@@ -69,10 +69,10 @@ def test_triangle_entirely_behind_is_empty():
 def test_vmap_over_cameras_equals_a_loop(torus_tri):
     v, f = torus_tri
     cams = [camera(e, near=0.3) for e in ([0.3, 2.0, 2.5], [2.5, 0.4, 0.2], [0.0, 0.1, 1.0], [1.2, 0.1, 0.1])]
-    batched = rasterize(v, f, stack_cameras(cams), spp=4, pattern="rotated")
+    batched = rasterize(v, f, stack_cameras(cams), spp=4, pattern="rotated", **PAD)
     assert batched.tri_id.shape == (4, 24, 32, 4) and batched.sample_offsets.shape == (4, 2)
     for k, cam in enumerate(cams):
-        single = rasterize(v, f, cam, spp=4, pattern="rotated")
+        single = rasterize(v, f, cam, spp=4, pattern="rotated", **PAD)
         np.testing.assert_array_equal(np.asarray(batched.tri_id[k]), np.asarray(single.tri_id))
         np.testing.assert_array_equal(np.asarray(batched.depth[k]), np.asarray(single.depth))
         np.testing.assert_allclose(np.asarray(batched.bary[k]), np.asarray(single.bary), atol=1e-6)
