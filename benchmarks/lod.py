@@ -12,10 +12,8 @@ smallest case only.
 
 from __future__ import annotations
 
-import math
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 

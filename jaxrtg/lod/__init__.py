@@ -10,7 +10,8 @@
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, classify
 from jaxrtg.lod.cuts import Cut, Pairs, cut
 from jaxrtg.lod.incremental import update
-from jaxrtg.lod.tree import Tree, build_tree, refit, surfels_from_mesh
+from jaxrtg.lod.surfels import surfels_from_mesh
+from jaxrtg.lod.tree import Tree, build_tree, refit
 from jaxrtg.lod.views import Views, round_robin
 
 __all__ = [

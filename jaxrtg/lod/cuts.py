@@ -257,10 +257,8 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
         buffers["cfg"] = cfg
     else:
         K = num_views
-        cat = lambda key, off_key, cnt_key, base=True: _concat(parts, key, off_key, cnt_key,
-                                                               view_base, K, base)
-        em = cat("view", "offsets", "count")
-        cu = cat("culled_view", "culled_offsets", "culled_count")
+        em = _concat(parts, "view", "offsets", "count", view_base, K)
+        cu = _concat(parts, "culled_view", "culled_offsets", "culled_count", view_base, K)
         stats = {k: int(sum(int(p["stats"][k]) for p in parts)) for k in parts[0]["stats"]}
         stats["passes"] = max(int(p["stats"]["passes"]) for p in parts)
         stats["max_frontier"] = max(int(p["stats"]["max_frontier"]) for p in parts)
@@ -275,7 +273,8 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
                buffers)
 
 
-def _concat(parts, vkey, okey, ckey, view_base, K, _):
+def _concat(parts, vkey, okey, ckey, view_base, K) -> Pairs:
+    """Per-device pairs concatenated view-major (device d holds views from view_base[d])."""
     nkey = vkey.replace("view", "node")
     vs, ns, cnts = [], [], []
     for p, base in zip(parts, view_base):

@@ -1,16 +1,16 @@
 """The jit core of the cut: breadth-first passes over a flat (view, node) work list.
 
-Each pass takes the frontier (pairs whose node still needs a test, sorted by view) in fixed-size
-chunks; per chunk it expands every pair ``levels`` tree levels deep at once (a dense
-(chunk, 2**levels - 1) block of tests, so one compaction serves several levels), and appends the
-emitted pairs, the culled markers and the next frontier with prefix sums over the chunk only.
-Work per pass follows the live pairs, not the buffer capacity.
+The frontier holds (view, node) pairs that refine, sorted by view. Each pass reads it in
+fixed-size chunks and tests the children of every pair (``levels`` > 1: several levels at once,
+speculatively); every tested slot has one destination (emitted, culled marker or next frontier),
+so one prefix sum over the chunk and one scatter append all three. Work per pass follows the live
+pairs, not the buffer capacity.
 
-Output order: emitted pairs are appended pass by pass, each pass sorted by view (the frontier
-stays sorted by view because compaction keeps order); a final placement puts them view-major
-using per-(pass, view) counts found by binary search on the (pass * K + view) keys.
+Output order: emitted pairs are appended pass by pass, each pass sorted by view (compaction
+keeps order); a final placement puts them view-major using per-(pass, view) counts found by
+binary search on the (pass * K + view) keys.
 
-Capacity: three fixed buffers (emitted, culled, frontier). If a chunk would overflow any of
+Capacity: three fixed regions (emitted, culled, frontier). If a chunk would overflow any of
 them, the whole pass is abandoned and the result is the cut so far plus the pending frontier,
 a valid coarser cut, with ``overflow`` set.
 """

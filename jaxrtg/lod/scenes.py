@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxrtg.errors import InputError
-from jaxrtg.lod.tree import surfels_from_mesh
+from jaxrtg.lod.surfels import surfels_from_mesh
 from jaxrtg.lod.views import Views
 
 __all__ = ["scene_triangles", "random_views"]

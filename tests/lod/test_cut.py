@@ -10,7 +10,6 @@ import textwrap
 
 import jax
 import numpy as np
-import pytest
 from hypothesis import given, strategies as st
 
 import jaxrtg.lod as lod

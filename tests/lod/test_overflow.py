@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 
 import jax
-import numpy as np
 import pytest
 
 import jaxrtg

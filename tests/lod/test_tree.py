@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import jax
 import numpy as np
-import pytest
 from hypothesis import given
 
 import jaxrtg.lod as lod
