@@ -4,7 +4,8 @@
    it into one loop; an einsum over gathered taps does not fuse, see PERFORMANCE.md).
 2. M1 normals: face normals, summed over each vertex's incident faces (unrolled the same way),
    normalized.
-3. Per configuration group: one gather of the control points, laid out (S, patches x 3), and
+3. The M1 vertices' own output points: a short stencil over their one-ring (from the owning
+   patch's table row), unrolled like step 1. Then per configuration group: one gather of the control points, laid out (S, patches x 3), and
    one dense matmul with the group's table rows (P' x S), for positions and again for the M1
    normals (``normals="shading"``); with ``normals="limit"`` the position and two tangent
    tables are stacked into one (3P' x S) matmul.
@@ -53,16 +54,17 @@ def _dot(a, b):
     return jnp.dot(a, b, precision=jax.lax.Precision.HIGHEST)
 
 
-def _groups(plan: Plan, x, tables):
-    """Per group: gather the control points (S, n, 3), one matmul (k P' x S) @ (S x 3n), rows
-    flattened to (k, P' n 3); concatenated over groups along the point axis -> (k, N, 3), with k
-    the number of tables stacked (1 for plain weights, 3 for weights and two tangents)."""
-    outs = []
+def _points(plan: Plan, x, tables, k: int):
+    """All output points: the M1 vertices' stencils (unrolled tap sums), then per group one
+    gather of the control points (S, n, 3) and one matmul (k P' x S) @ (S x 3n); concatenated
+    along the point axis -> (k, N, 3), k = tables stacked (1: weights; 3: weights, tangents)."""
+    outs = [jnp.stack([_tap_sum(x, idx, w[j]) for j in range(k)]).reshape(k, -1)
+            for idx, w in plan.vertex_taps]
     for g, tab in zip(plan.groups, tables):
         S, n = g.gather.shape
         o = _dot(jnp.asarray(tab, x.dtype), x[g.gather].reshape(S, n * 3))   # (k P', 3n)
-        outs.append(o.reshape(tab.shape[0] // len(g.rows), -1))
-    return jnp.concatenate(outs, axis=1).reshape(outs[0].shape[0], -1, 3)
+        outs.append(o.reshape(k, -1))
+    return jnp.concatenate(outs, axis=1).reshape(k, -1, 3)
 
 
 def _frame(plan: Plan, v: jax.Array) -> Subdivided:
@@ -70,19 +72,19 @@ def _frame(plan: Plan, v: jax.Array) -> Subdivided:
     p1 = jnp.concatenate([_tap_sum(v, idx, w) for idx, w in plan.taps])  # (V1, 3) internal order
     if plan.normals == "limit":
         tabs = [np.concatenate([g.weights, g.tangent_u, g.tangent_v]) for g in plan.groups]
-        pos, tu, tv = _groups(plan, p1, tabs)
+        pos, tu, tv = _points(plan, p1, tabs, 3)
         return Subdivided(pos, _unit(jnp.cross(tu, tv)))
     f = plan.m1_faces_internal
     fn = jnp.cross(p1[f[:, 1]] - p1[f[:, 0]], p1[f[:, 2]] - p1[f[:, 0]])  # (F1, 3)
     fn = jnp.concatenate([fn, jnp.zeros((1, 3), v.dtype)])               # padding face
     n1 = _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in plan.normal_taps]))
     tabs = [g.weights for g in plan.groups]
-    pos = _groups(plan, p1, tabs)[0]
+    pos = _points(plan, p1, tabs, 1)[0]
     # Finish the positions before the normals start, so that the two halves' matmul outputs can
     # share one temporary buffer: past 32 MB a buffer is mmap-ed fresh, and page-faulted, on every
     # call (BigGuy at L = 5 crosses it: 2.4x slower without this).
     pos, n1 = jax.lax.optimization_barrier((pos, n1))
-    return Subdivided(pos, _unit(_groups(plan, n1, tabs)[0]))
+    return Subdivided(pos, _unit(_points(plan, n1, tabs, 1)[0]))
 
 
 @partial(jax.jit, static_argnums=0)

@@ -136,6 +136,7 @@ class Plan:
     taps: tuple = ()          # stage 1: ((idx (K, n), w (K, n)), ...) over M0, internal order
     normal_taps: tuple = ()   # stage 2: (idx (K, n) into M1 faces, F1 = zero pad), internal order
     m1_faces_internal: np.ndarray | None = None
+    vertex_taps: tuple = ()   # M1 vertices' output points: ((idx (K, n), w (k, K, n)), ...)
 
     @property
     def tessellation(self) -> tuple[np.ndarray, np.ndarray]:
@@ -227,6 +228,63 @@ def check_faces(faces, *, level, scheme, beta, boundary, normals, num_vertices=N
     return f, nv
 
 
+def _vertex_stage(key, own, corner_rows, patches, tables, internal, V1, weld_id, edges):
+    """Stencils of the M1 vertices' output points, from their owners' table rows.
+
+    Every stencil runs over the vertex and its M1 neighbours (the support of a vertex point at
+    any level and of its limit masks), so the output order of the M1 vertices, grouped by tap
+    count, is the same whatever the options.
+
+    Returns ((idx (K, n) internal M1 rows, weights (k, K, n)) per tap count K, with k = 1 or 3
+    stacked tables), the (triangle, point) of each of these output vertices, and their count
+    (the M1 vertices some face uses); fills ``weld_id[v]``.
+    """
+    tri, slot = np.nonzero(own[:, corner_rows])
+    rows = corner_rows[slot]
+    verts = key[tri, rows]
+    order = np.argsort(verts)
+    tri, rows, verts = tri[order], rows[order], verts[order]
+    used = np.zeros(V1, bool)
+    used[key[:, corner_rows].ravel()] = True       # input vertices no face uses are dropped
+    if not np.array_equal(verts, np.flatnonzero(used)):
+        raise AssertionError("welding: an M1 vertex has no owner or several")
+    ev = edges.vertices.astype(np.int64)
+    src = np.concatenate([ev[:, 0], ev[:, 1], np.arange(V1)])
+    dst = np.concatenate([ev[:, 1], ev[:, 0], np.arange(V1)])
+    o = np.lexsort((dst, src))
+    ring_off = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=V1))])
+    ring = dst[o]
+    k = 1 if tables[0].tangent_u is None else 3
+    wts = []
+    for v, t, r in zip(verts.tolist(), tri.tolist(), rows.tolist()):
+        tab = tables[patches.config[t]]
+        S = tab.weights.shape[1]
+        w = np.stack([tab.weights[r]] + ([tab.tangent_u[r], tab.tangent_v[r]] if k == 3 else []))
+        cols = ring[ring_off[v]:ring_off[v + 1]]
+        at = np.searchsorted(cols, patches.controls[t, :S])
+        at = np.minimum(at, len(cols) - 1)
+        inside = cols[at] == patches.controls[t, :S]
+        if np.any(w[:, ~inside] != 0):
+            raise AssertionError(f"M1 vertex {v}: table row reaches outside its one-ring")
+        wv = np.zeros((k, len(cols)))
+        for j in range(k):
+            np.add.at(wv[j], at[inside], w[j, inside])   # wrap-around: repeated points merge
+        wts.append(wv)
+    lens = np.diff(ring_off)[verts]
+    taps, out_tri, out_pt = [], [], []
+    pos = 0
+    for K in np.unique(lens):
+        members = np.flatnonzero(lens == K)       # positions in verts
+        idx = ring[ring_off[verts[members]][None, :] + np.arange(K)[:, None]]
+        taps.append((readonly(internal[idx], np.int32),
+                     readonly(np.stack([wts[m] for m in members], 2), np.float64)))
+        weld_id[verts[members]] = pos + np.arange(len(members))
+        out_tri.append(tri[members])
+        out_pt.append(rows[members])
+        pos += len(members)
+    return tuple(taps), out_tri, out_pt, pos
+
+
 def _build(f, nv0, level, beta, boundary, limit, normals, cache_dir) -> Plan:
     nf0 = len(f)
     n = 2 ** (level - 1)
@@ -254,17 +312,24 @@ def _build(f, nv0, level, beta, boundary, limit, normals, cache_dir) -> Plan:
     internal = np.empty(V1, np.int64)
     internal[m1_order] = np.arange(V1)
 
+    # M1 vertices (the tessellation corners) are evaluated apart, as a short stencil over their
+    # one-ring taken from the owning patch's table row: no triangle then owns a corner, which
+    # leaves one owned-row pattern per configuration (plus boundary variants), i.e. few groups.
+    weld_id = np.full(key.max() + 1, -1, np.int64)
+    corner_rows = tables[0].rows([(0, 0), (n, 0), (0, n)])
+    vertex_taps, src_t_parts, src_p_parts, offset = _vertex_stage(
+        key, own, corner_rows, patches, tables, internal, V1, weld_id, e1)
+    own[:, corner_rows] = False
+
     # Groups: (configuration, owned-row mask).
     mask_id = np.unique(np.packbits(own, axis=1), axis=0, return_inverse=True)[1].reshape(-1)
     gkey = patches.config.astype(np.int64) * (mask_id.max() + 1) + mask_id
-    glist, weld_id = [], np.full(key.max() + 1, -1, np.int64)
-    offset = 0
-    src_t_parts, src_p_parts = [], []
+    glist = []
     for g in np.unique(gkey):
         tris = np.flatnonzero(gkey == g)
         cfg = int(patches.config[tris[0]])
         rows = np.flatnonzero(own[tris[0]])
-        if len(rows) == 0:  # e.g. level 1 centre triangles: all their points belong to others
+        if len(rows) == 0:  # e.g. level 1: every point is a corner
             continue
         tab = tables[cfg]
         S = tab.weights.shape[1]
@@ -298,7 +363,7 @@ def _build(f, nv0, level, beta, boundary, limit, normals, cache_dir) -> Plan:
     for idx, _ in taps:
         rows = m1_order[start:start + idx.shape[1]]
         start += idx.shape[1]
-        K = int(counts[rows].max())
+        K = max(int(counts[rows].max()), 1)  # unused input vertices have no faces
         slot = vf_off[rows][None, :] + np.arange(K)[:, None]
         valid = np.arange(K)[:, None] < counts[rows][None, :]
         normal_taps.append(readonly(np.where(valid, vf[np.minimum(slot, len(vf) - 1)], T), np.int32))
@@ -312,7 +377,7 @@ def _build(f, nv0, level, beta, boundary, limit, normals, cache_dir) -> Plan:
         patches=patches, tables=tables, groups=tuple(glist), weld=readonly(weld, np.int32),
         source_face=readonly(src_t % nf0, np.int32), source_bary=readonly(bary, np.float64),
         m1_order=readonly(m1_order, np.int32), taps=tuple(taps), normal_taps=tuple(normal_taps),
-        m1_faces_internal=readonly(internal[F1], np.int32))
+        m1_faces_internal=readonly(internal[F1], np.int32), vertex_taps=vertex_taps)
 
 
 _PLANS: dict[tuple, Plan] = {}

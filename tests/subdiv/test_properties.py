@@ -35,8 +35,10 @@ def test_partition_of_unity_of_every_table_row_and_stencil(m, level, opts):
         assert np.abs(t.weights.sum(1) - 1).max() < 1e-12
     for g in p.groups:
         assert np.abs(g.weights.sum(1) - 1).max() < 1e-12
-    # Every output vertex is written exactly once.
-    counts = sum(len(g.rows) * len(g.patches) for g in p.groups)
+    for _, w in p.vertex_taps:        # the M1 vertices' own points: rows sum to 1 too
+        assert np.abs(w[0].sum(0) - 1).max() < 1e-12
+    # Every output vertex is written exactly once: the M1 vertices, then the groups.
+    counts = len(np.unique(p.m1_faces)) + sum(len(g.rows) * len(g.patches) for g in p.groups)
     assert counts == p.num_vertices == len(np.unique(p.faces))
 
 
@@ -137,3 +139,20 @@ def test_pinned_flipped_octahedron_with_coincident_points(x64):
         P = np.asarray(jaxrtg.subdiv.evaluate(p, V).positions)
         Vr, _ = loop(V, F, level, **opts)
         match(P, Vr, 1e-12 * diagonal(V))
+
+
+def test_pinned_unused_input_vertex_is_dropped(x64):
+    """Hypothesis found it: a hull whose vertex array has a vertex no face uses. The output
+    holds only vertices that faces use (libigl and the reference carry it along unchanged)."""
+    from reference.subdiv import loop
+
+    m = mesh("tetrahedron")
+    V = np.concatenate([[[9.0, 9.0, 9.0]], np.asarray(m.vertices)])
+    F = np.asarray(m.faces) + 1
+    for level in (1, 2):
+        p = jaxrtg.subdiv.plan(F, level=level)
+        P = np.asarray(jaxrtg.subdiv.evaluate(p, V).positions)
+        Vr, _ = loop(V, F, level)
+        assert np.allclose(Vr[0], V[0])
+        match(P, Vr[1:], 1e-12 * diagonal(V[1:]))
+        assert len(np.unique(p.faces)) == p.num_vertices
