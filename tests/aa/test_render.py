@@ -105,3 +105,28 @@ def test_bad_input(plane_scene):
         render(plane_scene, depth=0.1)
     with pytest.raises(jaxrtg.InputError, match="has no camera"):
         render(plane_scene.replace(camera=None))
+
+
+@pytest.fixture(scope="module")
+def synthetic_scene():
+    """Materials for synthetic G-buffers: textured diffuse, glossy, emissive; 3 lights."""
+    from jaxrtg.scene import Material, PointLight, Scene, checker_texture
+
+    mats = (Material(diffuse=(0.9, 0.8, 0.7), texture=checker_texture(32, 4)),
+            Material(diffuse=(0.3, 0.5, 0.2), specular=(0.5, 0.5, 0.5), shininess=30.0),
+            Material(diffuse=(0.2, 0.2, 0.2), emission=(0.5, 0.1, 0.0)))
+    lights = (PointLight((0.0, 0.5, -1.0), intensity=20.0), PointLight((1.0, -0.5, 0.5), intensity=5.0),
+              PointLight((-0.5, 0.0, 3.0), intensity=8.0))
+    return Scene(vertices=np.eye(3), faces=np.array([[0, 1, 2]]), face_material=np.array([0]), materials=mats,
+                 lights=lights, uv=np.zeros((3, 2)), camera=None, name="synthetic")
+
+
+@given(gbuffers(), st.sampled_from(["adaptive", "msaa", "ssaa"]))
+def test_matches_reference_on_synthetic_gbuffers(synthetic_scene, g, method):
+    from jaxrtg.scene import Camera
+
+    g.material_id = np.where(g.tri_id >= 0, g.tri_id % 3, -1).astype(np.int32)
+    cam = Camera.look_at([0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 40.0, 3, 3)
+    img, _ = render(synthetic_scene, cam, g=g, method=method, normal_tol_deg=20.0)
+    expected = ref.render(synthetic_scene, g, eye=np.asarray(cam.eye), method=method, normal_tol_deg=20.0)
+    assert_close(img, expected, atol=2e-6, rtol=1e-4, name=f"{method} vs reference")
