@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
-from jaxrtg.raster.kernel import GBuffer, edge_values, sample_positions
+from jaxrtg.raster.kernel import GBuffer, sample_positions
 from jaxrtg.raster.setup import triangle_setup
 
 
@@ -23,11 +23,24 @@ def _as_columns(attribute, num_vertices: int | None, name: str = "attribute"):
     return a
 
 
+def _corner_values(tri_id, faces, attribute):
+    """vals[i][c]: channel c of corner i of triangle tri_id, each shaped like tri_id.
+
+    Scalar gathers (one per corner and channel) fuse with the arithmetic that uses them;
+    gathering (..., 3, C) blocks first would materialise them (3x slower at 1280x720x16).
+    """
+    t = jnp.maximum(tri_id, 0)
+    corners = [faces[:, i][t] for i in range(3)]
+    cols = attribute.T  # (C, V)
+    return [[cols[c][corners[i]] for c in range(attribute.shape[1])] for i in range(3)]
+
+
 @jax.jit
 def _interpolate(tri_id, bary, faces, attribute):
-    corner = jnp.take(faces, jnp.maximum(tri_id, 0), axis=0)  # (..., 3)
-    vals = jnp.take(attribute, corner, axis=0)  # (..., 3, C)
-    out = jnp.einsum("...k,...kc->...c", bary.astype(vals.dtype), vals)
+    vals = _corner_values(tri_id, faces, attribute)
+    b = [bary[..., i].astype(attribute.dtype) for i in range(3)]
+    out = jnp.stack([b[0] * vals[0][c] + b[1] * vals[1][c] + b[2] * vals[2][c]
+                     for c in range(attribute.shape[1])], axis=-1)
     return jnp.where((tri_id >= 0)[..., None], out, 0.0)
 
 
@@ -60,23 +73,40 @@ def interpolate(gbuffer: GBuffer, faces, attribute) -> jax.Array:
     return _interpolate(gbuffer.tri_id, gbuffer.bary, jnp.asarray(f), jnp.asarray(a))
 
 
-@jax.jit
-def _derivatives(tri_id, offsets, view_vertices, faces, attribute, camera):
-    coef = triangle_setup(view_vertices, faces, camera)[0]
+@functools.partial(jax.jit, static_argnames=("deriv_from",))
+def _planar(tri_id, offsets, view_vertices, faces, attribute, camera, deriv_from: int):
+    """Values and exact screen derivatives of per-vertex attributes, from per-triangle planes.
+
+    With E_i = A_i px + B_i py + C_i and b_i = E_i / sum E, an attribute is
+    a(p) = N(p) / D(p), N = sum_i a_i E_i and D = sum_i E_i, both affine in p; so per triangle
+    and channel three numbers (P, Q, R) = sum_i a_i (A_i, B_i, C_i) give the value, and
+    da/dpx = (P - a * sum A) / D, da/dpy = (Q - a * sum B) / D. Channels from ``deriv_from``
+    on get derivatives.
+
+    Returns:
+        values (H, W, S, C) and ddx, ddy (H, W, S, C - deriv_from); zeros on background.
+    """
+    coef = triangle_setup(view_vertices, faces, camera)[0]  # (F, 3 edges, (A, B, C))
+    corner = attribute[faces]  # (F, 3, C): edge i's plane weights corner i
+    tab = jnp.concatenate([jnp.sum(coef, axis=1), jnp.einsum("fik,fic->fck", coef, corner).reshape(len(faces), -1)],
+                          axis=1).T  # (3 + 3C, F): scalar gathers fuse with the arithmetic
     h, w, _ = tri_id.shape
     px, py = sample_positions(w, h, offsets.astype(coef.dtype))
-    e, c = edge_values(coef, tri_id, px, py)  # 3 x (H, W, S); c[i][k]: A, B, C of edge i
-    total = e[0] + e[1] + e[2]
-    safe = jnp.where(total != 0, total, 1.0)
-    vals = jnp.take(attribute, jnp.take(faces, jnp.maximum(tri_id, 0), axis=0), axis=0)  # (H,W,S,3,C)
-    hit = (tri_id >= 0)[..., None]
-    out = []
-    for k in (0, 1):  # d/dpx uses A, d/dpy uses B: db_i = (dE_i - b_i * sum dE) / sum E
-        de_sum = c[0][k] + c[1][k] + c[2][k]
-        d = sum(((c[i][k] - e[i] / safe * de_sum) / safe)[..., None].astype(vals.dtype) * vals[..., i, :]
-                for i in range(3))
-        out.append(jnp.where(hit, d, 0.0))
-    return out[0], out[1]
+    t = jnp.maximum(tri_id, 0)
+    g = lambda k: tab[k][t]  # noqa: E731
+    den = g(0) * px + g(1) * py + g(2)
+    hit = (tri_id >= 0) & (den != 0)
+    inv = jnp.where(hit, 1.0 / jnp.where(hit, den, 1.0), 0.0)
+    vals, ddx, ddy = [], [], []
+    for c in range(attribute.shape[1]):
+        p, q, r = g(3 + 3 * c), g(4 + 3 * c), g(5 + 3 * c)
+        val = (p * px + q * py + r) * inv
+        vals.append(val)
+        if c >= deriv_from:
+            ddx.append((p - val * g(0)) * inv)
+            ddy.append((q - val * g(1)) * inv)
+    stack = lambda xs: jnp.stack(xs, axis=-1) if xs else jnp.zeros(tri_id.shape + (0,), coef.dtype)  # noqa: E731
+    return stack(vals), stack(ddx), stack(ddy)
 
 
 def attribute_derivatives(gbuffer: GBuffer, vertices, faces, camera, attribute):
@@ -116,4 +146,6 @@ def attribute_derivatives(gbuffer: GBuffer, vertices, faces, camera, attribute):
     a = _as_columns(attribute, len(v))
     dtype = gbuffer.depth.dtype
     view = camera.to_view(jnp.asarray(v, dtype))
-    return _derivatives(gbuffer.tri_id, gbuffer.sample_offsets, view, jnp.asarray(f), jnp.asarray(a, dtype), camera)
+    _, ddx, ddy = _planar(gbuffer.tri_id, gbuffer.sample_offsets, view, jnp.asarray(f), jnp.asarray(a, dtype),
+                          camera, deriv_from=0)
+    return ddx, ddy

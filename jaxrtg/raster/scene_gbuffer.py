@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
-from jaxrtg.raster.attributes import _derivatives, _interpolate
+from jaxrtg.raster.attributes import _planar
 from jaxrtg.raster.plan import compute_dtype
 from jaxrtg.raster.kernel import rasterize
 from jaxrtg.scene.camera import Camera
@@ -98,24 +99,33 @@ def gbuffer(scene: Scene, camera: Camera | None = None, *, spp: int = 16, patter
         raise InputError("gbuffer needs a single jaxrtg.scene.Camera (vmap over gbuffer for stacks)")
     g = rasterize(scene.vertices, scene.faces, camera, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces)
     dtype = compute_dtype(scene.vertices)
-    v = jnp.asarray(scene.vertices, dtype)
-    f = jnp.asarray(scene.faces)
-    tri = g.tri_id
+    as_j = lambda a: None if a is None else jnp.asarray(a, dtype)  # noqa: E731
+    return _fields(g.tri_id, g.depth, g.sample_offsets, as_j(scene.vertices), jnp.asarray(scene.faces),
+                   jnp.asarray(scene.face_material), as_j(scene.normals), as_j(scene.uv), camera, pattern=pattern)
+
+
+@functools.partial(jax.jit, static_argnames=("pattern",))
+def _fields(tri, depth, offsets, v, f, face_material, normals, uv, camera, pattern: str) -> SceneGBuffer:
+    """Everything after visibility, in one jitted function (eager ops on (H, W, S, C) arrays
+    would each allocate and copy hundreds of MB at 1280x720x16)."""
     hit = tri >= 0
-    material = jnp.where(hit, jnp.asarray(scene.face_material)[jnp.maximum(tri, 0)], -1)
-    position = _interpolate(tri, g.bary, f, v)
-    if scene.normals is not None:
-        normal = _normalize(_interpolate(tri, g.bary, f, jnp.asarray(scene.normals, dtype)))
+    material = jnp.where(hit, face_material[jnp.maximum(tri, 0)], -1)
+    # One interpolation of all per-vertex channels: position (3), [normal (3)], [uv (2)].
+    columns = [v] + [a for a in (normals, uv) if a is not None]
+    attrs = jnp.concatenate(columns, axis=1)
+    nch = attrs.shape[1]
+    attrs, duv_dx, duv_dy = _planar(tri, offsets, camera.to_view(v), f, attrs, camera,
+                                    deriv_from=nch - 2 if uv is not None else nch)
+    position = attrs[..., :3]
+    if normals is not None:
+        normal = _normalize(attrs[..., 3:6])
     else:
-        fn = _face_normals(v, f)
-        normal = jnp.where(hit[..., None], fn[jnp.maximum(tri, 0)], 0.0)
-    if scene.uv is not None:
-        uvs = jnp.asarray(scene.uv, dtype)
-        uv = _interpolate(tri, g.bary, f, uvs)
-        duv_dx, duv_dy = _derivatives(tri, g.sample_offsets, camera.to_view(v), f, uvs, camera)
+        normal = jnp.where(hit[..., None], _face_normals(v, f)[jnp.maximum(tri, 0)], 0.0)
+    if uv is not None:
+        uvs = attrs[..., -2:]
     else:
-        uv = duv_dx = duv_dy = jnp.zeros(tri.shape + (2,), dtype)
+        uvs = duv_dx = duv_dy = jnp.zeros(tri.shape + (2,), v.dtype)
     f32 = lambda a: a.astype(jnp.float32)  # noqa: E731
-    return SceneGBuffer(tri_id=tri, material_id=material.astype(jnp.int32), depth=f32(g.depth),
-                        position=f32(position), normal=f32(normal), uv=f32(uv), duv_dx=f32(duv_dx),
-                        duv_dy=f32(duv_dy), sample_offsets=g.sample_offsets, pattern=pattern)
+    return SceneGBuffer(tri_id=tri, material_id=material.astype(jnp.int32), depth=f32(depth),
+                        position=f32(position), normal=f32(normal), uv=f32(uvs), duv_dx=f32(duv_dx),
+                        duv_dy=f32(duv_dy), sample_offsets=offsets, pattern=pattern)
