@@ -7,11 +7,18 @@ exactly one **owner**: interior points belong to their triangle; centre triangle
 sides; a corner triangle (old vertex first) owns its first side, and its last side when that is a
 boundary edge; an old vertex belongs to its first corner triangle, an edge vertex to the first
 corner triangle that has it as local vertex 1. The plan checks that every key has one owner.
+
+The M1 vertices' own points are then taken out of the patches (:func:`vertex_stage`): their
+owners' table rows, restricted to the vertex's one-ring, become short stencils evaluated like the
+initial step. No patch then evaluates a corner, so the patches of a configuration share one
+owned-row pattern (two near boundaries), and the groups are few.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from jaxrtg.subdiv.stencil import readonly
 
 
 def point_classes(n: int, pts: np.ndarray) -> np.ndarray:
@@ -114,3 +121,60 @@ def source_barycentrics(tri: np.ndarray, point: np.ndarray, k3: np.ndarray, nf0:
     u = pts[point, 0] / n
     v = pts[point, 1] / n
     return (1 - u - v)[:, None] * corners[:, 0] + u[:, None] * corners[:, 1] + v[:, None] * corners[:, 2]
+
+
+def vertex_stage(key, own, corner_rows, patches, tables, internal, V1, weld_id, edges):
+    """Stencils of the M1 vertices' output points, from their owners' table rows.
+
+    Every stencil runs over the vertex and its M1 neighbours (the support of a vertex point at
+    any level and of its limit masks), so the output order of the M1 vertices, grouped by tap
+    count, is the same whatever the options.
+
+    Returns ((idx (K, n) internal M1 rows, weights (k, K, n)) per tap count K, with k = 1 or 3
+    stacked tables), the (triangle, point) of each of these output vertices, and their count
+    (the M1 vertices some face uses); fills ``weld_id[v]``.
+    """
+    tri, slot = np.nonzero(own[:, corner_rows])
+    rows = corner_rows[slot]
+    verts = key[tri, rows]
+    order = np.argsort(verts)
+    tri, rows, verts = tri[order], rows[order], verts[order]
+    used = np.zeros(V1, bool)
+    used[key[:, corner_rows].ravel()] = True       # input vertices no face uses are dropped
+    if not np.array_equal(verts, np.flatnonzero(used)):
+        raise AssertionError("welding: an M1 vertex has no owner or several")
+    ev = edges.vertices.astype(np.int64)
+    src = np.concatenate([ev[:, 0], ev[:, 1], np.arange(V1)])
+    dst = np.concatenate([ev[:, 1], ev[:, 0], np.arange(V1)])
+    o = np.lexsort((dst, src))
+    ring_off = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=V1))])
+    ring = dst[o]
+    k = 1 if tables[0].tangent_u is None else 3
+    wts = []
+    for v, t, r in zip(verts.tolist(), tri.tolist(), rows.tolist()):
+        tab = tables[patches.config[t]]
+        S = tab.weights.shape[1]
+        w = np.stack([tab.weights[r]] + ([tab.tangent_u[r], tab.tangent_v[r]] if k == 3 else []))
+        cols = ring[ring_off[v]:ring_off[v + 1]]
+        at = np.searchsorted(cols, patches.controls[t, :S])
+        at = np.minimum(at, len(cols) - 1)
+        inside = cols[at] == patches.controls[t, :S]
+        if np.any(w[:, ~inside] != 0):
+            raise AssertionError(f"M1 vertex {v}: table row reaches outside its one-ring")
+        wv = np.zeros((k, len(cols)))
+        for j in range(k):
+            np.add.at(wv[j], at[inside], w[j, inside])   # wrap-around: repeated points merge
+        wts.append(wv)
+    lens = np.diff(ring_off)[verts]
+    taps, out_tri, out_pt = [], [], []
+    pos = 0
+    for K in np.unique(lens):
+        members = np.flatnonzero(lens == K)       # positions in verts
+        idx = ring[ring_off[verts[members]][None, :] + np.arange(K)[:, None]]
+        taps.append((readonly(internal[idx], np.int32),
+                     readonly(np.stack([wts[m] for m in members], 2), np.float64)))
+        weld_id[verts[members]] = pos + np.arange(len(members))
+        out_tri.append(tri[members])
+        out_pt.append(rows[members])
+        pos += len(members)
+    return tuple(taps), out_tri, out_pt, pos
