@@ -14,6 +14,7 @@ Run: ``.venv/bin/python benchmarks/raster.py`` (about 3 minutes on 2 cores).
 from __future__ import annotations
 
 import functools
+import os
 import sys
 import time
 from pathlib import Path
@@ -27,7 +28,7 @@ import trimesh  # noqa: E402
 
 import reference.raster as ref  # noqa: E402
 from benchmarks.harness import Report, progress, time_call, time_jit  # noqa: E402
-from jaxrtg.raster import pad_mesh, plan_raster, sample_offsets  # noqa: E402
+from jaxrtg.raster import gbuffer, pad_mesh, plan_raster, sample_offsets  # noqa: E402
 from jaxrtg.raster.kernel import _raster_one  # noqa: E402
 from jaxrtg.scene import Camera, cornell_box  # noqa: E402
 
@@ -62,7 +63,7 @@ def run_jaxrtg(vertices, faces, cam, spp, pattern, cull):
 
 def main():
     report = Report("raster", "Rasterizer: jaxrtg.raster vs reference.raster at 1280x720",
-                    ["scene", "triangles", "spp", "pairs", "host_ms", "compile_s", "steady_ms", "Msamples_s",
+                    ["scene", "triangles", "spp", "pairs", "blocks", "host_ms", "compile_s", "steady_ms", "Msamples_s",
                      "culled_ms", "Msamples_s_culled", "reference_s", "speedup"])
     rows = []
     for name, v, f, cam, subset in scenes():
@@ -80,7 +81,7 @@ def main():
                 report.note(f"{name} {spp} spp: {agree:.3%} of sample ids equal the reference's.")
             samples = W * H * spp
             rows.append(report.add(
-                scene=name, triangles=len(f), spp=spp, pairs=plan.pairs, host_ms=host * 1e3, compile_s=compile_s,
+                scene=name, triangles=len(f), spp=spp, pairs=plan.pairs, blocks=plan.blocks, host_ms=host * 1e3, compile_s=compile_s,
                 steady_ms=steady * 1e3, Msamples_s=samples / steady / 1e6, culled_ms=steady_cull * 1e3,
                 Msamples_s_culled=samples / steady_cull / 1e6, reference_s=ref_s, speedup=ref_s / steady))
     report.note("steady_ms: median of 5 calls of the compiled kernel (host plan excluded); host_ms: median "
@@ -90,7 +91,15 @@ def main():
                 f"{REF_SUBSET}th triangle and scaled by {REF_SUBSET} (cost linear in triangles); full scene for "
                 "the Cornell box (agreement of ids below; the rest is the lamp, coplanar with the ceiling, where float32 and "
                 "float64 depths tie differently).")
-    report.note("pairs: (triangle, pixel) pair capacity (box areas, rounded up); the kernel tests spp samples per pair.")
+    report.note("pairs / blocks: capacities of the (small triangle, pixel) and (large triangle, 8x8 block) lists "
+                "(box areas / block counts, rounded up); spp samples are tested per pixel.")
+    box = cornell_box(width=W, height=H, floor_texture="checker")
+    t = time_call(gbuffer, box, spp=16, repeat=3)
+    report.note(f"gbuffer(cornell_box, 1280x720, spp=16, rotated) incl. rasterize, interpolation of position/uv and "
+                f"exact uv derivatives: {t.median * 1e3:.0f} ms median (steady state).")
+    load = os.getloadavg()
+    report.note(f"Shared machine: load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 min) at the "
+                "end of the run on 2 cores; absolute times vary up to 2x between runs, ratios less.")
     import matplotlib
 
     matplotlib.use("Agg")
