@@ -114,3 +114,17 @@ def test_single_sample_grid():
 def test_sixteen_samples_rotated():
     mesh = jaxrtg.mesh.icosahedron()
     check_against_oracle(mesh.vertices, mesh.faces, camera([0.5, 1.0, 2.5]), 16, "rotated")
+
+
+def test_pinned_hull4_grazing_depth():
+    """Counterexample found by hypothesis (test_closed_meshes_agree_with_raycast): a thin
+    tetrahedron seen at grazing incidence, where float64 depth first disagreed with the oracle
+    because the x64 context did not reach the kernel's dtype choice."""
+    v = np.array([[0.17804731, -0.18707448, 0.90690632], [0.09828085, -0.50186829, 0.33877817],
+                  [0.66132045, 0.4803098, -0.35689761], [-0.60102568, -0.29603098, 0.01962822]])
+    f = np.array([[3, 2, 1], [0, 2, 3], [3, 1, 0], [0, 1, 2]])
+    eye = np.array([0.32677385, -0.32244498, 1.7859086])
+    cam = camera(eye, target=eye + np.array([-0.18881711, 0.19839032, -0.9617637]), fov=20.0)
+    for spp, pattern in SPP_PATTERNS:
+        check_against_oracle(v, f, cam, spp, pattern)
+        check_against_oracle(v, f, cam, spp, pattern, cull_backfaces=True)
