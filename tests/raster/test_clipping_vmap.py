@@ -123,3 +123,28 @@ def test_image_sizes_smaller_than_or_not_multiple_of_a_block(size):
     assert ok.mean() > 0.9 and (g >= 0).mean() > 0.5
     assert not (ok & (g != oracle.tri_id)).any()
     assert not (ok & (r != oracle.tri_id)).any()
+
+
+def test_overflow_is_reported_and_a_grown_plan_recovers(torus_tri):
+    """A plan sized for a far camera, used inside jit for a near one: overflow is flagged (never
+    silently truncated) and growing the plan gives exactly rasterize()'s result."""
+    import jax.numpy as jnp
+
+    from jaxrtg.raster import pad_mesh, plan_raster, rasterize_planned
+
+    v, f = torus_tri
+    far, near = camera([0.0, 2.2, 2.2]), camera([0.0, 1.5, 1.5])
+    plan = plan_raster(v, f, far, spp=4)
+    vp, fp = pad_mesh(v, f, plan.num_vertices, plan.num_faces)
+    args = (jnp.asarray(vp, jnp.float32), jnp.asarray(fp), near, jnp.asarray(sample_offsets(4, "grid"), jnp.float32))
+    run = jax.jit(rasterize_planned, static_argnums=0)
+    g, overflow = run(plan, *args)
+    assert bool(overflow)
+    for _ in range(8):
+        if not bool(overflow):
+            break
+        plan = plan.grown()
+        g, overflow = run(plan, *args)
+    assert not bool(overflow)
+    want = rasterize(v, f, near, spp=4)
+    np.testing.assert_array_equal(np.asarray(g.tri_id), np.asarray(want.tri_id))
