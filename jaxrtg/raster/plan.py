@@ -146,6 +146,10 @@ def check_inputs(vertices, faces, camera, spp, pattern, cull_backfaces):
                          "plan_raster(...) outside and rasterize_planned(plan, ...) inside")
     if not isinstance(camera, Camera):
         raise InputError(f"camera must be a jaxrtg.scene.Camera, got {type(camera).__name__}")
+    if any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(camera)):
+        raise InputError("rasterize plans on the host and cannot take a traced camera; pass cameras "
+                         "stacked with jaxrtg.scene.stack_cameras (vmapped inside), or jax.vmap "
+                         "rasterize_planned with a plan from plan_raster")
     v = np.asarray(vertices)
     if v.ndim != 2 or v.shape[1] != 3 or v.dtype.kind not in "fiu":
         raise InputError(f"vertices must be a (V, 3) real array, got shape {v.shape} dtype {v.dtype}")

@@ -141,6 +141,8 @@ def test_rasterize_rejects_bad_camera_and_tracing():
         rasterize(TRI, [[0, 1, 2]], "camera")
     with pytest.raises(InputError, match="cannot be traced"):
         jax.jit(lambda v: rasterize(v, [[0, 1, 2]], CAM).depth)(TRI)
+    with pytest.raises(InputError, match="cannot take a traced camera"):
+        jax.vmap(lambda c: rasterize(TRI, [[0, 1, 2]], c).depth)(stack_cameras([CAM, CAM]))
     big = camera([0.0, 0.0, 3.0], width=4096, height=4096)
     with pytest.raises(InputError, match="overflow int32 sample indices"):
         rasterize(TRI, [[0, 1, 2]], big, spp=256, pattern="halton")
