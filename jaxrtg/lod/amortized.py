@@ -34,8 +34,10 @@ def amortized_update(tree, previous: Cut, views, tau, sub, capacity, cbf, strict
     items = [_subset_index(np.asarray(p.offsets), sub) for p in (previous, previous.culled)]
     ne, nc = items[0][0].size, items[1][0].size
     # the subset problem gets buffers for its own size (pow2 buckets share compilations)
-    cap_sub = int(capacity) if capacity is not None else _pow2(int(max(ne, nc, sub.size) * 1.5)
-                                                             + 64)
+    # (the caller's capacity is for all K views: the subset's is scaled to its own items)
+    cap_sub = _pow2(int(max(ne, nc, sub.size) * 1.5) + 64)
+    if capacity is not None:
+        cap_sub = min(cap_sub, int(capacity))
     scfg = make_config(tree, int(sub.size), cap_sub, cbf)
     lengths = (scfg.emit_capacity + scfg.frontier_capacity, scfg.cull_capacity)
     if ne > lengths[0] or nc > lengths[1]:
@@ -100,8 +102,14 @@ def _merge_jit(old_v, old_n, old_count, old_off, keep, new_off, sub_v, sub_n, su
     def body(c):
         off, out_v, out_n = c
         j = off + jnp.arange(cp, dtype=i32)
-        v = jnp.clip(jnp.searchsorted(new_off, j, side="right", method="scan_unrolled") - 1,
-                     0, K - 1).astype(i32)
+        # views of the rows off..off+cp: the first by binary search, then +1 at each view start
+        # inside the chunk (a K-element scatter and a chunk prefix sum, not a search per row)
+        v0 = jnp.searchsorted(new_off, off, side="right").astype(i32) - 1
+        starts = new_off[1:] - off
+        starts = jnp.where((starts > 0) & (starts < cp), starts, cp)  # (negative would wrap)
+        marks = jnp.zeros(cp, i32).at[starts].add(1, mode="drop")
+        marks = marks.at[0].set(0)
+        v = jnp.clip(v0 + jnp.cumsum(marks), 0, K - 1)
         rank = j - new_off[v]
         src_old = jnp.clip(old_off[v] + rank, 0, cap - 1)
         src_sub = jnp.clip(sub_off[local[v]] + rank, 0, sub_n.shape[0] - 1)

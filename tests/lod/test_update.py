@@ -99,3 +99,24 @@ def test_update_counts_its_work(tree257):
     assert same.stats["expanded"] == 0 and same.stats["collapsed"] == 0
     assert same.stats["tests"] == 2 * (len(c) + len(c.culled))
     assert_same_cut(same, c, K)
+
+
+def test_amortized_update_over_several_chunks():
+    """More pairs than one merge chunk (32k): the merge's chunk boundaries are exercised."""
+    rng = np.random.default_rng(5)
+    p = rng.normal(size=(4096, 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    tree = lod.build_tree(p, -p, np.full(4096, 4 * np.pi / 4096))
+    k = 24
+    pos, d = 0.5 * rng.uniform(-1, 1, (k, 3)), rng.normal(size=(k, 3))
+    c = lod.cut(tree, lod.Views(pos, d, 64), 0.25)
+    assert len(c) > 1 << 15
+    moved = lod.Views(pos + 0.05, d + 0.1, 64)
+    fresh = lod.cut(tree, moved, 0.25)
+    subset = lod.round_robin(k, 5, 1)
+    u = lod.update(tree, c, moved, 0.25, views_subset=subset)
+    assert np.array_equal(np.asarray(u.view), np.repeat(np.arange(k), np.asarray(u.count)))
+    for v in range(k):
+        want = fresh if v in subset else c
+        for a_, b_ in ((u, want), (u.culled, want.culled)):
+            assert np.array_equal(per_view(a_, v), per_view(b_, v)), v
