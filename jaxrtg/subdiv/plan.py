@@ -8,9 +8,9 @@
    canonical order, the extraordinary vertex rotated to local 0, and a configuration index;
 4. the **tessellation** of every M1 triangle at ``2**(L-1)`` segments per edge;
 5. the **basis function tables**, one per configuration (:mod:`jaxrtg.subdiv.tables`);
-6. the **welding map**: every output vertex is owned by exactly one patch (edges and corners
-   shared by several M1 triangles are evaluated once), so evaluation writes the welded output
-   directly, group after group.
+6. the **welding map**: every output vertex is evaluated exactly once (the M1 vertices first, as
+   one-ring stencils from their owning patch's table row, then every group's owned points), so
+   evaluation writes the welded output directly (:mod:`jaxrtg.subdiv.weld`).
 
 :func:`jaxrtg.subdiv.evaluate` then applies the plan to vertex positions under ``jax.jit``.
 """
@@ -104,6 +104,9 @@ class Plan:
             a substitute surface evaluated at (source_face, source_bary) has this plan's output
             layout.
         m1_order: (V1,) int32 M1 vertex of each internal row (rows grouped by stencil tap count).
+        vertex_taps: the M1 vertices' output points (output vertices ``0..`` up to the first
+            group's ``offset``): per tap count K, (idx (K, n) internal M1 rows, weights (k, K, n)),
+            k = 1, or 3 with the tangent rows for ``normals="limit"``.
 
     Example:
         >>> import jaxrtg
