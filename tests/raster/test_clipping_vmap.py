@@ -148,3 +148,15 @@ def test_overflow_is_reported_and_a_grown_plan_recovers(torus_tri):
     assert not bool(overflow)
     want = rasterize(v, f, near, spp=4)
     np.testing.assert_array_equal(np.asarray(g.tri_id), np.asarray(want.tri_id))
+
+
+def test_vmap_over_cameras_with_large_triangles():
+    """Stacked cameras through the block path (the Cornell box's triangles cover many 8x8 blocks)."""
+    scene = jaxrtg.scene.cornell_box(width=32, height=24)
+    c0 = scene.camera
+    c1 = camera([278.0, 273.0, -300.0], target=(250.0, 200.0, 300.0), near=1.0, far=5000.0)
+    batched = rasterize(scene.vertices, scene.faces, stack_cameras([c0, c1]), spp=4, pattern="rotated")
+    for k, cam in enumerate([c0, c1]):
+        single = rasterize(scene.vertices, scene.faces, cam, spp=4, pattern="rotated")
+        np.testing.assert_array_equal(np.asarray(batched.tri_id[k]), np.asarray(single.tri_id))
+        np.testing.assert_array_equal(np.asarray(batched.depth[k]), np.asarray(single.depth))
