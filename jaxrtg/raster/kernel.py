@@ -245,7 +245,8 @@ def rasterize_planned(plan: RasterPlan, vertices, faces, camera, offsets, *, cul
     ``offsets`` is the (plan.spp, 2) sample pattern (:func:`~jaxrtg.raster.sample_offsets`).
     ``vertices`` (plan.num_vertices, 3) and ``faces`` (plan.num_faces, 3) must already be padded
     (:func:`~jaxrtg.raster.plan.pad_mesh`); when the triangles need more (triangle, pixel)
-    pairs than ``plan.pairs``, the excess is not drawn and ``overflow`` is True: grow the plan
+    pairs or (triangle, block) pairs than ``plan.pairs`` / ``plan.blocks``, the excess is not
+    drawn and ``overflow`` is True: grow the plan
     (``plan.grown()``) and call again. Works inside ``jax.jit`` and ``jax.vmap`` (over cameras
     or vertices). ``cull_backfaces`` may be a traced bool.
     """
@@ -300,4 +301,4 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
         if not bool(overflow):
             return g
         plan = plan.grown()  # only reachable if the plan's count differs from the kernel's
-    raise CapacityError(f"rasterizer pair list overflowed after 4 retries (plan {plan})")
+    raise CapacityError(f"rasterizer pair lists overflowed after 4 retries (plan {plan})")
