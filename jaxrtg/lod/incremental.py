@@ -28,7 +28,7 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     make_config, take_workspace
-from jaxrtg.lod.engine import Config, bfs, place, place_into, source_counts, with_super_root
+from jaxrtg.lod.engine import Config, bfs, place_into, source_counts, with_super_root
 
 __all__ = ["update"]
 
@@ -37,25 +37,26 @@ SPARSE = 64  # expansions per chunk written by a gather-based compaction (more: 
 DROP = 3
 
 
-def _outcomes(tr, va, s, views, nodes, count, status, active, cfg: Config, x, group):
+def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Config, x, group):
     """Settle the previous items ``nodes[:count]`` (all of one ``status``), chunk by chunk.
 
     Returns dense per-item arrays (written with contiguous slices, no scatter): the outcome code
-    (EMIT, CULL, REFINE = expand, DROP = collapsed into another item), the outcome node, and
-    running counts of EMIT and CULL outcomes (inclusive prefix sums); plus ``x``, the buffer of
-    items to expand, appended with a sparse compaction.
+    (EMIT, CULL, REFINE = expand, DROP = collapsed into another item) and the outcome node; the
+    counts of EMIT and CULL outcomes before each view's first item ((K+1,) each, the last is the
+    total); and ``x``, the buffer of items to expand, appended with a sparse compaction.
     """
     K = cfg.num_views
     cp = ITEM_CHUNK
     i32 = jnp.int32
     n_items = nodes.shape[0]
-    dense = tuple(jnp.zeros(n_items + cp, i32) for _ in range(4))
+    dense = tuple(jnp.zeros(n_items + cp, i32) for _ in range(2))
+    unset = jnp.full(offsets.shape, -1, i32)
 
     def codes(n, v):
         return node_codes(tr, va, s, jnp.maximum(n, 0), v, cull_backfaces=cfg.cull_backfaces)
 
     def body(c):
-        off, dense, x, run_e, run_c = c
+        off, dense, x, run_e, run_c, be, bc = c
         i = off + jnp.arange(cp, dtype=i32)
         ok = i < count
         safe = jnp.minimum(i, n_items - 1)
@@ -110,7 +111,13 @@ def _outcomes(tr, va, s, views, nodes, count, status, active, cfg: Config, x, gr
         cse = run_e + jnp.cumsum(em)
         csc = run_c + jnp.cumsum(cu)
         dense = tuple(lax.dynamic_update_slice(d, val, (off,))
-                      for d, val in zip(dense, (out_c, out_n, cse, csc)))
+                      for d, val in zip(dense, (out_c, out_n)))
+        # counts before each view's first item, for the views that start in this chunk
+        local = offsets - off
+        inside = (local >= 0) & (local < cp)
+        li = jnp.clip(local, 0, cp - 1)
+        be = jnp.where(inside, (cse - em)[li], be)
+        bc = jnp.where(inside, (csc - cu)[li], bc)
         # the (few) items to expand: gather-based compaction of at most SPARSE per chunk
         xm = (out_c == REFINE).astype(i32)
         xr = jnp.cumsum(xm)
@@ -129,49 +136,44 @@ def _outcomes(tr, va, s, views, nodes, count, status, active, cfg: Config, x, gr
             return xbuf.at[dest].set(rows, mode="drop", unique_indices=True)
 
         xbuf = lax.cond(nxc <= SPARSE, sparse, full, xbuf)
-        return off + cp, dense, (xbuf, xcnt + nxc), cse[-1], csc[-1]
+        return off + cp, dense, (xbuf, xcnt + nxc), cse[-1], csc[-1], be, bc
 
-    c0 = (jnp.int32(0), dense, x, jnp.int32(0), jnp.int32(0))
-    _, dense, x, _, _ = lax.while_loop(lambda c: c[0] < count, body, c0)
-    return dense, x
-
-
-def _per_view(cs, offsets):
-    """Per-view counts from an inclusive running count over view-sorted items."""
-    def at(i):
-        return jnp.where(i >= 0, cs[jnp.maximum(i, 0)], 0)
-
-    return at(offsets[1:] - 1) - at(offsets[:-1] - 1)
+    c0 = (jnp.int32(0), dense, x, jnp.int32(0), jnp.int32(0), unset, unset)
+    _, dense, x, tot_e, tot_c, be, bc = lax.while_loop(lambda c: c[0] < count, body, c0)
+    # views starting at the end of the list (no chunk holds them) start after everything
+    be = jnp.where(be < 0, tot_e, be)
+    bc = jnp.where(bc < 0, tot_c, bc)
+    return dense, (be, bc), x
 
 
-def _scatter_items(out, views, count, dense, offsets, base_e, base_c):
+def _scatter_items(out, views, count, dense, before, base_e, base_c):
     """Write each kept item at its final row: emitted from ``base_e[v]``, culled from
-    ``base_c[v]``, in item order within the view."""
-    code, node, cse, csc = dense
+    ``base_c[v]``, in item order within the view (``before``: counts before each view)."""
+    code, node = dense
+    be, bc = before
     cp = ITEM_CHUNK
     n_items = views.shape[0]
     i32 = jnp.int32
 
-    def at(cs, i):
-        return jnp.where(i >= 0, cs[jnp.maximum(i, 0)], 0)
-
     def body(c):
-        off, out = c
+        off, out, run_e, run_c = c
         i = off + jnp.arange(cp, dtype=i32)
         ok = i < count
         v = jnp.where(ok, views[jnp.minimum(i, n_items - 1)], 0)
         cd = lax.dynamic_slice(code, (off,), (cp,))
         nd = lax.dynamic_slice(node, (off,), (cp,))
-        ce = lax.dynamic_slice(cse, (off,), (cp,))
-        cc = lax.dynamic_slice(csc, (off,), (cp,))
-        start = offsets[v] - 1
-        de = base_e[v] + ce - 1 - at(cse, start)
-        dc = base_c[v] + cc - 1 - at(csc, start)
-        dest = jnp.where(ok & (cd == EMIT), de, jnp.where(ok & (cd == CULL), dc, out.shape[0]))
+        em = (ok & (cd == EMIT)).astype(i32)
+        cu = (ok & (cd == CULL)).astype(i32)
+        ce = run_e + jnp.cumsum(em) - em
+        cc = run_c + jnp.cumsum(cu) - cu
+        de = base_e[v] + ce - be[v]
+        dc = base_c[v] + cc - bc[v]
+        dest = jnp.where(em > 0, de, jnp.where(cu > 0, dc, out.shape[0]))
         out = out.at[dest].set(jnp.stack([v, nd], -1), mode="drop", unique_indices=True)
-        return off + cp, out
+        return off + cp, out, ce[-1] + em[-1], cc[-1] + cu[-1]
 
-    return lax.while_loop(lambda c: c[0] < count, body, (jnp.int32(0), out))[1]
+    c0 = (jnp.int32(0), out, jnp.int32(0), jnp.int32(0))
+    return lax.while_loop(lambda c: c[0] < count, body, c0)[1]
 
 
 @partial(jax.jit, static_argnames=("cfg",), donate_argnames=("ws",))
@@ -184,18 +186,22 @@ def _update_jit(tr, va, s, prev, active, cfg: Config, ws):
     lists = [(prev["view"], prev["node"], prev["count_e"], EMIT, prev["offsets"]),
              (prev["culled_view"], prev["culled_node"], prev["count_c"], CULL,
               prev["culled_offsets"])]
-    dense = []
-    for g, (lv, ln, cnt, status, _) in enumerate(lists):
-        d, x = _outcomes(tr, va, s, lv, ln, cnt, status, active, cfg, x, g)
+    dense, before = [], []
+    for g, (lv, ln, cnt, status, offs) in enumerate(lists):
+        d, b, x = _outcomes(tr, va, s, lv, ln, cnt, offs, status, active, cfg, x, g)
         dense.append(d)
+        before.append(b)
     xb, nx = x
     # the items to expand, view-sorted, become the first frontier
-    fv, fn, _, _ = place([(xb, 0, nx, 2)], K, x_cap)
-    st = bfs(with_super_root(tr), va, s, jnp.stack([fv, fn], -1), nx, cfg, ws)
+    x_src = [(xb, 0, nx, 2)]
+    x_counts, x_starts = source_counts(x_src, K)
+    x_off = jnp.concatenate([jnp.zeros(1, i32), jnp.cumsum(jnp.sum(x_counts, 0)).astype(i32)])
+    seeds = place_into(jnp.zeros_like(xb), x_src, x_counts, x_starts, x_off[:-1], K)
+    st = bfs(with_super_root(tr), va, s, seeds, nx, cfg, ws)
     over = st.over | (nx > cfg.frontier_capacity)
     # per-view counts: kept items of each list, then the expansion's passes
-    ke = [_per_view(d[2], lst[4]) for d, lst in zip(dense, lists)]
-    kc = [_per_view(d[3], lst[4]) for d, lst in zip(dense, lists)]
+    ke = [b[0][1:] - b[0][:-1] for b in before]
+    kc = [b[1][1:] - b[1][:-1] for b in before]
     be_counts, be_starts = source_counts(st.sources(cfg, culled=False), K)
     bc_counts, bc_starts = source_counts(st.sources(cfg, culled=True), K)
     tot_e = ke[0] + ke[1] + jnp.sum(be_counts, 0)
@@ -207,8 +213,8 @@ def _update_jit(tr, va, s, prev, active, cfg: Config, ws):
     out = jnp.full((e_out + cfg.cull_capacity, 2), -1, i32)
     base_e = eo[:-1]
     base_c = e_out + co[:-1]
-    for d, (lv, _, cnt, _, offs), k_e, k_c in zip(dense, lists, ke, kc):
-        out = _scatter_items(out, lv, cnt, d, offs, base_e, base_c)
+    for d, b, (lv, _, cnt, _, _), k_e, k_c in zip(dense, before, lists, ke, kc):
+        out = _scatter_items(out, lv, cnt, d, b, base_e, base_c)
         base_e, base_c = base_e + k_e, base_c + k_c
     out = place_into(out, st.sources(cfg, culled=False), be_counts, be_starts, base_e, K)
     out = place_into(out, st.sources(cfg, culled=True), bc_counts, bc_starts, base_c, K)
