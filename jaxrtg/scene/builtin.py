@@ -10,9 +10,12 @@ from jaxrtg.scene.material import Material
 from jaxrtg.scene.scene import Scene
 
 # The Cornell box as published by the Cornell Program of Computer Graphics ("Cornell Box Data"),
-# millimetres. Each entry: (material, [quad corners]).
+# millimetres. Each entry: (material, [quad corners]). One deviation: the published lamp lies in
+# the ceiling's plane (y = 548.8, the real box has a hole there), which z-fights in float32; it is
+# lowered by half a millimetre.
+_LAMP_Y = 548.3
 _CORNELL_QUADS = {
-    "light": [[[343.0, 548.8, 227.0], [343.0, 548.8, 332.0], [213.0, 548.8, 332.0], [213.0, 548.8, 227.0]]],
+    "light": [[[343.0, _LAMP_Y, 227.0], [343.0, _LAMP_Y, 332.0], [213.0, _LAMP_Y, 332.0], [213.0, _LAMP_Y, 227.0]]],
     "floor": [[[552.8, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 559.2], [549.6, 0.0, 559.2]]],
     "ceiling": [[[556.0, 548.8, 0.0], [556.0, 548.8, 559.2], [0.0, 548.8, 559.2], [0.0, 548.8, 0.0]]],
     "back": [[[549.6, 0.0, 559.2], [0.0, 0.0, 559.2], [0.0, 548.8, 559.2], [556.0, 548.8, 559.2]]],
