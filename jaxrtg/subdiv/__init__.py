@@ -13,6 +13,7 @@ Example:
 """
 
 from jaxrtg.subdiv.evaluate import Subdivided, evaluate
+from jaxrtg.subdiv.evaluate_into import empty_output, evaluate_into
 from jaxrtg.subdiv.plan import Group, NormalTable, Plan, output_size, plan
 from jaxrtg.subdiv.rules import LimitStencil, beta_weight, limit_stencil, loop_step
 from jaxrtg.subdiv.stencil import Stencil
@@ -22,6 +23,8 @@ from jaxrtg.subdiv.tables import BasisTable, build_table
 __all__ = [
     "plan",
     "evaluate",
+    "evaluate_into",
+    "empty_output",
     "Plan",
     "Subdivided",
     "Group",

@@ -89,16 +89,21 @@ def _frame(plan: Plan, v: jax.Array) -> Subdivided:
 
 @partial(jax.jit, static_argnums=0)
 def _evaluate(plan: Plan, vertices: jax.Array) -> Subdivided:
-    """(T, V0, 3) -> (T, N, 3). Frames run one after another (``lax.map``): on CPU a per-frame
-    pass keeps every temporary frame-sized, which measured 1.7x faster at 16 frames than one
-    frames-minor pass whose (T, N, 3) output needs a transposing copy."""
+    """(T, V0, 3) -> (T, N, 3), or (V0, 3) -> (N, 3). Frames run one after another
+    (``lax.map``): on CPU a per-frame pass keeps every temporary frame-sized, which measured 1.7x
+    faster at 16 frames than one frames-minor pass whose (T, N, 3) output needs a transposing
+    copy."""
+    if vertices.ndim == 2:
+        # Inside the jit: slicing a (1, N, 3) result outside it is one more fresh output copy.
+        return _frame(plan, vertices)
     if vertices.shape[0] == 1:
         return jax.tree.map(lambda a: a[None], _frame(plan, vertices[0]))
     return jax.lax.map(lambda v: _frame(plan, v), vertices)
 
 
-def check_vertices(plan: Plan, vertices):
-    """Eager checks of ``vertices`` against the plan; returns it as a JAX array (T, V, 3)."""
+def check_frames(plan: Plan, vertices):
+    """Eager checks of ``vertices`` against the plan; returns it as a JAX array of its own rank,
+    (V, 3) or (T, V, 3)."""
     if not isinstance(plan, Plan):
         raise InputError(f"plan must be a jaxrtg.subdiv.Plan, got {type(plan).__name__}")
     shape = tuple(np.shape(vertices))
@@ -115,7 +120,12 @@ def check_vertices(plan: Plan, vertices):
         if not finite.all():
             bad = np.argwhere(~finite)[0]
             raise InputError(f"vertices contain NaN or inf at index {tuple(int(b) for b in bad)}")
-    v = jnp.asarray(vertices)
+    return jnp.asarray(vertices)
+
+
+def check_vertices(plan: Plan, vertices):
+    """:func:`check_frames`, returning (T, V, 3) (a single frame gets T = 1)."""
+    v = check_frames(plan, vertices)
     return v if v.ndim == 3 else v[None]
 
 
@@ -141,8 +151,4 @@ def evaluate(plan: Plan, vertices) -> Subdivided:
         >>> out.normals.shape
         (66, 3)
     """
-    v = check_vertices(plan, vertices)
-    out = _evaluate(plan, v)
-    if np.ndim(vertices) == 2:
-        return Subdivided(out.positions[0], out.normals[0])
-    return out
+    return _evaluate(plan, check_frames(plan, vertices))
