@@ -7,7 +7,10 @@ fraction of this machine's memory-write bandwidth (a copy of an array of the out
 measured in the same run).
 
 Peers:
-- ``jaxrtg``: ``evaluate(plan, V)`` positions + unit normals, welded;
+- ``jaxrtg evaluate``: ``evaluate(plan, V)`` positions + unit normals, welded (fresh output
+  buffers every call);
+- ``jaxrtg evaluate_into (donated)``: ``evaluate_into(plan, V, out)``, the same results written
+  into the previous frame's donated output buffers;
 - ``igl.loop`` per frame (positions only);
 - ``scipy S@V``: ``igl.loop_matrix`` composed L times, precomputed, then one CSR product
   (positions only; the precompute is reported as its host time);
@@ -18,7 +21,9 @@ Peers:
   hook: import it, nothing to edit here).
 
 Run: ``.venv/bin/python benchmarks/subdiv.py`` (``--quick`` for L <= 3 only; ``--stats`` prints
-the configurations / table bytes of every shared Loop mesh instead).
+the configurations / table bytes of every shared Loop mesh instead; ``--mesh bigguy_tri.obj
+--levels 4,5`` restricts the run, and a restricted run prints its table instead of overwriting
+``benchmarks/results/subdiv.*``).
 """
 
 from __future__ import annotations
@@ -76,6 +81,24 @@ def _substitute_peers():
     return [make(m) for m in methods]
 
 
+def time_donated(jitted, plan, vertices, *, repeat: int):
+    """(compile seconds, steady-state Timing) of ``jitted(plan, vertices, out)`` where each call
+    donates the previous call's output (the first one an :func:`empty_output`)."""
+    import jaxrtg
+    from benchmarks.harness import block
+
+    out = jaxrtg.subdiv.empty_output(plan, vertices)
+    t0 = time.perf_counter()
+    compiled = jitted.lower(plan, vertices, out).compile()
+    compile_s = time.perf_counter() - t0
+    state = [block(compiled(vertices, out))]
+
+    def step():
+        state[0] = compiled(vertices, state[0])
+        return state[0]
+    return compile_s, time_call(step, repeat=repeat)
+
+
 def table_stats(levels=(3, 5)) -> str:
     """Markdown table: configurations, groups, support and table bytes of every shared Loop mesh."""
     import jaxrtg
@@ -107,6 +130,7 @@ def main(argv=None) -> None:
     import jaxrtg
     from jaxrtg.subdiv import evaluate
     from jaxrtg.subdiv.evaluate import _evaluate
+    from jaxrtg.subdiv.evaluate_into import _evaluate_into
     from jaxrtg.subdiv.plan import _build, check_faces
     from jaxrtg.subdiv import tables as tables_module
     from reference.subdiv import loop as ref_loop
@@ -116,12 +140,18 @@ def main(argv=None) -> None:
         print(table_stats())
         return
     levels = [2, 3] if "--quick" in argv else LEVELS
+    meshes = MESHES
+    if "--levels" in argv:
+        levels = [int(x) for x in argv[argv.index("--levels") + 1].split(",")]
+    if "--mesh" in argv:
+        meshes = argv[argv.index("--mesh") + 1].split(",")
+    restricted = "--quick" in argv or "--levels" in argv or "--mesh" in argv
     rep = Report("subdiv", "Loop subdivision: basis function tables vs peers (float32)", [
         "mesh", "L", "frames", "out_tris", "method", "ms_per_frame", "Mtris_per_s", "Mverts_per_s",
         "x_vs_scipy", "x_vs_igl", "host_s", "compile_s", "table_KB", "bw_fraction"])
     peers = PEERS + _substitute_peers()
     bigguy = {}
-    for name in MESHES:
+    for name in meshes:
         m = jaxrtg.mesh.load(SHARED_DATA / "meshes" / "loop" / name)
         V = np.asarray(m.vertices, np.float32)
         F = np.asarray(m.faces)
@@ -147,19 +177,24 @@ def main(argv=None) -> None:
 
             Vj = jnp.asarray(V)[None]
             run = jax.jit(lambda v: _evaluate(p, v))
+            kb = stats["table_bytes"] / 1024
             comp, t = time_jit(run, Vj, repeat=7)
-            add("jaxrtg", 1, t.ms(), host_s, comp, stats["table_bytes"] / 1024, ours=True)
+            add("jaxrtg evaluate", 1, t.ms(), host_s, comp, kb, ours=True)
+            comp_d, td = time_donated(_evaluate_into, p, Vj, repeat=7)
+            add("jaxrtg evaluate_into (donated)", 1, td.ms(), host_s, comp_d, kb, ours=True)
             if L <= 4 or name in BATCH_L5:
                 rng = np.random.default_rng(0)
                 Vb = jnp.asarray(V[None] + rng.normal(scale=1e-3, size=(BATCH,) + V.shape).astype(np.float32))
                 comp_b, tb = time_jit(run, Vb, repeat=5)
-                add("jaxrtg", BATCH, tb.ms() / BATCH, host_s, comp_b, stats["table_bytes"] / 1024, ours=True)
+                add("jaxrtg evaluate", BATCH, tb.ms() / BATCH, host_s, comp_b, kb, ours=True)
+                comp_bd, tbd = time_donated(_evaluate_into, p, Vb, repeat=5)
+                add("jaxrtg evaluate_into (donated)", BATCH, tbd.ms() / BATCH, host_s, comp_bd, kb, ours=True)
             # scipy CSR S @ V, S precomputed (positions only).
             t0 = time.perf_counter()
             S = _igl_matrix(F, len(V), L).astype(np.float32)
             s_host = time.perf_counter() - t0
             add("scipy S@V", 1, time_call(lambda: S @ V, repeat=5).ms(), s_host)
-            if ("jaxrtg", BATCH) in rows:
+            if ("jaxrtg evaluate", BATCH) in rows:
                 Vb_np = np.asarray(Vb)
                 add("scipy S@V", BATCH, time_call(lambda: [S @ Vb_np[k] for k in range(BATCH)], repeat=3).ms() / BATCH, s_host)
             if L <= MAX_LEVEL["igl.loop"]:
@@ -189,6 +224,19 @@ def main(argv=None) -> None:
                      f"{stats['table_bytes'] / 1024:.1f} KB tables, {N:,} vertices, copy bandwidth "
                      f"{bw / 1e9:.1f} GB/s")
     rep.note("jaxrtg rows compute positions and unit normals, welded; peers compute positions only.")
+    rep.note("jaxrtg evaluate allocates fresh outputs every call; jaxrtg evaluate_into (donated) "
+             "writes each call into the previous call's donated outputs (same values, bit for bit).")
+    for L, d in sorted(bigguy.items()):
+        for frames in (1, BATCH):
+            parts = []
+            for method in ("jaxrtg evaluate", "jaxrtg evaluate_into (donated)"):
+                ms = d.get((method, frames))
+                sc, ig = d.get(("scipy S@V", frames)), d.get(("igl.loop", 1))
+                if ms and sc and ig:
+                    parts.append(f"{method} {ms:.2f} ms = {sc / ms:.2f}x scipy, {ig / ms:.1f}x igl.loop")
+            if parts:
+                rep.note(f"BigGuy L={L}, {frames} frame(s): " + "; ".join(parts)
+                         + " (targets: >= 5x scipy, >= 100x igl.loop)")
     rep.note(f"Slow peers stop at levels {MAX_LEVEL}; batches of {BATCH} at L=5 only for {sorted(BATCH_L5)}.")
     rep.note("x_vs_scipy / x_vs_igl: peer ms per frame / this row's ms per frame, same run, same frames.")
     plots = []
@@ -210,7 +258,11 @@ def main(argv=None) -> None:
         plots.append(("bigguy", fig))
     except ImportError:
         rep.note("matplotlib missing: no plot")
-    rep.write(plots=plots)
+    if restricted:
+        print(rep.markdown())
+        print(f"(restricted run: {sorted(set(meshes))} L={levels}; benchmarks/results/subdiv.* not written)")
+    else:
+        rep.write(plots=plots)
 
 
 if __name__ == "__main__":
