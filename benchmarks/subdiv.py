@@ -36,7 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.harness import SHARED_DATA, Report, memory_bandwidth_copy, progress, time_call, time_jit  # noqa: E402
+from benchmarks.harness import SHARED_DATA, Report, memory_bandwidth_copy, progress, time_call  # noqa: E402
 
 MESHES = ["bigguy_tri.obj", "monsterfrog_tri.obj", "bunny.off", "ico4.obj"]
 LEVELS = [2, 3, 4, 5]
@@ -45,6 +45,10 @@ BATCH = 16
 MAX_LEVEL = {"trimesh": 4, "reference": 3, "igl.loop": 5}
 #: Batches of 16 at level 5 are run on BigGuy only (the target), the others stop at level 4.
 BATCH_L5 = {"bigguy_tri.obj"}
+#: Steady-state timing of jaxrtg and scipy: the first few calls after compile (or of a fresh
+#: process) fault in memory (BigGuy L = 5 one frame, donated: 35, 15, 17 ms, then 5-6 ms), and
+#: other engineers' jobs on the 2 cores cause spikes; a median of 7 calls was moved by both.
+STEADY = dict(warmup=3, repeat=7, min_time=0.25)
 
 #: Extra peers: callables ``peer(vertices (V,3) float32, faces, level) -> (name, fn)`` where
 #: ``fn()`` computes one frame. The substitutes engineer may append here or rely on the
@@ -81,7 +85,15 @@ def _substitute_peers():
     return [make(m) for m in methods]
 
 
-def time_donated(jitted, plan, vertices, *, repeat: int):
+def time_compiled(jitted, *args, **timing):
+    """:func:`benchmarks.harness.time_jit` with the warm-up / repeat options of ``timing``."""
+    t0 = time.perf_counter()
+    compiled = jitted.lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+    return compile_s, time_call(compiled, *args, **timing)
+
+
+def time_donated(jitted, plan, vertices, **timing):
     """(compile seconds, steady-state Timing) of ``jitted(plan, vertices, out)`` where each call
     donates the previous call's output (the first one an :func:`empty_output`)."""
     import jaxrtg
@@ -96,7 +108,7 @@ def time_donated(jitted, plan, vertices, *, repeat: int):
     def step():
         state[0] = compiled(vertices, state[0])
         return state[0]
-    return compile_s, time_call(step, repeat=repeat)
+    return compile_s, time_call(step, **timing)
 
 
 def table_stats(levels=(3, 5)) -> str:
@@ -178,25 +190,25 @@ def main(argv=None) -> None:
             Vj = jnp.asarray(V)[None]
             run = jax.jit(lambda v: _evaluate(p, v))
             kb = stats["table_bytes"] / 1024
-            comp, t = time_jit(run, Vj, repeat=7)
+            comp, t = time_compiled(run, Vj, **STEADY)
             add("jaxrtg evaluate", 1, t.ms(), host_s, comp, kb, ours=True)
-            comp_d, td = time_donated(_evaluate_into, p, Vj, repeat=7)
+            comp_d, td = time_donated(_evaluate_into, p, Vj, **STEADY)
             add("jaxrtg evaluate_into (donated)", 1, td.ms(), host_s, comp_d, kb, ours=True)
             if L <= 4 or name in BATCH_L5:
                 rng = np.random.default_rng(0)
                 Vb = jnp.asarray(V[None] + rng.normal(scale=1e-3, size=(BATCH,) + V.shape).astype(np.float32))
-                comp_b, tb = time_jit(run, Vb, repeat=5)
+                comp_b, tb = time_compiled(run, Vb, **STEADY)
                 add("jaxrtg evaluate", BATCH, tb.ms() / BATCH, host_s, comp_b, kb, ours=True)
-                comp_bd, tbd = time_donated(_evaluate_into, p, Vb, repeat=5)
+                comp_bd, tbd = time_donated(_evaluate_into, p, Vb, **STEADY)
                 add("jaxrtg evaluate_into (donated)", BATCH, tbd.ms() / BATCH, host_s, comp_bd, kb, ours=True)
             # scipy CSR S @ V, S precomputed (positions only).
             t0 = time.perf_counter()
             S = _igl_matrix(F, len(V), L).astype(np.float32)
             s_host = time.perf_counter() - t0
-            add("scipy S@V", 1, time_call(lambda: S @ V, repeat=5).ms(), s_host)
+            add("scipy S@V", 1, time_call(lambda: S @ V, **STEADY).ms(), s_host)
             if ("jaxrtg evaluate", BATCH) in rows:
                 Vb_np = np.asarray(Vb)
-                add("scipy S@V", BATCH, time_call(lambda: [S @ Vb_np[k] for k in range(BATCH)], repeat=3).ms() / BATCH, s_host)
+                add("scipy S@V", BATCH, time_call(lambda: [S @ Vb_np[k] for k in range(BATCH)], warmup=1, repeat=3, min_time=0.25).ms() / BATCH, s_host)
             if L <= MAX_LEVEL["igl.loop"]:
                 F64, V64 = F.astype(np.int64), V.astype(np.float64)
                 add("igl.loop", 1, time_call(lambda: igl.loop(V64, F64, L), repeat=3, warmup=0).ms())
@@ -239,6 +251,9 @@ def main(argv=None) -> None:
                          + " (targets: >= 5x scipy, >= 100x igl.loop)")
     rep.note(f"Slow peers stop at levels {MAX_LEVEL}; batches of {BATCH} at L=5 only for {sorted(BATCH_L5)}.")
     rep.note("x_vs_scipy / x_vs_igl: peer ms per frame / this row's ms per frame, same run, same frames.")
+    rep.note(f"jaxrtg and scipy rows: median of >= {STEADY['repeat']} calls and >= {STEADY['min_time']} s "
+             f"after {STEADY['warmup']} warm-up calls (scipy batches: 1 warm-up); igl.loop: median of 3, "
+             "no warm-up; trimesh and reference: one call.")
     plots = []
     try:
         import matplotlib
