@@ -54,16 +54,19 @@ def _dot(a, b):
     return jnp.dot(a, b, precision=jax.lax.Precision.HIGHEST)
 
 
-def _points(plan: Plan, x, tables, k: int):
+def _points(plan: Plan, x, tables, k: int, finish=None):
     """All output points: the M1 vertices' stencils (unrolled tap sums), then per group one
     gather of the control points (S, n, 3) and one matmul (k P' x S) @ (S x 3n); concatenated
-    along the point axis -> (k, N, 3), k = tables stacked (1: weights; 3: weights, tangents)."""
+    along the point axis -> (k, N, 3), k = tables stacked (1: weights; 3: weights, tangents).
+    ``finish`` (k = 1): applied to each group's (m, 3) points before the concatenation."""
     outs = [jnp.stack([_tap_sum(x, idx, w[j]) for j in range(k)]).reshape(k, -1)
             for idx, w in plan.vertex_taps]
     for g, tab in zip(plan.groups, tables):
         S, n = g.gather.shape
         o = _dot(jnp.asarray(tab, x.dtype), x[g.gather].reshape(S, n * 3))   # (k P', 3n)
         outs.append(o.reshape(k, -1))
+    if finish is not None:
+        outs = [finish(o.reshape(-1, 3)).reshape(1, -1) for o in outs]
     return jnp.concatenate(outs, axis=1).reshape(k, -1, 3)
 
 
@@ -84,7 +87,10 @@ def _frame(plan: Plan, v: jax.Array) -> Subdivided:
     # share one temporary buffer: past 32 MB a buffer is mmap-ed fresh, and page-faulted, on every
     # call (BigGuy at L = 5 crosses it: 2.4x slower without this).
     pos, n1 = jax.lax.optimization_barrier((pos, n1))
-    return Subdivided(pos, _unit(_points(plan, n1, tabs, 1)[0]))
+    # Normalized per group, before the concatenation: normalizing the concatenated (N, 3) took
+    # one more full-size temporary (BigGuy L = 5: 29.6 -> 22.9 MB of temporaries, which keeps
+    # them under glibc's 32 MiB mmap threshold: 5.6 instead of 6-12 ms per frame, donated).
+    return Subdivided(pos, _points(plan, n1, tabs, 1, finish=_unit)[0])
 
 
 @partial(jax.jit, static_argnums=0)

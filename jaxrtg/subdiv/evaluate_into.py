@@ -30,6 +30,10 @@ def _evaluate_into(plan: Plan, vertices: jax.Array, out: Subdivided) -> Subdivid
     """(V0, 3) -> (N, 3) or (T, V0, 3) -> (T, N, 3), written over the donated ``out``."""
     if vertices.ndim == 2:
         return _frame(plan, vertices)
+    if vertices.shape[0] == 1:
+        # Not through the loop below: its in-place update is a copy of the whole frame here
+        # (BigGuy L = 5: 12 ms instead of 5-6 ms).
+        return jax.tree.map(lambda a: a[None], _frame(plan, vertices[0]))
 
     # Frames one after another, each written in place into the donated (T, N, 3) carry (what
     # ``lax.map`` does with a fresh zero buffer).

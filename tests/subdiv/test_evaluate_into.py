@@ -37,7 +37,7 @@ def _check_same(p, V):
 
 
 @pytest.mark.parametrize("name,level,normals", CASES)
-@pytest.mark.parametrize("T", [0, 3], ids=["single", "batch"])
+@pytest.mark.parametrize("T", [0, 1, 3], ids=["single", "batch1", "batch"])
 def test_bitwise_equal_to_evaluate_float32(name, level, normals, T):
     m = mesh(name)
     _check_same(plan(m.faces, level=level, normals=normals), _frames(m, T, np.float32))
