@@ -9,8 +9,8 @@ One run (``python benchmarks/aa.py``; ``--quick`` for a small smoke run):
   computed at 640x480 only, with 64 lights (the ground truth depends on the lights);
 - light counts (the shading-cost knob): Cornell box 8, 64, 256 at 640x480; Spot 64 at 640x480;
   both 64 at 1280x720 (a sparse grid so the run stays within minutes);
-- times per stage from ``RenderStats.timings`` of a second call (the first compiles; its extra
-  time is reported as "compile"); one timed call per configuration, not a median (cost).
+- times per stage from ``RenderStats.timings``: medians of ``--repeat`` (default 3) calls after a
+  first, compiling call (its extra time is reported as "compile").
 
 Writes benchmarks/results/aa.md/.json, aa_strip_*.png (crops per method, error maps, heat maps)
 and aa_shading.png (shading time vs lights).
@@ -44,21 +44,33 @@ def scenes(width, height):
             "spot": (spot, lambda n: light_grid(spot, n, height=1.6, spread=1.5))}
 
 
-def run_method(scene, lights, method):
+def run_method(scene, lights, method, repeat):
+    """(image, stats with per-stage medians, median total seconds, compile seconds).
+
+    The first call compiles; then ``repeat`` timed calls, each stage's time the median over them."""
+    import dataclasses
+    import statistics
+
     from jaxrtg.aa import render
 
     t0 = time.perf_counter()
     render(scene, lights=lights, spp=16, method=method)
     first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    img, stats = render(scene, lights=lights, spp=16, method=method)
-    second = time.perf_counter() - t0
-    return img, stats, second, max(0.0, first - second)
+    totals, runs = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        img, stats = render(scene, lights=lights, spp=16, method=method)
+        totals.append(time.perf_counter() - t0)
+        runs.append(stats.timings)
+    medians = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+    total = statistics.median(totals)
+    return img, dataclasses.replace(stats, timings=medians), total, max(0.0, first - total)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes and few lights (smoke run)")
+    ap.add_argument("--repeat", type=int, default=3, help="timed calls per configuration (medians)")
     args = ap.parse_args(argv)
 
     import numpy as np
@@ -88,7 +100,7 @@ def main(argv=None) -> int:
                 ref = to_display(truth)
             images, heat = {}, {}
             for method in METHODS:
-                img, stats, total, compile_s = run_method(scene, lights, method)
+                img, stats, total, compile_s = run_method(scene, lights, method, args.repeat)
                 images[method], heat[method] = img, stats.shaded_per_pixel
                 row = {"scene": name, "size": f"{w}x{h}", "lights": n, "method": method,
                        "shaded %": 100 * stats.shaded_fraction, "shaded/px": stats.shaded_samples / (w * h),
@@ -115,8 +127,9 @@ def main(argv=None) -> int:
                 "error map vs the 64-spp ground truth (mean abs. display error, 0..0.1), shaded samples "
                 "per pixel (0..16).")
     report.note("Quality is measured against 64-spp SSAA at 640x480 only (64 lights); at 1280x720 only "
-                "shaded fractions and times are reported. Times: second call of render() on a 2-core CPU "
-                "shared with other jobs (one run, not a median); 'compile' is the first call's extra time.")
+                "shaded fractions and times are reported. Times: per-stage medians of "
+                f"{args.repeat} calls of render() after a compiling first call, on a 2-core CPU; 'compile' is "
+                "the first call's extra time over the median.")
     report.note("Cut from the full 8..256 x scenes x sizes grid to keep the run within minutes: lights 8 and "
                 "256 only on the Cornell box at 640x480; Spot and 1280x720 at 64 lights.")
     fig = _plot(shading)
