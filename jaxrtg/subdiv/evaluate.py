@@ -107,17 +107,16 @@ def _evaluate(plan: Plan, vertices: jax.Array) -> Subdivided:
     return jax.lax.map(lambda v: _frame(plan, v), vertices)
 
 
-def check_frames(plan: Plan, vertices):
-    """Eager checks of ``vertices`` against the plan; returns it as a JAX array of its own rank,
-    (V, 3) or (T, V, 3)."""
-    if not isinstance(plan, Plan):
-        raise InputError(f"plan must be a jaxrtg.subdiv.Plan, got {type(plan).__name__}")
+def check_vertex_frames(vertices, rows: int, mismatch: str):
+    """Eager checks of per-frame control points: (V, 3) or (T, V, 3) floats, V == ``rows``, finite
+    when concrete (tracers pass through). ``mismatch`` completes the message "vertices has n rows
+    but ...". Returns a JAX array of the input's rank. Shared by evaluate and substitute."""
     shape = tuple(np.shape(vertices))
     if len(shape) not in (2, 3) or shape[-1] != 3:
         raise InputError(f"vertices must be (V, 3) or (T, V, 3), got shape {shape}")
-    if shape[-2] != plan.num_input_vertices:
-        raise InputError(f"vertices has {shape[-2]} rows but the plan was built for "
-                         f"{plan.num_input_vertices} input vertices")
+    if shape[-2] != rows:
+        raise InputError(f"vertices has {shape[-2]} rows but {mismatch}")
+    # (getattr's default would be evaluated eagerly, and np.asarray fails on tracers)
     dtype = np.dtype(vertices.dtype if hasattr(vertices, "dtype") else np.asarray(vertices).dtype)
     if dtype.kind != "f":
         raise InputError(f"vertices must be floating point, got dtype {dtype}")
@@ -127,6 +126,15 @@ def check_frames(plan: Plan, vertices):
             bad = np.argwhere(~finite)[0]
             raise InputError(f"vertices contain NaN or inf at index {tuple(int(b) for b in bad)}")
     return jnp.asarray(vertices)
+
+
+def check_frames(plan: Plan, vertices):
+    """Eager checks of ``vertices`` against the plan; returns it as a JAX array of its own rank,
+    (V, 3) or (T, V, 3)."""
+    if not isinstance(plan, Plan):
+        raise InputError(f"plan must be a jaxrtg.subdiv.Plan, got {type(plan).__name__}")
+    return check_vertex_frames(vertices, plan.num_input_vertices,
+                               f"the plan was built for {plan.num_input_vertices} input vertices")
 
 
 def check_vertices(plan: Plan, vertices):

@@ -38,7 +38,7 @@ import numpy as np
 
 from jaxrtg.errors import InputError
 from jaxrtg.subdiv import substitute_patches as sp
-from jaxrtg.subdiv.evaluate import Subdivided, evaluate
+from jaxrtg.subdiv.evaluate import Subdivided, check_vertex_frames, evaluate
 from jaxrtg.subdiv.plan import plan as bft_plan
 
 __all__ = ["METHODS", "SubstitutePlan", "substitute", "substitute_plan", "vertex_normals"]
@@ -247,22 +247,8 @@ def _jitted(plan: SubstitutePlan):
 
 def _check_vertices(plan: SubstitutePlan, vertices):
     """Eager checks (shape, row count, float dtype, finite when concrete); returns a JAX array."""
-    shape = tuple(np.shape(vertices))
-    if len(shape) not in (2, 3) or shape[-1] != 3:
-        raise InputError(f"vertices must have shape (V, 3) or (T, V, 3), got {shape}")
-    if shape[-2] != plan.num_source_vertices:
-        raise InputError(f"vertices has {shape[-2]} rows but faces index {plan.num_source_vertices} "
-                         f"vertices (0..{plan.num_source_vertices - 1}); pass exactly those rows")
-    # (getattr's default would be evaluated eagerly, and np.asarray fails on tracers)
-    dtype = np.dtype(vertices.dtype if hasattr(vertices, "dtype") else np.asarray(vertices).dtype)
-    if dtype.kind != "f":
-        raise InputError(f"vertices must be floating point, got dtype {dtype}")
-    if not isinstance(vertices, jax.core.Tracer):
-        finite = np.isfinite(np.asarray(vertices))
-        if not finite.all():
-            bad = np.argwhere(~finite)[0]
-            raise InputError(f"vertices contain NaN or inf at index {tuple(int(b) for b in bad)}")
-    return jnp.asarray(vertices)
+    n = plan.num_source_vertices
+    return check_vertex_frames(vertices, n, f"faces index {n} vertices (0..{n - 1}); pass exactly those rows")
 
 
 def substitute(vertices, faces, *, method: str, level: int, alpha: float = 0.75) -> Subdivided:

@@ -383,7 +383,7 @@ def test_bad_faces_and_vertices(irregular):
         substitute(V, np.array([[0, -1, 2]]), method="linear", level=1)
     with pytest.raises(InputError, match=f"vertices has {len(V) - 1} rows but faces index {len(V)}"):
         substitute(V[:-1], F, method="linear", level=1)
-    with pytest.raises(InputError, match=r"shape \(V, 3\) or \(T, V, 3\)"):
+    with pytest.raises(InputError, match=r"must be \(V, 3\) or \(T, V, 3\)"):
         substitute(V[:, :2], F, method="linear", level=1)
     with pytest.raises(InputError, match="floating point"):
         substitute(V.astype(np.int32), F, method="linear", level=1)
