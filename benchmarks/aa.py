@@ -5,8 +5,8 @@ One run (``python benchmarks/aa.py``; ``--quick`` for a small smoke run):
 - scenes: the built-in Cornell box (checker floor, glossy blocks) and the textured Spot
   (``../shared/data/scenes/textured/spot``), lights from ``jaxrtg.aa.light_grid``;
 - 16 spp (rotated grid) at 640x480 and 1280x720;
-- quality (PSNR, SSIM, FLIP on display-encoded images) against a 64-spp SSAA ground truth,
-  computed at 640x480 only, with 64 lights (the ground truth depends on the lights);
+- quality (PSNR, SSIM, FLIP on display-encoded images) against a 64-spp SSAA ground truth of the
+  same size, with 64 lights (the ground truth depends on the lights);
 - light counts (the shading-cost knob): Cornell box 8, 64, 256 at 640x480; Spot 64 at 640x480;
   both 64 at 1280x720 (a sparse grid so the run stays within minutes);
 - times per stage from ``RenderStats.timings``: medians of ``--repeat`` (default 3) calls after a
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
         plan = [((160, 120), "cornell", (8, 64), True), ((160, 120), "spot", (64,), True)]
     else:
         plan = [((640, 480), "cornell", (8, 64, 256), True), ((640, 480), "spot", (64,), True),
-                ((1280, 720), "cornell", (64,), False), ((1280, 720), "spot", (64,), False)]
+                ((1280, 720), "cornell", (64,), True), ((1280, 720), "spot", (64,), True)]
     report = Report("aa" if not args.quick else "aa_quick",
                     "Adaptive supersampling vs SSAA / single / MSAA / FXAA (16 spp)", COLUMNS)
     strips, shading = [], {}
@@ -126,8 +126,8 @@ def main(argv=None) -> int:
     report.note("Strips (aa_strip_*.png): columns " + ", ".join(METHODS) + "; rows: crop of the render, "
                 "error map vs the 64-spp ground truth (mean abs. display error, 0..0.1), shaded samples "
                 "per pixel (0..16).")
-    report.note("Quality is measured against 64-spp SSAA at 640x480 only (64 lights); at 1280x720 only "
-                "shaded fractions and times are reported. Times: per-stage medians of "
+    report.note("Quality is measured against 64-spp SSAA renders of the same size with 64 lights (the "
+                "8- and 256-light rows report shaded fractions and times only). Times: per-stage medians of "
                 f"{args.repeat} calls of render() after a compiling first call, on a 2-core CPU; 'compile' is "
                 "the first call's extra time over the median.")
     report.note("Cut from the full 8..256 x scenes x sizes grid to keep the run within minutes: lights 8 and "
