@@ -75,7 +75,7 @@ def main():
             r = ref.rasterize(v, f[::subset], cam, spp=spp, pattern=pattern)
             ref_s = (time.perf_counter() - t0) * subset
             if subset == 1:  # same scene: the two implementations must agree, rounding ties aside
-                # (the Cornell box lamp is coplanar with the ceiling: float32 vs float64 z-fighting)
+                # (float32 and float64 depths may tie differently on a few samples)
                 agree = (r.tri_id == ids).mean()
                 assert agree > 0.995, f"{name} {spp} spp: only {agree:.4%} of samples agree with the reference"
                 report.note(f"{name} {spp} spp: {agree:.3%} of sample ids equal the reference's.")
@@ -89,8 +89,8 @@ def main():
                 "compile_s: lower().compile() of the kernel alone.")
     report.note(f"reference_s: NumPy reference, one Python iteration per triangle; on the icosphere run on every "
                 f"{REF_SUBSET}th triangle and scaled by {REF_SUBSET} (cost linear in triangles); full scene for "
-                "the Cornell box (agreement of ids below; the rest is the lamp, coplanar with the ceiling, where float32 and "
-                "float64 depths tie differently).")
+                "the Cornell box (agreement of ids below; the rest are samples where float32 and float64 depths "
+                "tie differently).")
     report.note("pairs / blocks: capacities of the (small triangle, pixel) and (large triangle, 8x8 block) lists "
                 "(box areas / block counts, rounded up); spp samples are tested per pixel.")
     box = cornell_box(width=W, height=H, floor_texture="checker")
