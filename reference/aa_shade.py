@@ -2,7 +2,7 @@
 
 Written to be read: one lookup at a time, one light at a time, float64. Same conventions and
 signatures as the JAX path (see the docstrings of ``jaxrtg/aa/texture.py`` and
-``jaxrtg/aa/shade.py``); a "mipmap" here is the list of pyramid levels, finest first, as returned
+``jaxrtg/aa/shading.py``); a "mipmap" here is the list of pyramid levels, finest first, as returned
 by :func:`build_mipmap` (an object with a ``levels()`` method, such as ``jaxrtg.aa.MipMap``, is
 accepted too).
 """
@@ -158,7 +158,7 @@ def specular_brdf(model, n, l, v, specular, shininess):
 
 def shade(position, normal, eye, albedo, specular, shininess, lights, *, model="blinn_phong",
           ambient=0.0, emission=None, light_block=64, sample_block=16384):
-    """Radiance (..., 3) float64; same model as jaxrtg.aa.shade (the blocking options are ignored)."""
+    """Radiance (..., 3) float64; same model as jaxrtg.aa.shade in jaxrtg/aa/shading.py (the blocking options are ignored)."""
     del light_block, sample_block
     P = np.asarray(position, np.float64)
     shape = np.broadcast_shapes(P.shape, np.shape(normal), np.shape(eye), np.shape(albedo),

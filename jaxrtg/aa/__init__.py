@@ -7,7 +7,7 @@ clusters) -> :func:`schedule` (compacted list of representatives, overflow contr
 ``"adaptive"``; :func:`write_gbuffer` / :func:`read_gbuffer` exchange G-buffers as EXR.
 """
 
-from jaxrtg.aa.shade import Surface, material_lookup, shade
+from jaxrtg.aa.shading import Surface, material_lookup, shade
 from jaxrtg.aa.texture import MipMap, build_mipmap, represented_footprint, sample, widen_footprint
 
 __all__: list[str] = []

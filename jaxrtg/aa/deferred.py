@@ -23,7 +23,7 @@ import numpy as np
 
 from jaxrtg.aa.clustering import ClusterPlan
 from jaxrtg.aa.shadelist import ShadeList
-from jaxrtg.aa.shade import shade
+from jaxrtg.aa.shading import shade
 from jaxrtg.aa.tables import SceneTables
 from jaxrtg.aa.texture import represented_footprint, widen_footprint
 from jaxrtg.scene.lights import LightArrays

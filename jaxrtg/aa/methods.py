@@ -26,7 +26,7 @@ from jaxrtg.aa.clustering import DEFAULTS, ClusterPlan, classify, resolve_thresh
 from jaxrtg.aa.deferred import light_arrays, resolve, resolve_samples, shade_every_sample, shade_list
 from jaxrtg.aa.postfx import fxaa
 from jaxrtg.aa.shadelist import schedule, shaded_per_pixel
-from jaxrtg.aa.shade import MODELS
+from jaxrtg.aa.shading import MODELS
 from jaxrtg.aa.tables import scene_tables
 from jaxrtg.aa.validate import as_arrays, check_gbuffer
 from jaxrtg.errors import InputError

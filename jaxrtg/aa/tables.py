@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.aa.shade import material_lookup
+from jaxrtg.aa.shading import material_lookup
 from jaxrtg.aa.texture import MODES, build_mipmap, represented_footprint, widen_footprint
 from jaxrtg.errors import InputError
 

@@ -332,6 +332,5 @@ def test_docstring_examples_run():
     import doctest
     import importlib
 
-    # importlib: the attribute jaxrtg.aa.shade may be the function re-exported under that name.
-    result = doctest.testmod(importlib.import_module("jaxrtg.aa.shade"))
+    result = doctest.testmod(importlib.import_module("jaxrtg.aa.shading"))
     assert result.attempted > 0 and result.failed == 0, result

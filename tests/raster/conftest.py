@@ -17,6 +17,20 @@ def camera(eye, target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=60.0, *, near=1e
     return Camera.look_at(eye, target, up, fov, width, height, near=near, far=far)
 
 
+def builtin_in_view(name, offset, fov):
+    """A built-in mesh as triangles (vertices, faces) and a camera at ``centre + radius * offset``
+    looking at its bounding-box centre, z up."""
+    import jaxrtg
+
+    mesh = getattr(jaxrtg.mesh, name)()
+    mesh = mesh if mesh.faces.shape[1] == 3 else mesh.triangulated()
+    v = np.asarray(mesh.vertices)
+    centre = 0.5 * (v.min(0) + v.max(0))
+    radius = float(np.linalg.norm(v - centre, axis=1).max())
+    cam = camera(centre + radius * np.asarray(offset), target=centre, up=(0.0, 0.0, 1.0), fov=fov)
+    return v, mesh.faces, cam
+
+
 def visible_part(a, b, mask):
     """Where ``mask``: a == b (ids)."""
     return np.asarray(a)[mask], np.asarray(b)[mask]

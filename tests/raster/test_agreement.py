@@ -17,7 +17,7 @@ import jaxrtg
 import reference.raster as ref
 from jaxrtg.raster import rasterize, sample_offsets
 from tests.helpers import assert_close
-from tests.raster.conftest import PAD, camera
+from tests.raster.conftest import PAD, builtin_in_view, camera
 from tests.raster.raycast import raycast
 from tests.strategies import cameras_looking_at, closed_triangle_meshes
 
@@ -96,13 +96,8 @@ def test_triangle_soups_agree_with_raycast(soup, spp_pattern):
 
 @pytest.mark.parametrize("name", ["icosahedron", "torus", "irregular", "cube"])
 def test_builtin_meshes_agree_with_raycast(name):
-    mesh = getattr(jaxrtg.mesh, name)()
-    mesh = mesh if mesh.faces.shape[1] == 3 else mesh.triangulated()
-    v = np.asarray(mesh.vertices)
-    centre = 0.5 * (v.min(0) + v.max(0))
-    radius = float(np.linalg.norm(v - centre, axis=1).max())
-    cam = camera(centre + radius * np.array([1.3, 1.9, 1.1]), target=centre, up=(0.0, 0.0, 1.0), fov=50.0)
-    oracle = check_against_oracle(v, mesh.faces, cam, 4, "rotated")
+    v, faces, cam = builtin_in_view(name, [1.3, 1.9, 1.1], fov=50.0)
+    oracle = check_against_oracle(v, faces, cam, 4, "rotated")
     assert (oracle.tri_id >= 0).mean() > 0.1  # the mesh is in view
 
 

@@ -15,7 +15,7 @@ from hypothesis import given, settings
 import jaxrtg
 import reference.raster as ref
 from jaxrtg.raster import rasterize
-from tests.raster.conftest import PAD, H, W, camera
+from tests.raster.conftest import PAD, H, W, builtin_in_view, camera
 from tests.raster.coverage import jax_coverage, reference_coverage
 from tests.strategies import cameras_looking_at, closed_triangle_meshes, convex_hulls
 
@@ -45,13 +45,8 @@ def check_closed(vertices, faces, cam, spp, pattern, impl, *, convex=False):
 @pytest.mark.parametrize("impl", IMPLEMENTATIONS)
 @pytest.mark.parametrize("name", ["icosahedron", "torus", "irregular", "cube", "octahedron"])
 def test_builtin_closed_meshes_are_watertight(name, impl):
-    mesh = getattr(jaxrtg.mesh, name)()
-    mesh = mesh if mesh.faces.shape[1] == 3 else mesh.triangulated()
-    v = np.asarray(mesh.vertices)
-    centre = 0.5 * (v.min(0) + v.max(0))
-    radius = float(np.linalg.norm(v - centre, axis=1).max())
-    cam = camera(centre + radius * np.array([1.1, 2.0, 0.9]), target=centre, up=(0.0, 0.0, 1.0), fov=45.0)
-    check_closed(v, mesh.faces, cam, 4, "rotated", impl, convex=name not in ("torus", "irregular"))
+    v, faces, cam = builtin_in_view(name, [1.1, 2.0, 0.9], fov=45.0)
+    check_closed(v, faces, cam, 4, "rotated", impl, convex=name not in ("torus", "irregular"))
 
 
 @settings(max_examples=6)
