@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-import jaxrtg
 import reference.raster as ref
 from jaxrtg.raster import rasterize
 from tests.raster.conftest import PAD, H, W, builtin_in_view, camera
