@@ -47,8 +47,8 @@ def run(args) -> int:
     print(f"cut          {len(c)} (view, node) pairs; per view min {cnt.min()} / mean "
           f"{cnt.mean():.1f} / max {cnt.max()}")
     print(f"culled       {len(c.culled)} markers")
-    print(f"work         {st['tests']} tests in {st['passes']} passes, max frontier "
-          f"{st['max_frontier']}, capacity {st['capacity']} ({st['retries']} retries)")
+    print(f"work         {st['tests']} tests in {st['passes']} passes, max live pairs "
+          f"{st['max_live']}, capacity {st['capacity']} ({st['retries']} retries)")
     print(f"time         first call {t_first:.2f} s (compile included), steady {t_run * 1e3:.1f} "
           f"ms = {st['tests'] / t_run / 1e6:.1f} M tests/s")
     return 0

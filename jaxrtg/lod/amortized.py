@@ -39,7 +39,7 @@ def amortized_update(tree, previous: Cut, views, tau, sub, capacity, cbf, strict
     if capacity is not None:
         cap_sub = min(cap_sub, int(capacity))
     scfg = make_config(tree, int(sub.size), cap_sub, cbf)
-    lengths = (scfg.emit_capacity + scfg.frontier_capacity, scfg.cull_capacity)
+    lengths = (scfg.emit_capacity, scfg.cull_capacity)
     if ne > lengths[0] or nc > lengths[1]:
         return None
     parts = []

@@ -44,29 +44,43 @@ def sin_half_angle(tau: float, pixel_angle: float) -> float:
 
 
 def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool):
-    """Codes (int32, REFINE/EMIT/CULL) of (view, node) pairs; the kernel every pass calls.
+    """Codes (int32, REFINE/EMIT/CULL) of (view, node) pairs: :func:`codes` of gathered data.
 
     ``tr``: ``sphere`` (N, 4) centre and radius (negative for leaves), ``cone`` (N, 4) axis and
     angle.
     ``va``: ``pose`` (K, 6) position and axis, ``planes`` (K, 12) or (K, 0). ``s``: scalar
     threshold from :func:`sin_half_angle`. ``nodes``, ``views``: int32 arrays of one shape.
     """
-    sph = tr["sphere"][nodes]
-    pose = va["pose"][views]
-    w = sph[..., :3] - pose[..., :3]
+    planes = va["planes"][views] if va["planes"].shape[-1] else None
+    cone = tr["cone"][nodes] if cull_backfaces else None
+    return codes(tr["sphere"][nodes], cone, va["pose"][views], planes, s)
+
+
+def codes(sph, cone, pose, planes, s):
+    """The criterion on gathered data, the kernel every pass calls; arrays broadcast together.
+
+    ``sph`` (..., 4) centre and radius (negative for leaves); ``cone`` (..., 4) axis and angle, or
+    None (no back-face culling); ``pose`` (..., 6) view position and axis; ``planes`` (..., 12)
+    frustum normals or None (hemisphere views); ``s``: scalar from :func:`sin_half_angle`.
+    Returns int32 codes REFINE / EMIT / CULL.
+    """
+    # Component by component: reductions over a minor axis of 3 or 4 vectorize badly on CPU
+    # (a pass's classification ran 10x slower written with jnp.sum(..., axis=-1)).
+    w = [sph[..., k] - pose[..., k] for k in range(3)]
     r = jnp.abs(sph[..., 3])  # radius, stored negative for leaves (saves a gather)
     leaf = sph[..., 3] < 0
-    d = jnp.sqrt(jnp.sum(w * w, axis=-1))
-    culled = jnp.sum(w * pose[..., 3:], axis=-1) < -r
-    if va["planes"].shape[-1]:
-        pl = va["planes"][views].reshape(views.shape + (4, 3))
-        culled |= jnp.any(jnp.sum(w[..., None, :] * pl, axis=-1) < -r[..., None], axis=-1)
-    if cull_backfaces:
-        cone = tr["cone"][nodes]
+    d = jnp.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    culled = w[0] * pose[..., 3] + w[1] * pose[..., 4] + w[2] * pose[..., 5] < -r
+    if planes is not None:
+        for q in range(4):
+            culled |= (w[0] * planes[..., 3 * q] + w[1] * planes[..., 3 * q + 1]
+                       + w[2] * planes[..., 3 * q + 2]) < -r
+    if cone is not None:
         pos = d > 0
         alpha = jnp.arcsin(jnp.minimum(jnp.where(pos, r / jnp.where(pos, d, 1), 1), 1))
         ta = cone[..., 3] + alpha
-        toward = -jnp.sum(cone[..., :3] * w, axis=-1) / jnp.where(pos, d, 1)
+        toward = -(cone[..., 0] * w[0] + cone[..., 1] * w[1] + cone[..., 2] * w[2]) \
+            / jnp.where(pos, d, 1)
         culled |= pos & (ta < jnp.pi / 2) & (toward < -jnp.sin(ta))
     small = (d > r) & (r <= d * s)
     return jnp.where(culled, CULL, jnp.where(small | leaf, EMIT, REFINE)).astype(jnp.int32)

@@ -13,13 +13,13 @@ from jax import lax
 
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.criterion import check_tau, sin_half_angle, tree_arrays
-from jaxrtg.lod.engine import Config, bfs, buffer_rows, place, with_super_root
+from jaxrtg.lod.engine import Config, bfs, buffer_rows, place, roots
+from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.views import Views
 
 __all__ = ["Cut", "Pairs", "cut"]
 
-CHUNK = 1 << 14
-LEVELS = 1
+CHUNK = 1 << 15
 MULTIPLIER = 1.5
 
 
@@ -45,10 +45,9 @@ class Cut:
     ``offsets`` (K+1,) and ``count`` (K,) per view; ``culled``: :class:`Pairs` of culled nodes,
     kept as markers for incremental updates; ``overflow``: True when a buffer was too small and
     this is a valid coarser cut (the cut so far plus the pending frontier, emitted as is);
-    ``stats``: tests (the (view, node) tests a breadth-first traversal needs), evaluations
-    (tests computed, including speculative ones below emitted nodes), passes, max_frontier,
-    capacity, retries, required_capacity (the smallest capacity that holds this cut, when not
-    overflowed). ``tau``, ``cull_backfaces``: the parameters it was computed with.
+    ``stats``: tests (the (view, node) tests a breadth-first traversal needs), passes,
+    max_live (the most emitted plus frontier pairs after any pass), capacity, retries,
+    required_capacity (the smallest capacity that holds this cut, when not overflowed). ``tau``, ``cull_backfaces``: the parameters it was computed with.
     """
 
     view: jax.Array
@@ -71,44 +70,34 @@ def _pow2(n: int) -> int:
 
 
 def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
-                chunk: int | None = None, levels: int | None = None) -> Config:
-    levels = LEVELS if levels is None else levels
+                chunk: int | None = None) -> Config:
     # passes from a bound on the depth (splits keep at least a quarter of a range per side), so
     # trees of one size share one compiled cut
     m = max(tree.num_surfels, 1)
     depth_bound = int(math.ceil(math.log(m) / math.log(4 / 3))) + 2 if m > 1 else 1
-    chunk = chunk or min(CHUNK, _pow2(max(capacity, 2)))
-    # emitted and culled ranks share one int32 prefix sum in 16-bit halves
-    chunk = max(2, min(chunk, 1 << ((65535 // (2**(levels + 1) - 2)).bit_length() - 1)))
+    # (a multiple of 128: the chunk's 2 * chunk slots are ranked in blocks of 16 x 16)
+    chunk = max(128, _pow2(chunk or min(CHUNK, _pow2(max(capacity, 2)))))
     capacity = capacity + capacity % 2
     return Config(num_views=int(num_views), emit_capacity=int(capacity),
                   cull_capacity=int(capacity), frontier_capacity=int(capacity), chunk=int(chunk),
-                  levels=int(levels), max_passes=int(math.ceil(max(depth_bound, tree.depth) / levels)) + 1,
+                  max_passes=int(max(depth_bound, tree.depth)) + 1,
                   cull_backfaces=bool(cull_backfaces))
 
 
-def _finish(st, cfg: Config, num_nodes: int):
+def _finish(st, cfg: Config, ex: dict):
     """Place emitted, pending (on overflow) and culled pairs view-major."""
     K = cfg.num_views
     pend, pend_count = st.pending(cfg)
-    # a pending (view, virtual root) entry stands for the root itself
-    n_nodes = num_nodes
-    pend = lax.cond(st.over, lambda: pend.at[:, 1].set(jnp.where(pend[:, 1] == n_nodes, 0,
-                                                                 pend[:, 1])), lambda: pend)
+    # a pending (view, row) pair stands for the row's node itself (the virtual root's: the root)
+    pend = lax.cond(st.over, lambda: pend.at[:, 1].set(ex["inner_node"][pend[:, 1]]),
+                    lambda: pend)
     sources = st.sources(cfg, culled=False) + [(pend, 0, pend_count, 1)]
-    ev, en, eo, ec = place(sources, K, cfg.emit_capacity + cfg.frontier_capacity)
+    ev, en, eo, ec = place(sources, K, cfg.emit_capacity)
     cv, cn, co, cc = place(st.sources(cfg, culled=True), K, cfg.cull_capacity)
-    stats = dict(tests=st.tests, evaluations=st.evals, passes=st.passes,
-                 max_frontier=st.max_frontier, pending=pend_count)
+    stats = dict(tests=st.tests, passes=st.passes, max_live=st.max_live,
+                 pending=pend_count)
     return dict(view=ev, node=en, offsets=eo, count=ec, culled_view=cv, culled_node=cn,
                 culled_offsets=co, culled_count=cc, overflow=st.over, stats=stats)
-
-
-def _roots(cfg: Config, num_real, num_nodes: int):
-    """Initial frontier: (view, virtual root N) for every view, so the first pass tests roots."""
-    K = cfg.num_views
-    roots = jnp.stack([jnp.arange(K, dtype=jnp.int32), jnp.full(K, num_nodes, jnp.int32)], -1)
-    return roots, jnp.asarray(num_real, jnp.int32)
 
 
 _WORKSPACES: dict = {}
@@ -131,28 +120,25 @@ def give_workspace(cfg: Config, ws) -> None:
 
 
 @partial(jax.jit, static_argnames=("cfg",), donate_argnames=("ws",))
-def _cut_jit(tr, va, s, cfg: Config, ws):
-    N = tr["sphere"].shape[0]
-    init, cnt = _roots(cfg, cfg.num_views, N)
-    st = bfs(with_super_root(tr), va, s, init, cnt, cfg, ws)
-    return _finish(st, cfg, N), (st.y0, st.y1)
+def _cut_jit(ex, va, s, cfg: Config, ws):
+    init = roots(cfg.num_views, ex)
+    st = bfs(ex, va, s, init, jnp.int32(cfg.num_views), cfg, ws)
+    return _finish(st, cfg, ex), (st.y0, st.y1)
 
 
-def _sharded(tr, va, s, cfg: Config, devices, num_real):
+def _sharded(ex, va, s, cfg: Config, devices, num_real):
     """One cut per device over its contiguous block of views (tree replicated)."""
     from jax.sharding import Mesh, PartitionSpec as P
 
     mesh = Mesh(np.asarray(devices), ("v",))
 
-    def local(tr, va, s, real):
-        N = tr["sphere"].shape[0]
-        init, _ = _roots(cfg, 0, N)
-        out = _finish(bfs(with_super_root(tr), va, s, init, real[0], cfg), cfg, N)
+    def local(ex, va, s, real):
+        out = _finish(bfs(ex, va, s, roots(cfg.num_views, ex), real[0], cfg), cfg, ex)
         return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], out)
 
     f = jax.jit(jax.shard_map(local, mesh=mesh, in_specs=(P(), P("v"), P(), P("v")),
                               out_specs=P("v"), check_vma=False))
-    return f(tr, va, s, jnp.asarray(num_real, jnp.int32))
+    return f(ex, va, s, jnp.asarray(num_real, jnp.int32))
 
 
 def _pairs(v, n, off, cnt) -> Pairs:
@@ -162,8 +148,7 @@ def _pairs(v, n, off, cnt) -> Pairs:
 
 def _host_stats(out, cfg: Config, retries: int) -> dict:
     st = {k: int(v) for k, v in out["stats"].items()}
-    st.update(capacity=cfg.emit_capacity, retries=retries, levels_per_pass=cfg.levels,
-              chunk=cfg.chunk)
+    st.update(capacity=cfg.emit_capacity, retries=retries, chunk=cfg.chunk)
     return st
 
 
@@ -180,7 +165,7 @@ def default_capacity(tree, num_views: int) -> int:
 
 def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
         cull_backfaces: bool = False, strict: bool = True, retry: bool = True,
-        devices=None, levels: int | None = None, chunk: int | None = None) -> Cut:
+        devices=None, chunk: int | None = None) -> Cut:
     """Compute every view's level-of-detail cut through ``tree``.
 
     Args:
@@ -194,7 +179,7 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
             ``overflow=True``.
         devices: a list of devices to shard the views axis over (tree replicated); results are
             identical to one device.
-        levels, chunk: tree levels expanded per pass and pairs per chunk (tuning).
+        chunk: frontier pairs per chunk of a pass (tuning; rounded to a power of 2 >= 128).
 
     Returns:
         :class:`Cut`.
@@ -212,13 +197,14 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
     cap = default_capacity(tree, K) if capacity is None else int(capacity)
     if cap < 1:
         raise InputError(f"capacity must be >= 1, got {capacity}")
+    ex = expansion_arrays(tree, tr, bool(cull_backfaces))
     ndev = 1 if devices is None else len(devices)
     k_local = -(-K // ndev)
     retries = 0
     while True:
-        cfg = make_config(tree, k_local, max(cap, k_local), cull_backfaces, chunk, levels)
+        cfg = make_config(tree, k_local, max(cap, k_local), cull_backfaces, chunk)
         if devices is None:
-            out, ws = _cut_jit(tr, views.arrays(dtype), s, cfg, take_workspace(cfg))
+            out, ws = _cut_jit(ex, views.arrays(dtype), s, cfg, take_workspace(cfg))
             give_workspace(cfg, ws)
             over = bool(out["overflow"])
             res = _assemble([out], cfg, [0], t, cull_backfaces, retries)
@@ -227,7 +213,7 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
             pad = k_local * ndev - K
             va = {k: jnp.concatenate([v, jnp.repeat(v[-1:], pad, 0)]) for k, v in va.items()}
             real = np.clip(K - np.arange(ndev) * k_local, 0, k_local)
-            outs = _sharded(tr, va, s, cfg, devices, real)
+            outs = _sharded(ex, va, s, cfg, devices, real)
             outs = jax.device_get(outs)
             parts = [jax.tree_util.tree_map(lambda x, d=d: x[d], outs) for d in range(ndev)]
             over = any(bool(p["overflow"]) for p in parts)
@@ -261,13 +247,13 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
         cu = _concat(parts, "culled_view", "culled_offsets", "culled_count", view_base, K)
         stats = {k: int(sum(int(p["stats"][k]) for p in parts)) for k in parts[0]["stats"]}
         stats["passes"] = max(int(p["stats"]["passes"]) for p in parts)
-        stats["max_frontier"] = max(int(p["stats"]["max_frontier"]) for p in parts)
-        stats.update(capacity=cfg.emit_capacity, retries=retries, levels_per_pass=cfg.levels,
-                     chunk=cfg.chunk, devices=len(parts))
+        stats["max_live"] = max(int(p["stats"]["max_live"]) for p in parts)
+        stats.update(capacity=cfg.emit_capacity, retries=retries, chunk=cfg.chunk,
+                     devices=len(parts))
         over = any(bool(p["overflow"]) for p in parts)
         buffers = {}
     if not over:
-        stats["required_capacity"] = int(max(len(em), len(cu), stats["max_frontier"],
+        stats["required_capacity"] = int(max(len(em), len(cu), stats["max_live"],
                                              cfg.num_views))
     return Cut(em.view, em.node, em.offsets, em.count, cu, over, stats, tau, bool(cull_backfaces),
                buffers)

@@ -1,10 +1,11 @@
 """The jit core of the cut: breadth-first passes over a flat (view, node) work list.
 
-The frontier holds (view, node) pairs that refine, sorted by view. Each pass reads it in
-fixed-size chunks and tests the children of every pair (``levels`` > 1: several levels at once,
-speculatively); every tested slot has one destination (emitted, culled marker or next frontier),
-so one prefix sum over the chunk and one scatter append all three. Work per pass follows the live
-pairs, not the buffer capacity.
+The frontier holds (view, row) pairs that refine, sorted by view, ``row`` the node's row in the
+expansion table (:mod:`jaxrtg.lod.expansion`: both children's data in one row, level order).
+Each pass reads the frontier in fixed-size chunks and tests both children of every pair; every
+tested slot has one destination (emitted, culled marker or next frontier), so the prefix counts
+of three masks over the chunk (:func:`~jaxrtg.lod.ranks.exclusive_ranks`) and one scatter
+append all three. Work per pass follows the live pairs, not the buffer capacity.
 
 Output order: emitted pairs are appended pass by pass, each pass sorted by view (compaction
 keeps order); a final placement puts them view-major using per-(pass, view) counts found by
@@ -17,16 +18,16 @@ a valid coarser cut, with ``overflow`` set.
 
 from __future__ import annotations
 
-from functools import partial
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 from jax import lax
 
-from jaxrtg.lod.criterion import CULL, EMIT, REFINE, node_codes
+from jaxrtg.lod.criterion import CULL, EMIT, REFINE, codes
+from jaxrtg.lod.ranks import exclusive_ranks
 
-__all__ = ["Config", "bfs", "place", "with_super_root"]
+__all__ = ["Config", "bfs", "place", "roots"]
 
 PLACE_CHUNK = 1 << 16
 
@@ -39,55 +40,39 @@ class Config(NamedTuple):
     cull_capacity: int
     frontier_capacity: int
     chunk: int
-    levels: int
     max_passes: int
     cull_backfaces: bool
 
 
-def _children(tr, p):
-    """(chunk, 2) children of inner nodes ``p`` in pre-order (left = p + 1); the virtual root N
-    has the root as its only child."""
-    n_real = tr["sphere"].shape[0]
-    left = jnp.where(p == n_real, 0, p + 1)
-    return jnp.stack([left, tr["right"][p]], -1)
+def _expand(ex, va, s, v, j, valid, cfg: Config):
+    """Test both children of each chunk entry (view ``v``, expansion row ``j``).
 
-
-def _expand(tr, va, s, v, p, valid, cfg: Config):
-    """Test the descendants of each chunk entry's node ``p``, ``cfg.levels`` levels deep.
-
-    A frontier entry (v, p) is a pair that refines: its children still need tests (the roots
-    enter as children of a virtual node, see :func:`with_super_root`). Returns the tested
-    slots' nodes (chunk, S) with emit / cull masks, the bottom level's refining slots
-    (chunk, 2**levels) (the next frontier) and the count of tests (reached slots).
+    Returns the children's expansion rows and node ids (chunk, 2), the emit / cull / refine
+    masks (chunk, 2) and the count of tests (live child slots).
     """
-    nodes = _children(tr, p)
-    alive = valid[:, None] & (nodes >= 0)
-    all_nodes, emit, cull = [], [], []
-    tests = jnp.int32(0)
-    for j in range(cfg.levels):
-        nodes = jnp.maximum(nodes, 0)
-        vv = jnp.broadcast_to(v[:, None], nodes.shape)
-        code = node_codes(tr, va, s, nodes, vv, cull_backfaces=cfg.cull_backfaces)
-        all_nodes.append(nodes)
-        emit.append(alive & (code == EMIT))
-        cull.append(alive & (code == CULL))
-        tests += jnp.sum(alive, dtype=jnp.int32)
-        refine = alive & (code == REFINE)
-        if j + 1 < cfg.levels:
-            nodes = _children(tr, jnp.where(refine, nodes, 0)).reshape(nodes.shape[0], -1)
-            alive = jnp.repeat(refine, 2, axis=1)
-    cat = partial(jnp.concatenate, axis=1)
-    # refining slots of the bottom level go to the next frontier (upper ones were expanded here)
-    bottom = cat([jnp.zeros_like(e) for e in emit[:-1]] + [refine])
-    return cat(all_nodes), cat(emit), cat(cull), bottom, tests
+    row = ex["rows"][j]
+    n = row.shape[0]
+    sph = row[:, :8].reshape(n, 2, 4)
+    cone = row[:, 8:16].reshape(n, 2, 4) if cfg.cull_backfaces else None
+    int_type = jnp.int64 if row.dtype.itemsize == 8 else jnp.int32
+    ints = lax.bitcast_convert_type(row[:, -4:], int_type).astype(jnp.int32)
+    child_row, child = ints[:, :2], ints[:, 2:]
+    planes = va["planes"][v][:, None, :] if va["planes"].shape[-1] else None
+    code = codes(sph, cone, va["pose"][v][:, None, :], planes, s)
+    # computed once: XLA fuses (recomputes) the criterion into each of its three consumers
+    # (masks, destinations, rows) otherwise, 3x the cost of the pass; a conditional on a runtime
+    # value is a fusion boundary (optimization_barrier is removed before fusion on CPU)
+    code = lax.cond(valid[0] | ~valid[0], lambda c: c, lambda c: c + 0, code)
+    alive = valid[:, None] & (child >= 0)
+    return (child_row, child, alive & (code == EMIT), alive & (code == CULL),
+            alive & (code == REFINE), jnp.sum(alive, dtype=jnp.int32))
 
 
-def with_super_root(tr: dict) -> dict:
-    """Tree arrays with a virtual node N whose only child is the root, so that the roots enter
-    the frontier as (view, N)."""
-    out = dict(tr)
-    out["right"] = jnp.concatenate([tr["right"], jnp.full(1, -1, tr["right"].dtype)])
-    return out
+def roots(num_views: int, ex: dict):
+    """(K, 2) initial frontier rows (view, virtual root row): the first pass tests the roots."""
+    virtual = ex["rows"].shape[0] - 1
+    return jnp.stack([jnp.arange(num_views, dtype=jnp.int32),
+                      jnp.full(num_views, virtual, jnp.int32)], -1)
 
 
 class State(NamedTuple):
@@ -100,7 +85,8 @@ class State(NamedTuple):
     its frontier from ``y[1 - p % 2]``; one loop iteration runs two passes, so no buffer is
     swapped or read and written in one step (either makes XLA copy it). ``ne``/``nc``: (2,)
     counts per buffer; capacities bound their sums. On overflow the pending frontier is the
-    source of the abandoned pass.
+    source of the abandoned pass. ``max_live``: the most emitted plus frontier pairs after any
+    pass (what the emitted buffer must hold).
     """
 
     y0: jax.Array
@@ -110,13 +96,12 @@ class State(NamedTuple):
     nc: jax.Array
     passes: jax.Array
     tests: jax.Array
-    evals: jax.Array
     over: jax.Array
-    max_frontier: jax.Array
+    max_live: jax.Array
 
     def pending(self, cfg: "Config"):
-        """(rows (W + chunk, 2) (view, node), count): refining pairs whose children were not
-        tested (count 0 unless overflowed)."""
+        """(rows (W + chunk, 2) (view, expansion row), count): refining pairs whose children
+        were not tested (count 0 unless overflowed)."""
         src = lax.cond(self.passes % 2 == 0, lambda: self.y1, lambda: self.y0)
         start = cfg.emit_capacity + cfg.cull_capacity
         return src[start:], jnp.where(self.over, self.F, 0)
@@ -132,13 +117,14 @@ def buffer_rows(cfg: Config) -> int:
     return cfg.emit_capacity + cfg.cull_capacity + cfg.frontier_capacity + cfg.chunk
 
 
-def bfs(tr, va, s, init, init_count, cfg: Config, ws=None) -> State:
+def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
     """Run passes until the frontier is empty or a buffer would overflow (traced; call in jit).
 
-    ``tr`` from :func:`with_super_root`; ``init``: (n, 2) rows (view, node) of refining pairs,
-    n <= W + chunk, sorted by view, ``init_count`` of them. ``ws``: optional (y0, y1) workspace
-    of :func:`buffer_rows` rows each (contents ignored; pass donated buffers to avoid fresh
-    allocations, whose page faults cost more than the work on small frames).
+    ``ex``: :func:`~jaxrtg.lod.expansion.expansion_arrays`; ``init``: (n, 2) rows (view,
+    expansion row) of refining pairs, n <= W + chunk, sorted by view, ``init_count`` of them.
+    ``ws``: optional (y0, y1) workspace of :func:`buffer_rows` rows each (contents ignored; pass
+    donated buffers to avoid fresh allocations, whose page faults cost more than the work on
+    small frames).
     """
     C, K = cfg.chunk, cfg.num_views
     W, E, Cc = cfg.frontier_capacity, cfg.emit_capacity, cfg.cull_capacity
@@ -150,57 +136,53 @@ def bfs(tr, va, s, init, init_count, cfg: Config, ws=None) -> State:
     y0, y1 = ws
     y1 = lax.dynamic_update_slice(y1, init.astype(i32), (i32(FR), i32(0)))
     z2 = jnp.zeros(2, i32)
-    st = State(y0, y1, init_count.astype(i32), z2, z2, z, z, z,
+    st = State(y0, y1, init_count.astype(i32), z2, z2, z, z,
                jnp.bool_(False), init_count.astype(i32))
 
     def one_pass(st: State, src, dst, q):
         pass_key = st.passes * K
-        ne_all, nc_all = jnp.sum(st.ne), jnp.sum(st.nc)
+        ne_all, nc_all = jnp.sum(st.ne, dtype=i32), jnp.sum(st.nc, dtype=i32)
 
         def chunk_step(c):
-            off, dst, nf, ne, nc, tests, evals, over = c
-            vn = lax.dynamic_slice(src, (FR + off, i32(0)), (C, 2))
-            v, p = vn[:, 0], vn[:, 1]
+            off, dst, nf, ne, nc, tests, over = c
+            vj = lax.dynamic_slice(src, (FR + off, i32(0)), (C, 2))
             valid = off + jnp.arange(C, dtype=i32) < st.F
-            nodes, emit, cull, refine, t = _expand(tr, va, s, v, jnp.where(valid, p, 0), valid,
-                                                   cfg)
+            v = vj[:, 0]
+            child_row, child, emit, cull, refine, t = _expand(
+                ex, va, s, v, jnp.where(valid, vj[:, 1], ex["rows"].shape[0] - 1), valid, cfg)
             # one destination per tested slot: emitted, culled or next frontier
-            em, cu = emit.reshape(-1).astype(i32), cull.reshape(-1).astype(i32)
-            rf = refine.reshape(-1).astype(i32)
-            both = em + (cu << 16)  # emitted and culled ranks in 16-bit halves of one sum
-            packed = jnp.cumsum(both)
-            n_e, n_c = packed[-1] & 0xFFFF, packed[-1] >> 16
-            excl = packed - both
-            rrank = jnp.cumsum(rf)
-            n_f = rrank[-1]
-            de = ne + (excl & 0xFFFF)
-            dc = E + nc + (excl >> 16)
-            df = FR + nf + rrank - 1
-            dest = jnp.where((em > 0) & (de < E), de,
-                             jnp.where((cu > 0) & (dc < FR), dc,
-                                       jnp.where((rf > 0) & (df < FR + W), df, dst.shape[0])))
-            nodes = nodes.reshape(-1)
-            vb = jnp.broadcast_to(v[:, None], emit.shape).reshape(-1)
-            first = jnp.where(rf > 0, vb, pass_key + vb)
-            dst = dst.at[dest].set(jnp.stack([first, nodes], -1), mode="drop",
-                                   unique_indices=True)
-            bad = (ne_all - st.ne[q] + ne + n_e > E) | (nc_all - st.nc[q] + nc + n_c > Cc) \
-                | (nf + n_f > W)
-            return (off + C, dst, nf + n_f, ne + n_e, nc + n_c, tests + t,
-                    evals + jnp.sum(valid, dtype=i32) * nodes.shape[0] // C, over | bad)
+            em, cu, rf = emit.reshape(-1), cull.reshape(-1), refine.reshape(-1)
+            rank, total = exclusive_ranks(jnp.stack([em, cu, rf]))
+            n_e, n_c, n_f = total[0], total[1], total[2]
+            de = ne + rank[0]
+            dc = E + nc + rank[1]
+            df = FR + nf + rank[2]
+            dest = jnp.where(em & (de < E), de,
+                             jnp.where(cu & (dc < FR), dc,
+                                       jnp.where(rf & (df < FR + W), df, dst.shape[0])))
+            vb = jnp.repeat(v, 2)
+            rows = jnp.stack([jnp.where(rf, vb, pass_key + vb),
+                              jnp.where(rf, child_row.reshape(-1), child.reshape(-1))], -1)
+            dst = dst.at[dest].set(rows, mode="drop", unique_indices=True)
+            # emitted pairs plus the frontier fit E: the coarser cut of an overflow (the emitted
+            # pairs and the pending frontier) fits the emitted output
+            bad = (ne_all - st.ne[q] + ne + n_e + nf + n_f > E) \
+                | (nc_all - st.nc[q] + nc + n_c > Cc) | (nf + n_f > W)
+            return off + C, dst, nf + n_f, ne + n_e, nc + n_c, tests + t, over | bad
 
-        c0 = (z, dst, z, st.ne[q], st.nc[q], st.tests, st.evals, st.over)
+        c0 = (z, dst, z, st.ne[q], st.nc[q], st.tests, st.over)
         go = (st.F > 0) & ~st.over & (st.passes < cfg.max_passes)
         c = lax.while_loop(lambda c: go & (c[0] < st.F) & ~c[-1], chunk_step, c0)
-        _, dst, nf, ne, nc, tests, evals, over = c
+        _, dst, nf, ne, nc, tests, over = c
         # overflow: abandon this pass (counts back to its start); the pending frontier stays in
         # the source buffer
         ok = go & ~over
         st = st._replace(F=jnp.where(ok, nf, st.F), ne=st.ne.at[q].set(jnp.where(ok, ne, st.ne[q])),
                          nc=st.nc.at[q].set(jnp.where(ok, nc, st.nc[q])),
                          passes=st.passes + ok.astype(i32),
-                         tests=jnp.where(ok, tests, st.tests), evals=evals, over=over,
-                         max_frontier=jnp.maximum(st.max_frontier, jnp.where(ok, nf, 0)))
+                         tests=jnp.where(ok, tests, st.tests), over=over,
+                         max_live=jnp.maximum(st.max_live,
+                                              jnp.where(ok, ne_all - st.ne[q] + ne + nf, 0)))
         return st, dst
 
     def two_passes(st: State) -> State:
@@ -242,9 +224,10 @@ def place(sources, num_views: int, out_capacity: int):
     counts, starts = source_counts(sources, num_views)
     per_view = jnp.sum(counts, 0)
     offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(per_view).astype(jnp.int32)])
-    out = jnp.full((out_capacity, 2), -1, jnp.int32)
-    out = place_into(out, sources, counts, starts, offsets[:-1], num_views)
-    return out[:, 0], out[:, 1], offsets, per_view
+    # two 1-D outputs written directly: splitting one (n, 2) buffer copied both halves
+    out = tuple(jnp.full(out_capacity, -1, jnp.int32) for _ in range(2))
+    view, node = place_into(out, sources, counts, starts, offsets[:-1], num_views)
+    return view, node, offsets, per_view
 
 
 def source_counts(sources, num_views: int):
@@ -258,11 +241,21 @@ def source_counts(sources, num_views: int):
     return jnp.concatenate(counts, 0), starts
 
 
+def scatter_pairs(out, dest, view, node):
+    """Write (view, node) at rows ``dest`` (out of range: dropped) of ``out``: an (n, 2) array or
+    a (view (n,), node (n,)) pair of arrays."""
+    if isinstance(out, tuple):
+        return tuple(o.at[dest].set(x, mode="drop", unique_indices=True)
+                     for o, x in zip(out, (view, node)))
+    return out.at[dest].set(jnp.stack([view, node], -1), mode="drop", unique_indices=True)
+
+
 def place_into(out, sources, counts, starts, base, num_views: int):
-    """Scatter the sources' pairs into ``out`` rows (view, node): the pairs of view v go from
-    row ``base[v]``, group after group (``counts`` from :func:`source_counts`)."""
+    """Scatter the sources' pairs into ``out`` (see :func:`scatter_pairs`): the pairs of view v
+    go from row ``base[v]``, group after group (``counts`` from :func:`source_counts`)."""
     K = num_views
     before = jnp.cumsum(counts, 0) - counts  # (G, K) earlier groups of the same view
+    n_out = (out[0] if isinstance(out, tuple) else out).shape[0]
     g0 = 0
     for (rows, rbase, count, groups), st in zip(sources, starts):
         # only the live prefix, chunk by chunk: cost follows the count, not the capacity
@@ -276,10 +269,8 @@ def place_into(out, sources, counts, starts, base, num_views: int):
             k = jnp.where(ok, kn[:, 0], 0)
             g, v = k // K, k % K
             dest = base[v] + before[g0 + g, v] + (i - st[k])
-            dest = jnp.where(ok, dest, out.shape[0])
-            out = out.at[dest].set(jnp.stack([v, kn[:, 1]], -1), mode="drop",
-                                   unique_indices=True)
-            return off + cp, out
+            dest = jnp.where(ok, dest, n_out)
+            return off + cp, scatter_pairs(out, dest, v, kn[:, 1])
 
         _, out = lax.while_loop(lambda c, count=count: c[0] < count, body, (jnp.int32(0), out))
         g0 += groups

@@ -28,7 +28,8 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     make_config, take_workspace
-from jaxrtg.lod.engine import Config, bfs, place_into, source_counts, with_super_root
+from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
+from jaxrtg.lod.expansion import expansion_arrays
 
 __all__ = ["update"]
 
@@ -177,11 +178,11 @@ def _scatter_items(out, views, count, dense, before, base_e, base_c):
 
 
 @partial(jax.jit, static_argnames=("cfg",), donate_argnames=("ws",))
-def _update_jit(tr, va, s, prev, active, cfg: Config, ws):
+def _update_jit(tr, ex, va, s, prev, active, cfg: Config, ws):
     K = cfg.num_views
     i32 = jnp.int32
     x_cap = cfg.frontier_capacity + cfg.chunk
-    e_out = cfg.emit_capacity + cfg.frontier_capacity
+    e_out = cfg.emit_capacity
     x = (jnp.zeros((x_cap, 2), i32), i32(0))
     lists = [(prev["view"], prev["node"], prev["count_e"], EMIT, prev["offsets"]),
              (prev["culled_view"], prev["culled_node"], prev["count_c"], CULL,
@@ -197,7 +198,8 @@ def _update_jit(tr, va, s, prev, active, cfg: Config, ws):
     x_counts, x_starts = source_counts(x_src, K)
     x_off = jnp.concatenate([jnp.zeros(1, i32), jnp.cumsum(jnp.sum(x_counts, 0)).astype(i32)])
     seeds = place_into(jnp.zeros_like(xb), x_src, x_counts, x_starts, x_off[:-1], K)
-    st = bfs(with_super_root(tr), va, s, seeds, nx, cfg, ws)
+    seeds = seeds.at[:, 1].set(ex["inner_rank"][jnp.maximum(seeds[:, 1], 0)])
+    st = bfs(ex, va, s, seeds, nx, cfg, ws)
     over = st.over | (nx > cfg.frontier_capacity)
     # per-view counts: kept items of each list, then the expansion's passes
     ke = [b[0][1:] - b[0][:-1] for b in before]
@@ -221,8 +223,7 @@ def _update_jit(tr, va, s, prev, active, cfg: Config, ws):
     n_prev = prev["count_e"] + prev["count_c"]
     collapsed = n_prev - jnp.sum(tot_e - jnp.sum(be_counts, 0)) - \
         jnp.sum(tot_c - jnp.sum(bc_counts, 0)) - nx
-    stats = dict(tests=st.tests + 2 * n_prev, evaluations=st.evals + 2 * n_prev,
-                 passes=st.passes, max_frontier=st.max_frontier, pending=jnp.int32(0),
+    stats = dict(tests=st.tests + 2 * n_prev, passes=st.passes, max_live=st.max_live, pending=jnp.int32(0),
                  expanded=nx, collapsed=collapsed)
     return dict(view=out[:e_out, 0], node=out[:e_out, 1], offsets=eo, count=tot_e,
                 culled_view=out[e_out:, 0], culled_node=out[e_out:, 1], culled_offsets=co,
@@ -289,10 +290,10 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
         cfg = make_config(tree, K, max(cap, K), cbf)
         # seeds to expand fit the frontier buffer: it holds as many pairs as the previous cut
         cfg = cfg._replace(frontier_capacity=max(cfg.frontier_capacity, pcfg.frontier_capacity))
-        fits = (len(previous) <= cfg.emit_capacity + cfg.frontier_capacity
+        fits = (len(previous) <= cfg.emit_capacity
                 and len(previous.culled) <= cfg.cull_capacity)
         if fits:
-            if cfg.emit_capacity + cfg.frontier_capacity != previous.buffers["view"].shape[0] \
+            if cfg.emit_capacity != previous.buffers["view"].shape[0] \
                     or cfg.cull_capacity != previous.buffers["culled_view"].shape[0]:
                 prev = _resized(previous, cfg)
             else:
@@ -302,8 +303,8 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             args["count_c"] = jnp.int32(len(previous.culled))
             args["offsets"] = jnp.asarray(previous.offsets, jnp.int32)
             args["culled_offsets"] = jnp.asarray(previous.culled.offsets, jnp.int32)
-            out, ws = _update_jit(tr, views.arrays(dtype), s, args, jnp.asarray(active), cfg,
-                                  take_workspace(cfg))
+            out, ws = _update_jit(tr, expansion_arrays(tree, tr, cbf), views.arrays(dtype), s,
+                                  args, jnp.asarray(active), cfg, take_workspace(cfg))
             give_workspace(cfg, ws)
             if not bool(out["overflow"]):
                 res = _assemble([out], cfg, [0], t, cbf, retries)
@@ -323,7 +324,7 @@ def _resized(previous: Cut, cfg: Config) -> dict:
         x = x[:n]
         return jnp.concatenate([x, jnp.full(n - x.shape[0], -1, jnp.int32)])
 
-    e = cfg.emit_capacity + cfg.frontier_capacity
+    e = cfg.emit_capacity
     return {"view": fit(previous.view, e), "node": fit(previous.node, e),
             "culled_view": fit(previous.culled.view, cfg.cull_capacity),
             "culled_node": fit(previous.culled.node, cfg.cull_capacity)}

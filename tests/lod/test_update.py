@@ -15,15 +15,43 @@ K = NUM_VIEWS
 
 
 def _rotate(d, angle, rng):
+    """Each direction turned by ``angle`` about a random perpendicular axis (unit output)."""
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
     axis = rng.normal(size=d.shape)
     axis -= (axis * d).sum(1, keepdims=True) * d
+    # a random axis parallel to d (same generator stream as the views': seed 0) has no
+    # perpendicular part: use one perpendicular to a coordinate axis instead
+    fallback = np.cross(d, np.where(np.abs(d[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
+    norm = np.linalg.norm(axis, axis=1, keepdims=True)
+    axis = np.where(norm > 1e-6, axis, fallback)
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    return np.cos(angle) * d + np.sin(angle) * axis
+    out = np.cos(angle) * d + np.sin(angle) * axis
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
 
 
 @given(surfel_sets(sizes=(257,)), view_sets(), st.sampled_from(["move", "rotate", "tau", "all"]),
        st.booleans(), st.integers(0, 2**31 - 1))
 def test_incremental_equals_fresh(surf, vw, motion, backfaces, seed):
+    _incremental_equals_fresh(surf, vw, motion, backfaces, seed)
+
+
+def test_incremental_equals_fresh_pinned_rotation():
+    """Pinned hypothesis counterexample: 257 uniform surfels and views from seed 0, all motions,
+    motion seed 0: the rotation helper's random axes were parallel to two view directions (the
+    same generator stream), which made them NaN."""
+    rng = np.random.default_rng(0)
+    p = rng.random((257, 3))
+    n = rng.normal(size=(257, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    surf = (p, n, rng.uniform(1e-5, 2e-3, 257))
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(-0.5, 1.5, (K, 3))
+    d = rng.normal(size=(K, 3))
+    _incremental_equals_fresh(surf, (pos, d / np.linalg.norm(d, axis=1, keepdims=True)), "all",
+                              False, 0)
+
+
+def _incremental_equals_fresh(surf, vw, motion, backfaces, seed):
     rng = np.random.default_rng(seed)
     with jax.enable_x64(True):
         tree = lod.build_tree(*surf)
