@@ -85,10 +85,11 @@ def _substitute_peers():
     return [make(m) for m in methods]
 
 
-def time_compiled(jitted, *args, **timing):
-    """:func:`benchmarks.harness.time_jit` with the warm-up / repeat options of ``timing``."""
+def time_compiled(jitted, plan, *args, **timing):
+    """(compile seconds, steady-state Timing) of ``jitted(plan, *args)``, compiled at the top
+    level (the entry points' CPU compile options apply only there)."""
     t0 = time.perf_counter()
-    compiled = jitted.lower(*args).compile()
+    compiled = jitted.lower(plan, *args).compile()
     compile_s = time.perf_counter() - t0
     return compile_s, time_call(compiled, *args, **timing)
 
@@ -135,12 +136,10 @@ def table_stats(levels=(3, 5)) -> str:
 
 def main(argv=None) -> None:
     import igl
-    import jax
     import jax.numpy as jnp
     import trimesh
 
     import jaxrtg
-    from jaxrtg.subdiv import evaluate
     from jaxrtg.subdiv.evaluate import _evaluate
     from jaxrtg.subdiv.evaluate_into import _evaluate_into
     from jaxrtg.subdiv.plan import _build, check_faces
@@ -187,17 +186,16 @@ def main(argv=None) -> None:
                         x_vs_scipy=float("nan"), x_vs_igl=float("nan"), host_s=host, compile_s=comp,
                         table_KB=table_kb, bw_fraction=(N * 24 / s) / bw if ours else float("nan"))
 
-            Vj = jnp.asarray(V)[None]
-            run = jax.jit(lambda v: _evaluate(p, v))
+            Vj = jnp.asarray(V)     # one frame: (V, 3)
             kb = stats["table_bytes"] / 1024
-            comp, t = time_compiled(run, Vj, **STEADY)
+            comp, t = time_compiled(_evaluate, p, Vj, **STEADY)
             add("jaxrtg evaluate", 1, t.ms(), host_s, comp, kb, ours=True)
             comp_d, td = time_donated(_evaluate_into, p, Vj, **STEADY)
             add("jaxrtg evaluate_into (donated)", 1, td.ms(), host_s, comp_d, kb, ours=True)
             if L <= 4 or name in BATCH_L5:
                 rng = np.random.default_rng(0)
                 Vb = jnp.asarray(V[None] + rng.normal(scale=1e-3, size=(BATCH,) + V.shape).astype(np.float32))
-                comp_b, tb = time_compiled(run, Vb, **STEADY)
+                comp_b, tb = time_compiled(_evaluate, p, Vb, **STEADY)
                 add("jaxrtg evaluate", BATCH, tb.ms() / BATCH, host_s, comp_b, kb, ours=True)
                 comp_bd, tbd = time_donated(_evaluate_into, p, Vb, **STEADY)
                 add("jaxrtg evaluate_into (donated)", BATCH, tbd.ms() / BATCH, host_s, comp_bd, kb, ours=True)

@@ -5,19 +5,23 @@
 2. M1 normals: face normals, summed over each vertex's incident faces (unrolled the same way),
    normalized.
 3. The M1 vertices' own output points: a short stencil over their one-ring (from the owning
-   patch's table row), unrolled like step 1. Then per configuration group: one gather of the control points, laid out (S, patches x 3), and
-   one dense matmul with the group's table rows (P' x S), for positions and again for the M1
-   normals (``normals="shading"``); with ``normals="limit"`` the position and two tangent
-   tables are stacked into one (3P' x S) matmul.
-4. The groups' outputs, concatenated, are the welded output (each vertex is owned by one patch).
+   patch's table row), unrolled like step 1. Then per configuration group: one gather of the
+   control points and one dense matmul with the group's table rows (P' x S). With
+   ``normals="shading"`` the M1 positions and normals are gathered side by side, (S, n, 6), so
+   one matmul (P' x S) @ (S x 6n) gives both; with ``normals="limit"`` the position and two
+   tangent tables are stacked into one (3P' x S) matmul over the positions.
+4. Each part (the M1 vertices, then every group) is written at its offset into the welded output
+   (each vertex is owned by one patch) with ``dynamic_update_slice``, which XLA performs in place,
+   the normals normalized on the way: the only full-size passes are the matmul outputs and these
+   writes. :func:`jaxrtg.subdiv.evaluate` writes into fresh zeroed arrays,
+   :func:`jaxrtg.subdiv.evaluate_into` into donated ones.
 
-Frames are a leading axis: (T, V, 3) runs the same per-frame program over the frames
-(``lax.map``); ``jax.vmap`` of :func:`evaluate` batches it instead.
+Frames are a leading axis: (T, V, 3) runs the same per-frame program over the frames (a loop
+writing frame t in place at index t); ``jax.vmap`` of :func:`evaluate` batches it instead.
 """
 
 from __future__ import annotations
 
-from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -54,57 +58,135 @@ def _dot(a, b):
     return jnp.dot(a, b, precision=jax.lax.Precision.HIGHEST)
 
 
-def _points(plan: Plan, x, tables, k: int, finish=None):
-    """All output points: the M1 vertices' stencils (unrolled tap sums), then per group one
-    gather of the control points (S, n, 3) and one matmul (k P' x S) @ (S x 3n); concatenated
-    along the point axis -> (k, N, 3), k = tables stacked (1: weights; 3: weights, tangents).
-    ``finish`` (k = 1): applied to each group's (m, 3) points before the concatenation."""
-    outs = [jnp.stack([_tap_sum(x, idx, w[j]) for j in range(k)]).reshape(k, -1)
-            for idx, w in plan.vertex_taps]
-    for g, tab in zip(plan.groups, tables):
-        S, n = g.gather.shape
-        o = _dot(jnp.asarray(tab, x.dtype), x[g.gather].reshape(S, n * 3))   # (k P', 3n)
-        outs.append(o.reshape(k, -1))
-    if finish is not None:
-        outs = [finish(o.reshape(-1, 3)).reshape(1, -1) for o in outs]
-    return jnp.concatenate(outs, axis=1).reshape(k, -1, 3)
+def _gather(x, idx: np.ndarray):
+    """Control points ``x[idx]`` as the matmul operand (S, n * C), and their first element.
+
+    The element is written into the output and overwritten later (:func:`_write`). It gives the
+    gather a second user, which keeps XLA from fusing the (S, n, C) -> (S, n * C) reshape into
+    the gather's loop: that loop, run over the reshaped index space, measured 2-4x slower
+    (BigGuy L = 4: 0.69 instead of 0.35 ms for the ten groups' gathers)."""
+    g = x[idx]
+    return g.reshape(idx.shape[0], -1), g[0, 0, 0]
 
 
-def _frame(plan: Plan, v: jax.Array) -> Subdivided:
-    """One frame: (V0, 3) -> (N, 3) positions and normals."""
+#: Above this many bytes of matmul outputs per frame (BigGuy: 8.9 MB at L = 4, 36 MB at L = 5 in
+#: float32) positions and normals get one matmul each instead of one for both (see _sources).
+SHARED_MATMUL_BYTES = 16 << 20
+
+#: Compile option of the top-level entry points on CPU: XLA's memory-optimized schedule writes
+#: each matmul output into the output right after computing it, which bounds the temporaries by
+#: about one group's output. The default (concurrency) schedule runs all the matmuls first:
+#: BigGuy L = 5, 44 instead of 5-10 MB of temporaries, over glibc's 32 MiB mmap threshold, so
+#: page-faulted on every call (14 instead of 4.7 ms per frame, donated). ``jax.jit`` accepts
+#: compile options only at the top level; nested in another jit the outer schedule applies.
+CPU_COMPILER_OPTIONS = {"xla_cpu_scheduler_type": "CPU_SCHEDULER_TYPE_MEMORY_OPTIMIZED"}
+
+
+def _sources(plan: Plan, v: jax.Array):
+    """The M1 vertices' output points and a function computing each group's.
+
+    Returns ([(positions (m, 3), normals (m, 3)) per vertex tap group], group) where
+    ``group(g)`` -> (positions, normals, first element of its gather) of group ``g``."""
     p1 = jnp.concatenate([_tap_sum(v, idx, w) for idx, w in plan.taps])  # (V1, 3) internal order
     if plan.normals == "limit":
-        tabs = [np.concatenate([g.weights, g.tangent_u, g.tangent_v]) for g in plan.groups]
-        pos, tu, tv = _points(plan, p1, tabs, 3)
-        return Subdivided(pos, _unit(jnp.cross(tu, tv)))
+        def limit_group(g):
+            tab = np.concatenate([g.weights, g.tangent_u, g.tangent_v])   # (3P', S)
+            x, first = _gather(p1, g.gather)
+            pos, tu, tv = _dot(jnp.asarray(tab, v.dtype), x).reshape(3, -1, 3)
+            return pos, _unit(jnp.cross(tu, tv)), first
+
+        verts = []
+        for idx, w in plan.vertex_taps:
+            pos, tu, tv = (_tap_sum(p1, idx, w[j]) for j in range(3))
+            verts.append((pos, _unit(jnp.cross(tu, tv))))
+        return verts, limit_group
     f = plan.m1_faces_internal
     fn = jnp.cross(p1[f[:, 1]] - p1[f[:, 0]], p1[f[:, 2]] - p1[f[:, 0]])  # (F1, 3)
     fn = jnp.concatenate([fn, jnp.zeros((1, 3), v.dtype)])               # padding face
     n1 = _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in plan.normal_taps]))
-    tabs = [g.weights for g in plan.groups]
-    pos = _points(plan, p1, tabs, 1)[0]
-    # Finish the positions before the normals start, so that the two halves' matmul outputs can
-    # share one temporary buffer: past 32 MB a buffer is mmap-ed fresh, and page-faulted, on every
-    # call (BigGuy at L = 5 crosses it: 2.4x slower without this).
-    pos, n1 = jax.lax.optimization_barrier((pos, n1))
-    # Normalized per group, before the concatenation: normalizing the concatenated (N, 3) took
-    # one more full-size temporary (BigGuy L = 5: 29.6 -> 22.9 MB of temporaries, which keeps
-    # them under glibc's 32 MiB mmap threshold: 5.6 instead of 6-12 ms per frame, donated).
-    return Subdivided(pos, _points(plan, n1, tabs, 1, finish=_unit)[0])
+    pn = jnp.concatenate([p1, n1], axis=1)   # (V1, 6)
+    rows = plan.num_vertices - (plan.groups[0].offset if plan.groups else 0)
+    shared = rows * 6 * v.dtype.itemsize <= SHARED_MATMUL_BYTES
+
+    def shading_group(g):
+        w = jnp.asarray(g.weights, v.dtype)
+        if shared:
+            # Positions and normals side by side, (S, n, 6): one gather and one matmul for
+            # both (BigGuy L = 4: 1.2-1.3 instead of 1.6 ms per frame, donated).
+            x, first = _gather(pn, g.gather)
+            o = _dot(w, x).reshape(-1, 6)     # (P' n, 6)
+            return o[:, :3], _unit(o[:, 3:]), first
+        # Apart: a matmul output read by both the positions' and the normals' writes stays
+        # alive until both are done, and XLA writes all the positions first.
+        xp, first_p = _gather(p1, g.gather)
+        xn, first_n = _gather(n1, g.gather)
+        return _dot(w, xp).reshape(-1, 3), _unit(_dot(w, xn).reshape(-1, 3)), first_p + first_n
+
+    verts = []
+    for idx, w in plan.vertex_taps:
+        o = _tap_sum(pn, idx, w[0])
+        verts.append((o[:, :3], _unit(o[:, 3:])))
+    return verts, shading_group
 
 
-@partial(jax.jit, static_argnums=0)
-def _evaluate(plan: Plan, vertices: jax.Array) -> Subdivided:
-    """(T, V0, 3) -> (T, N, 3), or (V0, 3) -> (N, 3). Frames run one after another
-    (``lax.map``): on CPU a per-frame pass keeps every temporary frame-sized, which measured 1.7x
-    faster at 16 frames than one frames-minor pass whose (T, N, 3) output needs a transposing
-    copy."""
+def _write(plan: Plan, v: jax.Array, out: Subdivided, frame=None) -> Subdivided:
+    """One frame (V0, 3) written over ``out``: (N, 3) arrays, or (T, N, 3) arrays and the frame
+    index ``frame`` to write. Every output row is written exactly once, so ``out``'s values are
+    never read (only its memory is reused)."""
+    verts, group = _sources(plan, v)
+    lead = () if frame is None else (frame,)
+
+    def put(a, b, row):
+        return jax.lax.dynamic_update_slice(a, b.reshape((1,) * len(lead) + b.shape), lead + (row, 0))
+
+    pos, nrm = out
+    row = 0
+    for p, n in verts:
+        pos, nrm = put(pos, p, row), put(nrm, n, row)
+        row += p.shape[0]
+    for g in plan.groups:
+        p, n, first = group(g)
+        # The gather's second user (see _gather), overwritten at once.
+        pos = put(pos, jnp.zeros((1, 3), v.dtype) * first, row)
+        pos, nrm = put(pos, p, row), put(nrm, n, row)
+        row += p.shape[0]
+    return Subdivided(pos, nrm)
+
+
+def _zeros(plan: Plan, vertices) -> Subdivided:
+    shape = vertices.shape[:-2] + (plan.num_vertices, 3)
+    return Subdivided(jnp.zeros(shape, vertices.dtype), jnp.zeros(shape, vertices.dtype))
+
+
+def _frames(plan: Plan, vertices: jax.Array, out: Subdivided) -> Subdivided:
+    """(V0, 3) -> (N, 3), or (T, V0, 3) -> (T, N, 3), written over ``out``. Frames run one after
+    another, each written in place at its index: on CPU a per-frame pass keeps every temporary
+    frame-sized (1.7x faster at 16 frames than one frames-minor pass, which needs a transposing
+    copy), and writing in place saves the per-frame output copy of ``lax.map``."""
     if vertices.ndim == 2:
-        # Inside the jit: slicing a (1, N, 3) result outside it is one more fresh output copy.
-        return _frame(plan, vertices)
+        return _write(plan, vertices, out)
     if vertices.shape[0] == 1:
-        return jax.tree.map(lambda a: a[None], _frame(plan, vertices[0]))
-    return jax.lax.map(lambda v: _frame(plan, v), vertices)
+        return _write(plan, vertices[0], out, frame=0)
+    return jax.lax.fori_loop(0, vertices.shape[0],
+                             lambda t, acc: _write(plan, vertices[t], acc, frame=t), out)
+
+
+def _evaluate_impl(plan: Plan, vertices: jax.Array) -> Subdivided:
+    """(T, V0, 3) -> (T, N, 3), or (V0, 3) -> (N, 3), into fresh arrays."""
+    return _frames(plan, vertices, _zeros(plan, vertices))
+
+
+#: Top level on CPU (see CPU_COMPILER_OPTIONS); ``_evaluate_any`` inside traces and elsewhere.
+_evaluate = jax.jit(_evaluate_impl, static_argnums=0, compiler_options=CPU_COMPILER_OPTIONS)
+_evaluate_any = jax.jit(_evaluate_impl, static_argnums=0)
+
+
+def on_cpu_top_level(vertices) -> bool:
+    """Whether a call with ``vertices`` is a top-level call that will run on the CPU."""
+    if isinstance(vertices, jax.core.Tracer):
+        return False
+    devices = vertices.devices() if isinstance(vertices, jax.Array) else jax.devices()[:1]
+    return all(d.platform == "cpu" for d in devices)
 
 
 def check_vertex_frames(vertices, rows: int, mismatch: str):
@@ -165,4 +247,5 @@ def evaluate(plan: Plan, vertices) -> Subdivided:
         >>> out.normals.shape
         (66, 3)
     """
-    return _evaluate(plan, check_frames(plan, vertices))
+    v = check_frames(plan, vertices)
+    return (_evaluate if on_cpu_top_level(v) else _evaluate_any)(plan, v)

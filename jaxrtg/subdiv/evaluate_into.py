@@ -6,43 +6,35 @@ which at BigGuy L = 5 costs more than the table matmuls themselves. Here the pre
 :class:`~jaxrtg.subdiv.Subdivided` is donated (``donate_argnums``) and XLA writes the new frame
 into the same memory (``input_output_alias`` in the compiled module).
 
-The per-frame program is ``jaxrtg.subdiv.evaluate._frame`` unchanged, so the results are the
-same bit for bit as :func:`~jaxrtg.subdiv.evaluate`.
+The program is :func:`~jaxrtg.subdiv.evaluate`'s (``jaxrtg.subdiv.evaluate._frames``), which
+writes every output row once into the arrays it is given: here the donated ones instead of fresh
+zeros, so the results are the same bit for bit.
 """
 
 from __future__ import annotations
 
-from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
-from jaxrtg.subdiv.evaluate import Subdivided, _frame, check_frames
+from jaxrtg.subdiv.evaluate import (CPU_COMPILER_OPTIONS, Subdivided, _frames, check_frames,
+                                    on_cpu_top_level)
 from jaxrtg.subdiv.plan import Plan
 
 
-# keep_unused: ``out`` is only overwritten, never read; without it jit prunes the argument and
-# the donation with it (silently).
-@partial(jax.jit, static_argnums=0, donate_argnums=2, keep_unused=True)
-def _evaluate_into(plan: Plan, vertices: jax.Array, out: Subdivided) -> Subdivided:
+def _evaluate_into_impl(plan: Plan, vertices: jax.Array, out: Subdivided) -> Subdivided:
     """(V0, 3) -> (N, 3) or (T, V0, 3) -> (T, N, 3), written over the donated ``out``."""
-    if vertices.ndim == 2:
-        return _frame(plan, vertices)
-    if vertices.shape[0] == 1:
-        # Not through the loop below: its in-place update is a copy of the whole frame here
-        # (BigGuy L = 5: 12 ms instead of 5-6 ms).
-        return jax.tree.map(lambda a: a[None], _frame(plan, vertices[0]))
+    return _frames(plan, vertices, out)
 
-    # Frames one after another, each written in place into the donated (T, N, 3) carry (what
-    # ``lax.map`` does with a fresh zero buffer).
-    def body(t, acc):
-        f = _frame(plan, vertices[t])
-        return Subdivided(*(jax.lax.dynamic_update_slice(a, b[None], (t, 0, 0))
-                            for a, b in zip(acc, f)))
 
-    return jax.lax.fori_loop(0, vertices.shape[0], body, out)
+# keep_unused: ``out``'s values are never read (every row is overwritten); should XLA ever see
+# that, jit would prune the argument and the donation with it (silently).
+_evaluate_into = jax.jit(_evaluate_into_impl, static_argnums=0, donate_argnums=2, keep_unused=True,
+                         compiler_options=CPU_COMPILER_OPTIONS)
+_evaluate_into_any = jax.jit(_evaluate_into_impl, static_argnums=0, donate_argnums=2,
+                             keep_unused=True)
 
 
 def output_shape(plan: Plan, vertices_shape) -> tuple[int, ...]:
@@ -147,4 +139,4 @@ def evaluate_into(plan: Plan, vertices, out: Subdivided) -> Subdivided:
                              f"need {want} {v.dtype}")
     if out.positions is out.normals:
         raise InputError("out.positions and out.normals are the same array: donate two buffers")
-    return _evaluate_into(plan, v, out)
+    return (_evaluate_into if on_cpu_top_level(v) else _evaluate_into_any)(plan, v, out)
