@@ -103,42 +103,53 @@ def _finish(st, cfg: Config, ex: dict):
 _WORKSPACES: dict = {}
 
 
-def take_workspace(cfg: Config):
-    """A (y0, y1) pass workspace for ``cfg``, reused across calls (it is donated to the jit and
-    handed back), so frames do not pay for fresh buffers."""
-    ws = _WORKSPACES.pop(cfg, None)
+def take_workspace(cfg: Config, device=None):
+    """A (y0, y1) pass workspace for ``cfg`` (on ``device``), reused across calls (it is donated
+    to the jit and handed back), so frames do not pay for fresh buffers."""
+    ws = _WORKSPACES.pop((cfg, device), None)
     if ws is None:
         rows = buffer_rows(cfg)
-        ws = (jnp.zeros((rows, 2), jnp.int32), jnp.zeros((rows, 2), jnp.int32))
+        ws = tuple(jax.device_put(jnp.zeros((rows, 2), jnp.int32), device) for _ in range(2))
     return ws
 
 
-def give_workspace(cfg: Config, ws) -> None:
-    if len(_WORKSPACES) > 4:  # keep memory bounded: a few configurations at most
+def give_workspace(cfg: Config, ws, device=None) -> None:
+    if len(_WORKSPACES) > 8:  # keep memory bounded: a few configurations at most
         _WORKSPACES.clear()
-    _WORKSPACES[cfg] = ws
+    _WORKSPACES[(cfg, device)] = ws
 
 
 @partial(jax.jit, static_argnames=("cfg",), donate_argnames=("ws",))
-def _cut_jit(ex, va, s, cfg: Config, ws):
-    init = roots(cfg.num_views, ex)
-    st = bfs(ex, va, s, init, jnp.int32(cfg.num_views), cfg, ws)
+def _cut_jit(ex, va, s, num_real, cfg: Config, ws):
+    st = bfs(ex, va, s, roots(cfg.num_views, ex), num_real, cfg, ws)
     return _finish(st, cfg, ex), (st.y0, st.y1)
 
 
-def _sharded(ex, va, s, cfg: Config, devices, num_real):
-    """One cut per device over its contiguous block of views (tree replicated)."""
-    from jax.sharding import Mesh, PartitionSpec as P
+def _replicated(tree, ex: dict, device) -> dict:
+    """The expansion arrays on ``device`` (copied once per tree and device)."""
+    cache = tree.__dict__.setdefault("_device_copies", {})
+    key = (id(ex), device)
+    if key not in cache:
+        cache[key] = jax.device_put(ex, device)
+    return cache[key]
 
-    mesh = Mesh(np.asarray(devices), ("v",))
 
-    def local(ex, va, s, real):
-        out = _finish(bfs(ex, va, s, roots(cfg.num_views, ex), real[0], cfg), cfg, ex)
-        return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], out)
-
-    f = jax.jit(jax.shard_map(local, mesh=mesh, in_specs=(P(), P("v"), P(), P("v")),
-                              out_specs=P("v"), check_vma=False))
-    return f(ex, va, s, jnp.asarray(num_real, jnp.int32))
+def _per_device(tree, ex, views: Views, dtype, s, cfg: Config, devices, k_local: int):
+    """One cut per device over its contiguous block of ``k_local`` views (the last block padded
+    with copies of the last view, which the roots leave out), the tree replicated. JAX dispatch
+    is asynchronous: the devices run concurrently (on CPU host devices, one core each)."""
+    K = views.num_views
+    outs = []
+    for d, dev in enumerate(devices):
+        idx = np.minimum(np.arange(d * k_local, (d + 1) * k_local), K - 1)
+        real = int(np.clip(K - d * k_local, 0, k_local))
+        va = jax.device_put(views.take(idx).arrays(dtype), dev)
+        out, ws = _cut_jit(_replicated(tree, ex, dev), va, jax.device_put(s, dev),
+                           jax.device_put(jnp.int32(real), dev), cfg,
+                           take_workspace(cfg, dev))
+        give_workspace(cfg, ws, dev)
+        outs.append(out)
+    return outs
 
 
 def _pairs(v, n, off, cnt) -> Pairs:
@@ -204,21 +215,16 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
     while True:
         cfg = make_config(tree, k_local, max(cap, k_local), cull_backfaces, chunk)
         if devices is None:
-            out, ws = _cut_jit(ex, views.arrays(dtype), s, cfg, take_workspace(cfg))
+            out, ws = _cut_jit(ex, views.arrays(dtype), s, jnp.int32(K), cfg,
+                               take_workspace(cfg))
             give_workspace(cfg, ws)
             over = bool(out["overflow"])
             res = _assemble([out], cfg, [0], t, cull_backfaces, retries)
         else:
-            va = views.arrays(dtype)
-            pad = k_local * ndev - K
-            va = {k: jnp.concatenate([v, jnp.repeat(v[-1:], pad, 0)]) for k, v in va.items()}
-            real = np.clip(K - np.arange(ndev) * k_local, 0, k_local)
-            outs = _sharded(ex, va, s, cfg, devices, real)
-            outs = jax.device_get(outs)
-            parts = [jax.tree_util.tree_map(lambda x, d=d: x[d], outs) for d in range(ndev)]
+            parts = _per_device(tree, ex, views, dtype, s, cfg, devices, k_local)
             over = any(bool(p["overflow"]) for p in parts)
             res = _assemble(parts, cfg, list(np.arange(ndev) * k_local), t, cull_backfaces,
-                            retries, num_views=K)
+                            retries, num_views=K, device=devices[0])
         if not over or not strict:
             if res.buffers:
                 res.buffers["num_nodes"] = tree.num_nodes
@@ -230,7 +236,8 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
         retries += 1
 
 
-def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_views=None) -> Cut:
+def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_views=None,
+              device=None) -> Cut:
     """Cut from one or several per-device results (views offset by ``view_base``)."""
     if len(parts) == 1 and num_views is None:
         out = parts[0]
@@ -243,8 +250,8 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
         buffers["cfg"] = cfg
     else:
         K = num_views
-        em = _concat(parts, "view", "offsets", "count", view_base, K)
-        cu = _concat(parts, "culled_view", "culled_offsets", "culled_count", view_base, K)
+        em = _concat(parts, "view", "offsets", "count", view_base, K, device)
+        cu = _concat(parts, "culled_view", "culled_offsets", "culled_count", view_base, K, device)
         stats = {k: int(sum(int(p["stats"][k]) for p in parts)) for k in parts[0]["stats"]}
         stats["passes"] = max(int(p["stats"]["passes"]) for p in parts)
         stats["max_live"] = max(int(p["stats"]["max_live"]) for p in parts)
@@ -259,16 +266,17 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
                buffers)
 
 
-def _concat(parts, vkey, okey, ckey, view_base, K) -> Pairs:
-    """Per-device pairs concatenated view-major (device d holds views from view_base[d])."""
+def _concat(parts, vkey, okey, ckey, view_base, K, device) -> Pairs:
+    """Per-device pairs concatenated view-major on ``device`` (device d holds views from
+    view_base[d]); each part's valid prefix is cut on its own device first."""
     nkey = vkey.replace("view", "node")
-    vs, ns, cnts = [], [], []
-    for p, base in zip(parts, view_base):
-        total = int(p[okey][-1])
-        vs.append(np.asarray(p[vkey][:total]) + base)
-        ns.append(np.asarray(p[nkey][:total]))
-        cnts.append(np.asarray(p[ckey]))
+    cnts = [np.asarray(p[ckey]) for p in parts]
+    vs, ns = [], []
+    for p, base, c in zip(parts, view_base, cnts):
+        total = int(c.sum())
+        vs.append(jax.device_put(p[vkey][:total] + np.int32(base), device))
+        ns.append(jax.device_put(p[nkey][:total], device))
     cnt = np.concatenate(cnts)[:K].astype(np.int32)
     off = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int32)
-    return Pairs(jnp.asarray(np.concatenate(vs)), jnp.asarray(np.concatenate(ns)),
-                 jnp.asarray(off), jnp.asarray(cnt))
+    return Pairs(jnp.concatenate(vs), jnp.concatenate(ns), jax.device_put(off, device),
+                 jax.device_put(cnt, device))

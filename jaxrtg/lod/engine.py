@@ -258,19 +258,23 @@ def place_into(out, sources, counts, starts, base, num_views: int):
     n_out = (out[0] if isinstance(out, tuple) else out).shape[0]
     g0 = 0
     for (rows, rbase, count, groups), st in zip(sources, starts):
+        # a run of key k = g K + v is contiguous in the source and in the output: row i goes to
+        # i + delta[k] (one small-table gather per pair)
+        delta = (base[None, :] + before[g0:g0 + groups]).reshape(-1) - st[:-1]
         # only the live prefix, chunk by chunk: cost follows the count, not the capacity
         cp = min(PLACE_CHUNK, rows.shape[0])
 
-        def body(c, rows=rows, rbase=rbase, count=count, st=st, g0=g0):
+        def body(c, rows=rows, rbase=rbase, count=count, delta=delta):
             off, out = c
-            i = off + jnp.arange(cp, dtype=jnp.int32)
-            ok = i < count
-            kn = rows[jnp.minimum(rbase + i, rows.shape[0] - 1)]
+            # contiguous read; near the buffer's end the start is clamped (rows before ``off``
+            # were placed by the previous chunk and are masked)
+            start = jnp.minimum(rbase + off, rows.shape[0] - cp)
+            kn = lax.dynamic_slice(rows, (start, jnp.int32(0)), (cp, 2))
+            i = start - rbase + jnp.arange(cp, dtype=jnp.int32)
+            ok = (i >= off) & (i < count)
             k = jnp.where(ok, kn[:, 0], 0)
-            g, v = k // K, k % K
-            dest = base[v] + before[g0 + g, v] + (i - st[k])
-            dest = jnp.where(ok, dest, n_out)
-            return off + cp, scatter_pairs(out, dest, v, kn[:, 1])
+            dest = jnp.where(ok, i + delta[k], n_out)
+            return off + cp, scatter_pairs(out, dest, k % K, kn[:, 1])
 
         _, out = lax.while_loop(lambda c, count=count: c[0] < count, body, (jnp.int32(0), out))
         g0 += groups

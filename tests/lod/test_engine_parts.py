@@ -1,0 +1,78 @@
+"""The cut engine's parts against brute force: blocked prefix counts (``exclusive_ranks``) and
+the level-order expansion table."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from hypothesis import given, strategies as st
+
+import jaxrtg.lod as lod
+from jaxrtg.lod.criterion import tree_arrays
+from jaxrtg.lod.expansion import expansion_arrays
+from jaxrtg.lod.ranks import exclusive_ranks
+from tests.lod.conftest import surfels
+from tests.strategies import surfel_sets
+
+_ranks = jax.jit(exclusive_ranks)
+
+
+@given(st.sampled_from([1, 2, 3]), st.sampled_from([100, 1024, 4096, 12288]),
+       st.floats(0.0, 1.0), st.integers(0, 2**31 - 1))
+def test_exclusive_ranks_equal_cumsum(m, n, density, seed):
+    # 1024 is below the blocked path's minimum (cumsum fallback), 100 not a multiple of 256
+    rng = np.random.default_rng(seed)
+    masks = rng.random((m, n)) < density
+    ranks, totals = _ranks(jnp.asarray(masks))
+    assert np.array_equal(np.asarray(ranks), np.cumsum(masks, 1) - masks)
+    assert np.array_equal(np.asarray(totals), masks.sum(1))
+
+
+def test_exclusive_ranks_all_set_fills_every_field():
+    # every field at its largest block sums (256 per group of 256): no carry between fields
+    masks = np.ones((3, 4096), bool)
+    ranks, totals = _ranks(jnp.asarray(masks))
+    assert np.array_equal(np.asarray(ranks), np.tile(np.arange(4096), (3, 1)))
+    assert np.array_equal(np.asarray(totals), [4096] * 3)
+
+
+def _check_table(tree, cull_backfaces):
+    tr = tree_arrays(tree)
+    ex = expansion_arrays(tree, tr, cull_backfaces)
+    rows = np.asarray(ex["rows"])
+    inner_node, rank = np.asarray(ex["inner_node"]), np.asarray(ex["inner_rank"])
+    sphere, cone = np.asarray(tr["sphere"]), np.asarray(tr["cone"])
+    left, right = np.asarray(tree.left), np.asarray(tree.right)
+    ints = rows[:, -4:].view(np.int64 if rows.dtype == np.float64 else np.int32)
+    inner = np.flatnonzero(left >= 0)
+    assert rows.shape[0] == inner.size + 1
+    # level order: rows by depth, left to right (pre-order ids within a depth)
+    nodes = inner_node[:-1]
+    assert np.array_equal(np.sort(nodes), inner)
+    key = tree.level[nodes].astype(np.int64) * tree.num_nodes + nodes
+    assert (np.diff(key) > 0).all()
+    assert np.array_equal(rank[nodes], np.arange(nodes.size))
+    assert (rank[left < 0] == -1).all()
+    kids = np.stack([left[nodes], right[nodes]], 1)
+    assert np.array_equal(ints[:-1, 2:], kids)
+    assert np.array_equal(ints[:-1, :2], rank[kids])
+    assert np.array_equal(rows[:-1, 0:4], sphere[kids[:, 0]])
+    assert np.array_equal(rows[:-1, 4:8], sphere[kids[:, 1]])
+    if cull_backfaces:
+        assert np.array_equal(rows[:-1, 8:12], cone[kids[:, 0]])
+        assert np.array_equal(rows[:-1, 12:16], cone[kids[:, 1]])
+    # the virtual root: only child the root, second child absent
+    assert inner_node[-1] == 0 and ints[-1, 2] == 0 and ints[-1, 3] == -1
+    assert np.array_equal(rows[-1, 0:4], sphere[0])
+
+
+@given(surfel_sets(), st.booleans())
+def test_expansion_table_rows_hold_the_children(surf, cull_backfaces):
+    with jax.enable_x64(True):
+        _check_table(lod.build_tree(*surf), cull_backfaces)
+
+
+def test_expansion_table_float32_and_single_leaf():
+    _check_table(lod.build_tree(*surfels(300)), True)
+    _check_table(lod.build_tree(*surfels(1)), False)
