@@ -30,10 +30,13 @@ def test_cpu_entry_point_equals_plain_jit_bitwise(T):
     m = mesh("irregular")
     p = plan(m.faces, level=2)
     V = jnp.asarray(_frames(m, T, np.float32))
-    assert E.on_cpu_top_level(V)
-    a, b = E._evaluate(p, V), E._evaluate_any(p, V)
-    for name, x, y in zip(E.Subdivided._fields, a, b):
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=name)
+    on_cpu = jax.default_backend() == "cpu"
+    assert E.on_cpu_top_level(V) == on_cpu
+    top = E._evaluate if on_cpu else E._evaluate_any   # the CPU compile option only on CPU
+    want = evaluate(p, V)
+    for a in (top(p, V), E._evaluate_any(p, V)):
+        for name, x, y in zip(E.Subdivided._fields, a, want):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=name)
 
 
 def test_nested_in_jit_uses_the_plain_entry_point():

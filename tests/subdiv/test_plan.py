@@ -9,7 +9,7 @@ import pytest
 
 import jaxrtg
 from jaxrtg.subdiv import evaluate, plan
-from jaxrtg.subdiv.evaluate import _evaluate
+from jaxrtg.subdiv.evaluate import _evaluate, _evaluate_any
 from jaxrtg.subdiv.tables import BasisTable, build_table, table
 from tests.subdiv.util import mesh
 
@@ -97,12 +97,14 @@ def test_no_retrace_between_frames():
     traces = []
     f = jax.jit(lambda v: (traces.append(1), evaluate(p, v))[1])
     rng = np.random.default_rng(0)
-    before = _evaluate._cache_size()
+    def cached():  # evaluate's two entry points (top level on CPU, and nested / elsewhere)
+        return _evaluate._cache_size() + _evaluate_any._cache_size()
+    before = cached()
     for _ in range(4):
         v = np.asarray(m.vertices, np.float32) + rng.normal(scale=0.01, size=m.vertices.shape).astype(np.float32)
         jax.block_until_ready(evaluate(p, v))
         jax.block_until_ready(f(jnp.asarray(v)))
-    assert _evaluate._cache_size() - before <= 1
+    assert cached() - before <= 2
     assert len(traces) == 1
 
 
