@@ -12,8 +12,15 @@ smallest case only.
 
 from __future__ import annotations
 
+import os
 import time
 
+if __name__ == "__main__":
+    # two host devices, one per core, for the multi-device row (before jax is imported; when
+    # another benchmark imported jax first, the row is left out and the notes say so)
+    os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -24,6 +31,7 @@ from benchmarks.harness import SHARED_DATA, Report, progress, time_call
 from jaxrtg.lod import cuts as cuts_mod
 from jaxrtg.lod.criterion import sin_half_angle, tree_arrays
 from jaxrtg.lod.engine import buffer_rows
+from jaxrtg.lod.expansion import expansion_arrays
 
 R = 64
 CASES = [  # (scene, log2 surfels, views, tau)
@@ -70,18 +78,20 @@ def moved(views, rng, step):
 
 def jax_cut_compile_s(tree, views, tau, capacity):
     tr = tree_arrays(tree)
+    ex = expansion_arrays(tree, tr, False)
     cfg = cuts_mod.make_config(tree, views.num_views, capacity, False)
     s = jnp.asarray(sin_half_angle(tau, views.pixel_angle), jnp.float32)
     t0 = time.perf_counter()
     ws = cuts_mod.take_workspace(cfg)
-    cuts_mod._cut_jit.lower(tr, views.arrays(), s, cfg=cfg, ws=ws).compile()
+    cuts_mod._cut_jit.lower(ex, views.arrays(), s, jnp.int32(views.num_views), cfg=cfg,
+                            ws=ws).compile()
     cuts_mod.give_workspace(cfg, ws)
     return time.perf_counter() - t0, cfg
 
 
 def jax_memory_mb(cfg) -> float:
     rows = buffer_rows(cfg)
-    out = (cfg.emit_capacity + cfg.frontier_capacity + cfg.cull_capacity) * 2
+    out = (cfg.emit_capacity + cfg.cull_capacity) * 2
     return (2 * rows * 2 + out) * 4 / 2**20
 
 
@@ -114,6 +124,17 @@ def main():
         rows = {}
         rows["jaxrtg cut"] = dict(t=t_cut.median, tests=tests, passes=c.stats["passes"],
                                   compile=compile_s, mem=jax_memory_mb(cfg))
+        if len(jax.devices()) >= 2:
+            devs = jax.devices()[:2]
+            c2 = lod.cut(tree, views, tau, devices=devs)
+            cap2 = int(c2.stats["required_capacity"] * cuts_mod.MULTIPLIER)
+            c2 = lod.cut(tree, views, tau, capacity=cap2, devices=devs)
+            assert np.array_equal(np.asarray(c2.count), np.asarray(c.count)), "2 devices != 1"
+            t_cut2 = time_call(lod.cut, tree, views, tau, capacity=cap2, devices=devs, repeat=3)
+            cfg2 = cuts_mod.make_config(tree, -(-K // 2), cap2, False)
+            rows["jaxrtg cut, 2 devices"] = dict(t=t_cut2.median, tests=tests,
+                                                 passes=c2.stats["passes"], compile=float("nan"),
+                                                 mem=2 * jax_memory_mb(cfg2))
         # update after small motion (1e-3 of the scene size) vs a fresh cut of the moved views
         mv = moved(views, rng, 1e-3)
         u = lod.update(tree, c, mv, tau, capacity=cap)

@@ -43,7 +43,8 @@ def sin_half_angle(tau: float, pixel_angle: float) -> float:
     return math.sin(min(tau * pixel_angle / 2, math.pi / 2))
 
 
-def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool):
+def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool,
+               with_margin: bool = False):
     """Codes (int32, REFINE/EMIT/CULL) of (view, node) pairs: :func:`codes` of gathered data.
 
     ``tr``: ``sphere`` (N, 4) centre and radius (negative for leaves), ``cone`` (N, 4) axis and
@@ -53,16 +54,17 @@ def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool):
     """
     planes = va["planes"][views] if va["planes"].shape[-1] else None
     cone = tr["cone"][nodes] if cull_backfaces else None
-    return codes(tr["sphere"][nodes], cone, va["pose"][views], planes, s)
+    return codes(tr["sphere"][nodes], cone, va["pose"][views], planes, s, with_margin=with_margin)
 
 
-def codes(sph, cone, pose, planes, s):
+def codes(sph, cone, pose, planes, s, *, with_margin: bool = False):
     """The criterion on gathered data, the kernel every pass calls; arrays broadcast together.
 
     ``sph`` (..., 4) centre and radius (negative for leaves); ``cone`` (..., 4) axis and angle, or
     None (no back-face culling); ``pose`` (..., 6) view position and axis; ``planes`` (..., 12)
     frustum normals or None (hemisphere views); ``s``: scalar from :func:`sin_half_angle`.
-    Returns int32 codes REFINE / EMIT / CULL.
+    Returns int32 codes REFINE / EMIT / CULL; with ``with_margin`` also the code's margin (see
+    :func:`_margin`).
     """
     # Component by component: reductions over a minor axis of 3 or 4 vectorize badly on CPU
     # (a pass's classification ran 10x slower written with jnp.sum(..., axis=-1)).
@@ -83,7 +85,27 @@ def codes(sph, cone, pose, planes, s):
             / jnp.where(pos, d, 1)
         culled |= pos & (ta < jnp.pi / 2) & (toward < -jnp.sin(ta))
     small = (d > r) & (r <= d * s)
-    return jnp.where(culled, CULL, jnp.where(small | leaf, EMIT, REFINE)).astype(jnp.int32)
+    code = jnp.where(culled, CULL, jnp.where(small | leaf, EMIT, REFINE)).astype(jnp.int32)
+    if not with_margin:
+        return code
+    dot = w[0] * pose[..., 3] + w[1] * pose[..., 4] + w[2] * pose[..., 5]
+    margin = _margin(code, dot + r, d - r, d * s - r, leaf)
+    if planes is not None or cone is not None:
+        margin = jnp.zeros_like(margin)  # (no certificate: frustum and cone tests not bounded)
+    return code, margin
+
+
+def _margin(code, a, b1, b2, leaf):
+    """How far a view may move (position change plus distance times axis change, see
+    docs/lod.md) before the code of a node can change: the distance of the deciding test values
+    from their thresholds. Culled: a = dot + r < 0; small: b1 = d - r > 0 and b2 = d s - r >= 0
+    (each moves at most as much as the view); leaves stay leaves."""
+    cull_m = jnp.abs(a)
+    emit_m = jnp.minimum(cull_m, jnp.where(leaf, jnp.inf, jnp.minimum(jnp.abs(b1), jnp.abs(b2))))
+    # not small: whichever of d <= r, r > d s holds must keep holding
+    not_small = jnp.maximum(jnp.where(b2 < 0, -b2, 0), jnp.where(b1 <= 0, -b1, 0))
+    refine_m = jnp.minimum(cull_m, not_small)
+    return jnp.where(code == CULL, cull_m, jnp.where(code == EMIT, emit_m, refine_m))
 
 
 def tree_arrays(tree, dtype=None) -> dict:

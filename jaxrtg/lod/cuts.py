@@ -47,7 +47,9 @@ class Cut:
     this is a valid coarser cut (the cut so far plus the pending frontier, emitted as is);
     ``stats``: tests (the (view, node) tests a breadth-first traversal needs), passes,
     max_live (the most emitted plus frontier pairs after any pass), capacity, retries,
-    required_capacity (the smallest capacity that holds this cut, when not overflowed). ``tau``, ``cull_backfaces``: the parameters it was computed with.
+    required_capacity (the smallest capacity that holds this cut, when not overflowed; per
+    device for a multi-device cut). ``tau``, ``cull_backfaces``: the parameters it was computed
+    with.
     """
 
     view: jax.Array
@@ -246,7 +248,8 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
                     out["culled_count"])
         stats = _host_stats(out, cfg, retries)
         over = bool(out["overflow"])
-        buffers = {k: out[k] for k in ("view", "node", "culled_view", "culled_node")}
+        buffers = {k: out[k] for k in ("view", "node", "culled_view", "culled_node",
+                                       "margin", "culled_margin") if k in out}
         buffers["cfg"] = cfg
     else:
         K = num_views
@@ -260,8 +263,10 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
         over = any(bool(p["overflow"]) for p in parts)
         buffers = {}
     if not over:
-        stats["required_capacity"] = int(max(len(em), len(cu), stats["max_live"],
-                                             cfg.num_views))
+        # the largest buffer any device needed (capacity is per device)
+        stats["required_capacity"] = max(
+            int(max(np.asarray(p["count"]).sum(), np.asarray(p["culled_count"]).sum(),
+                    int(p["stats"]["max_live"]), cfg.num_views)) for p in parts)
     return Cut(em.view, em.node, em.offsets, em.count, cu, over, stats, tau, bool(cull_backfaces),
                buffers)
 

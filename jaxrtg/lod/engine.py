@@ -243,10 +243,11 @@ def source_counts(sources, num_views: int):
 
 def scatter_pairs(out, dest, view, node):
     """Write (view, node) at rows ``dest`` (out of range: dropped) of ``out``: an (n, 2) array or
-    a (view (n,), node (n,)) pair of arrays."""
+    a tuple of (n,) arrays (view, node[, margin]; margins of new pairs are 0: unknown)."""
     if isinstance(out, tuple):
+        vals = (view, node) + tuple(jnp.zeros(dest.shape, o.dtype) for o in out[2:])
         return tuple(o.at[dest].set(x, mode="drop", unique_indices=True)
-                     for o, x in zip(out, (view, node)))
+                     for o, x in zip(out, vals))
     return out.at[dest].set(jnp.stack([view, node], -1), mode="drop", unique_indices=True)
 
 

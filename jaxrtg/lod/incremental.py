@@ -28,21 +28,23 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     make_config, take_workspace
+from jaxrtg.lod.certify import DROP, ITEM_CHUNK, certify, view_motion
 from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
+from jaxrtg.lod.ranks import exclusive_ranks
 
 __all__ = ["update"]
 
-ITEM_CHUNK = 1 << 15
 SPARSE = 64  # expansions per chunk written by a gather-based compaction (more: full scatter)
-DROP = 3
 
 
 def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Config, x, group):
     """Settle the previous items ``nodes[:count]`` (all of one ``status``), chunk by chunk.
 
     Returns dense per-item arrays (written with contiguous slices, no scatter): the outcome code
-    (EMIT, CULL, REFINE = expand, DROP = collapsed into another item) and the outcome node; the
+    (EMIT, CULL, REFINE = expand, DROP = collapsed into another item), the outcome node and its
+    certificate margin (items that stay: the smaller of their own and their parent's; 0 for
+    new items, which the next update re-tests); the
     counts of EMIT and CULL outcomes before each view's first item ((K+1,) each, the last is the
     total); and ``x``, the buffer of items to expand, appended with a sparse compaction.
     """
@@ -50,11 +52,14 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
     cp = ITEM_CHUNK
     i32 = jnp.int32
     n_items = nodes.shape[0]
-    dense = tuple(jnp.zeros(n_items + cp, i32) for _ in range(2))
+    fdt = tr["sphere"].dtype
+    dense = (jnp.zeros(n_items + cp, i32), jnp.zeros(n_items + cp, i32),
+             jnp.zeros(n_items + cp, fdt))
     unset = jnp.full(offsets.shape, -1, i32)
 
-    def codes(n, v):
-        return node_codes(tr, va, s, jnp.maximum(n, 0), v, cull_backfaces=cfg.cull_backfaces)
+    def codes(n, v, with_margin=False):
+        return node_codes(tr, va, s, jnp.maximum(n, 0), v, cull_backfaces=cfg.cull_backfaces,
+                          with_margin=with_margin)
 
     def body(c):
         off, dense, x, run_e, run_c, be, bc = c
@@ -65,8 +70,10 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
         n = jnp.where(ok, nodes[safe], 0)
         act = active[v]
         p = tr["parent"][n]
-        code_n = codes(n, v)
-        code_p = jnp.where(p >= 0, codes(p, v), REFINE)
+        code_n, m_n = codes(n, v, True)
+        code_p, m_p = codes(p, v, True)
+        code_p = jnp.where(p >= 0, code_p, REFINE)
+        m_p = jnp.where(p >= 0, m_p, jnp.inf)
         stay = (p < 0) | (code_p == REFINE) | ~act
 
         # collapse: walk up from the parent while the next parent does not refine either, on a
@@ -107,12 +114,14 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
         out_n = jnp.where(stay, n, a)
         out_c = jnp.where(act, jnp.where(stay, code_n, code_a), status)
         out_c = jnp.where(ok & (stay | rep), out_c, DROP)
+        out_m = jnp.where(stay & act, jnp.minimum(m_n, m_p), 0).astype(fdt)
         em = (out_c == EMIT).astype(i32)
         cu = (out_c == CULL).astype(i32)
-        cse = run_e + jnp.cumsum(em)
-        csc = run_c + jnp.cumsum(cu)
+        ranks, tot = exclusive_ranks(jnp.stack([em, cu]))
+        cse = run_e + ranks[0] + em
+        csc = run_c + ranks[1] + cu
         dense = tuple(lax.dynamic_update_slice(d, val, (off,))
-                      for d, val in zip(dense, (out_c, out_n)))
+                      for d, val in zip(dense, (out_c, out_n, out_m)))
         # counts before each view's first item, for the views that start in this chunk
         local = offsets - off
         inside = (local >= 0) & (local < cp)
@@ -148,9 +157,10 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
 
 
 def _scatter_items(out, views, count, dense, before, base_e, base_c):
-    """Write each kept item at its final row: emitted from ``base_e[v]``, culled from
-    ``base_c[v]``, in item order within the view (``before``: counts before each view)."""
-    code, node = dense
+    """Write each kept item at its final row of ``out`` (view, node, margin arrays): emitted from
+    ``base_e[v]``, culled from ``base_c[v]``, in item order within the view (``before``: counts
+    before each view)."""
+    code, node, margin = dense
     be, bc = before
     cp = ITEM_CHUNK
     n_items = views.shape[0]
@@ -162,36 +172,42 @@ def _scatter_items(out, views, count, dense, before, base_e, base_c):
         ok = i < count
         v = jnp.where(ok, views[jnp.minimum(i, n_items - 1)], 0)
         cd = lax.dynamic_slice(code, (off,), (cp,))
-        nd = lax.dynamic_slice(node, (off,), (cp,))
-        em = (ok & (cd == EMIT)).astype(i32)
-        cu = (ok & (cd == CULL)).astype(i32)
-        ce = run_e + jnp.cumsum(em) - em
-        cc = run_c + jnp.cumsum(cu) - cu
-        de = base_e[v] + ce - be[v]
-        dc = base_c[v] + cc - bc[v]
-        dest = jnp.where(em > 0, de, jnp.where(cu > 0, dc, out.shape[0]))
-        out = out.at[dest].set(jnp.stack([v, nd], -1), mode="drop", unique_indices=True)
-        return off + cp, out, ce[-1] + em[-1], cc[-1] + cu[-1]
+        em = ok & (cd == EMIT)
+        cu = ok & (cd == CULL)
+        ranks, tot = exclusive_ranks(jnp.stack([em, cu]))
+        de = base_e[v] + run_e + ranks[0] - be[v]
+        dc = base_c[v] + run_c + ranks[1] - bc[v]
+        dest = jnp.where(em, de, jnp.where(cu, dc, out[0].shape[0]))
+        vals = (v, lax.dynamic_slice(node, (off,), (cp,)), lax.dynamic_slice(margin, (off,), (cp,)))
+        out = tuple(o.at[dest].set(x, mode="drop", unique_indices=True) for o, x in zip(out, vals))
+        return off + cp, out, run_e + tot[0], run_c + tot[1]
 
     c0 = (jnp.int32(0), out, jnp.int32(0), jnp.int32(0))
     return lax.while_loop(lambda c: c[0] < count, body, c0)[1]
 
 
-@partial(jax.jit, static_argnames=("cfg",), donate_argnames=("ws",))
-def _update_jit(tr, ex, va, s, prev, active, cfg: Config, ws):
+@partial(jax.jit, static_argnames=("cfg", "certified"), donate_argnames=("ws",))
+def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: bool, ws):
     K = cfg.num_views
     i32 = jnp.int32
     x_cap = cfg.frontier_capacity + cfg.chunk
     e_out = cfg.emit_capacity
     x = (jnp.zeros((x_cap, 2), i32), i32(0))
-    lists = [(prev["view"], prev["node"], prev["count_e"], EMIT, prev["offsets"]),
-             (prev["culled_view"], prev["culled_node"], prev["count_c"], CULL,
-              prev["culled_offsets"])]
-    dense, before = [], []
-    for g, (lv, ln, cnt, status, offs) in enumerate(lists):
+    lists = [(prev["view"], prev["node"], prev["margin"], prev["count_e"], EMIT,
+              prev["offsets"]),
+             (prev["culled_view"], prev["culled_node"], prev["culled_margin"], prev["count_c"],
+              CULL, prev["culled_offsets"])]
+    settled = []  # (views, count, dense, before) of every list of settled items
+    n_tested = i32(0)
+    for g, (lv, ln, lm, cnt, status, offs) in enumerate(lists):
+        if certified:
+            # kept items need no test; the suspects are settled by the full rules below
+            dense, before, (lv, ln, cnt, offs) = certify(lv, ln, lm, cnt, offs, status, motion,
+                                                        K)
+            settled.append((lists[g][0], lists[g][3], dense, before))
         d, b, x = _outcomes(tr, va, s, lv, ln, cnt, offs, status, active, cfg, x, g)
-        dense.append(d)
-        before.append(b)
+        settled.append((lv, cnt, d, b))
+        n_tested += cnt
     xb, nx = x
     # the items to expand, view-sorted, become the first frontier
     x_src = [(xb, 0, nx, 2)]
@@ -202,20 +218,22 @@ def _update_jit(tr, ex, va, s, prev, active, cfg: Config, ws):
     st = bfs(ex, va, s, seeds, nx, cfg, ws)
     over = st.over | (nx > cfg.frontier_capacity)
     # per-view counts: kept items of each list, then the expansion's passes
-    ke = [b[0][1:] - b[0][:-1] for b in before]
-    kc = [b[1][1:] - b[1][:-1] for b in before]
+    ke = [b[0][1:] - b[0][:-1] for _, _, _, b in settled]
+    kc = [b[1][1:] - b[1][:-1] for _, _, _, b in settled]
     be_counts, be_starts = source_counts(st.sources(cfg, culled=False), K)
     bc_counts, bc_starts = source_counts(st.sources(cfg, culled=True), K)
-    tot_e = ke[0] + ke[1] + jnp.sum(be_counts, 0)
-    tot_c = kc[0] + kc[1] + jnp.sum(bc_counts, 0)
+    tot_e = sum(ke) + jnp.sum(be_counts, 0)
+    tot_c = sum(kc) + jnp.sum(bc_counts, 0)
     zero = jnp.zeros(1, i32)
     eo = jnp.concatenate([zero, jnp.cumsum(tot_e).astype(i32)])
     co = jnp.concatenate([zero, jnp.cumsum(tot_c).astype(i32)])
     over |= (eo[-1] > e_out) | (co[-1] > cfg.cull_capacity)
-    out = jnp.full((e_out + cfg.cull_capacity, 2), -1, i32)
+    n_rows = e_out + cfg.cull_capacity
+    out = (jnp.full(n_rows, -1, i32), jnp.full(n_rows, -1, i32),
+           jnp.zeros(n_rows, prev["margin"].dtype))
     base_e = eo[:-1]
     base_c = e_out + co[:-1]
-    for d, b, (lv, _, cnt, _, _), k_e, k_c in zip(dense, before, lists, ke, kc):
+    for (lv, cnt, d, b), k_e, k_c in zip(settled, ke, kc):
         out = _scatter_items(out, lv, cnt, d, b, base_e, base_c)
         base_e, base_c = base_e + k_e, base_c + k_c
     out = place_into(out, st.sources(cfg, culled=False), be_counts, be_starts, base_e, K)
@@ -223,11 +241,14 @@ def _update_jit(tr, ex, va, s, prev, active, cfg: Config, ws):
     n_prev = prev["count_e"] + prev["count_c"]
     collapsed = n_prev - jnp.sum(tot_e - jnp.sum(be_counts, 0)) - \
         jnp.sum(tot_c - jnp.sum(bc_counts, 0)) - nx
-    stats = dict(tests=st.tests + 2 * n_prev, passes=st.passes, max_live=st.max_live, pending=jnp.int32(0),
-                 expanded=nx, collapsed=collapsed)
-    return dict(view=out[:e_out, 0], node=out[:e_out, 1], offsets=eo, count=tot_e,
-                culled_view=out[e_out:, 0], culled_node=out[e_out:, 1], culled_offsets=co,
-                culled_count=tot_c, overflow=over, stats=stats), (st.y0, st.y1)
+    stats = dict(tests=st.tests + 2 * n_tested, passes=st.passes, max_live=st.max_live,
+                 pending=jnp.int32(0), expanded=nx, collapsed=collapsed,
+                 certified=n_prev - n_tested)
+    view, node, margin = out
+    return dict(view=view[:e_out], node=node[:e_out], margin=margin[:e_out], offsets=eo,
+                count=tot_e, culled_view=view[e_out:], culled_node=node[e_out:],
+                culled_margin=margin[e_out:], culled_offsets=co, culled_count=tot_c,
+                overflow=over, stats=stats), (st.y0, st.y1)
 
 
 def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset=None,
@@ -285,6 +306,7 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
     s = jnp.asarray(sin_half_angle(t, views.pixel_angle), dtype)
     pcfg: Config = previous.buffers["cfg"]
     cap = pcfg.emit_capacity if capacity is None else int(capacity)
+    pose = np.concatenate([views.positions, views.directions], 1)
     retries = 0
     while True:
         cfg = make_config(tree, K, max(cap, K), cbf)
@@ -293,22 +315,32 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
         fits = (len(previous) <= cfg.emit_capacity
                 and len(previous.culled) <= cfg.cull_capacity)
         if fits:
-            if cfg.emit_capacity != previous.buffers["view"].shape[0] \
-                    or cfg.cull_capacity != previous.buffers["culled_view"].shape[0]:
-                prev = _resized(previous, cfg)
-            else:
-                prev = previous.buffers
+            same_shape = (cfg.emit_capacity == previous.buffers["view"].shape[0]
+                          and cfg.cull_capacity == previous.buffers["culled_view"].shape[0])
+            prev = previous.buffers if same_shape else _resized(previous, cfg)
+            certified = _certifiable(previous, tr, views, t, cbf, active, same_shape)
             args = {k: prev[k] for k in ("view", "node", "culled_view", "culled_node")}
+            for k in ("margin", "culled_margin"):
+                # (without certificates only the dtype is read)
+                args[k] = prev[k] if certified else jnp.zeros(1, dtype)
             args["count_e"] = jnp.int32(len(previous))
             args["count_c"] = jnp.int32(len(previous.culled))
             args["offsets"] = jnp.asarray(previous.offsets, jnp.int32)
             args["culled_offsets"] = jnp.asarray(previous.culled.offsets, jnp.int32)
+            if certified:
+                root = np.asarray(tr["sphere"][0])
+                motion = view_motion(previous.buffers["pose"], pose, root[:3], abs(root[3]))
+            else:
+                motion = np.zeros((K, 2))
             out, ws = _update_jit(tr, expansion_arrays(tree, tr, cbf), views.arrays(dtype), s,
-                                  args, jnp.asarray(active), cfg, take_workspace(cfg))
+                                  args, jnp.asarray(active), jnp.asarray(motion, dtype), cfg,
+                                  certified, take_workspace(cfg))
             give_workspace(cfg, ws)
             if not bool(out["overflow"]):
                 res = _assemble([out], cfg, [0], t, cbf, retries)
-                res.buffers["num_nodes"] = tree.num_nodes
+                res.buffers.update(num_nodes=tree.num_nodes, pose=pose, sphere=tr["sphere"],
+                                   kind=views.kind, resolution=views.resolution)
+                res.stats["certified_update"] = certified
                 return res
         if not strict:
             return cut(tree, views, t, capacity=cap, cull_backfaces=cbf, strict=False)
@@ -316,6 +348,18 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             raise CapacityError(f"update needs more than capacity={cap} pairs per buffer")
         cap = _pow2(cap * 4)
         retries += 1
+
+
+def _certifiable(previous: Cut, tr: dict, views, tau: float, cull_backfaces: bool,
+                 active: np.ndarray, same_shape: bool) -> bool:
+    """Whether the previous items' margins (see :mod:`jaxrtg.lod.certify`) apply: they come from
+    an update of hemisphere views of the same resolution, tau and tree node data, without
+    back-face culling, all views updated, buffers of the same shape."""
+    b = previous.buffers
+    return ("margin" in b and same_shape and bool(active.all()) and not cull_backfaces
+            and not previous.cull_backfaces and tau == previous.tau and b["sphere"] is tr["sphere"]
+            and views.kind == "hemisphere" and b["kind"] == "hemisphere"
+            and views.resolution == b["resolution"])
 
 
 def _resized(previous: Cut, cfg: Config) -> dict:

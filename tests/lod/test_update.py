@@ -148,3 +148,43 @@ def test_amortized_update_over_several_chunks():
         want = fresh if v in subset else c
         for a_, b_ in ((u, want), (u.culled, want.culled)):
             assert np.array_equal(per_view(a_, v), per_view(b_, v)), v
+
+
+@given(surfel_sets(sizes=(257,)), view_sets(), st.sampled_from([1e-4, 1e-3, 1e-2]),
+       st.integers(0, 2**31 - 1))
+def test_certified_update_equals_fresh(surf, vw, step, seed):
+    """Frame after frame of small motion: from the second update on, items whose margin exceeds
+    the views' motion are kept untested, and the cut still equals a fresh one."""
+    rng = np.random.default_rng(seed)
+    with jax.enable_x64(True):
+        tree = lod.build_tree(*surf)
+        pos, d = vw
+        c = lod.cut(tree, lod.Views(pos, d, 32), 1.0, capacity=CAPACITY)
+        kept = 0
+        for frame in range(5):
+            pos = pos + rng.normal(size=pos.shape) * step
+            d = _rotate(d, step, rng)
+            views = lod.Views(pos, d, 32)
+            c = lod.update(tree, c, views, 1.0)
+            assert c.stats["certified_update"] == (frame > 0)
+            kept += c.stats["certified"]
+            assert_same_cut(c, lod.cut(tree, views, 1.0, capacity=CAPACITY), K,
+                            what=f"step {step} frame {frame}")
+            check_partition(tree, c, K)
+        if step <= 1e-3:
+            assert kept > 0
+
+
+def test_certificates_are_not_used_across_tau_or_refit(tree257):
+    tree, (p, n, a) = tree257
+    rng = np.random.default_rng(5)
+    with jax.enable_x64(True):
+        pos, d = rng.uniform(-0.5, 1.5, (K, 3)), rng.normal(size=(K, 3))
+        views = lod.Views(pos, d, 32)
+        c = lod.update(tree, lod.cut(tree, views, 1.0, capacity=CAPACITY), views, 1.0)
+        assert lod.update(tree, c, views, 1.0).stats["certified_update"]
+        assert not lod.update(tree, c, views, 2.0).stats["certified_update"]
+        moved = lod.refit(tree, p + 0.01, n, a)
+        u = lod.update(moved, c, views, 1.0)
+        assert not u.stats["certified_update"]
+        assert_same_cut(u, lod.cut(moved, views, 1.0, capacity=CAPACITY), K)

@@ -1,0 +1,94 @@
+"""Certificates for incremental cuts: items that provably keep their place are not re-tested.
+
+Every item of an updated cut (an emitted node or a culled marker) carries a *margin*: how far
+its view may move before the item's test or its parent's could change (see
+:func:`~jaxrtg.lod.criterion.codes`, ``with_margin``). A view's move between frames is bounded
+by ``mu = |dp| + D |dn|`` (D bounds the distance from the view to any node centre: all lie in
+the root sphere), since every test value (d - r, d sin - r, dot + r) moves by at most that much.
+So an item whose remaining margin exceeds ``mu`` (plus a rounding slack) keeps its code and its
+parent keeps refining: it stays in the cut untested, its margin shrinks by ``mu``. Only the
+other items (the *suspects*: few under small motion) are settled by the full rules.
+
+Certificates hold for hemisphere views without back-face culling, at a fixed tau and tree;
+other updates re-test every item (and compute fresh margins).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from jaxrtg.lod.criterion import EMIT
+from jaxrtg.lod.ranks import exclusive_ranks
+
+__all__ = ["ITEM_CHUNK", "DROP", "certify", "view_motion"]
+
+ITEM_CHUNK = 1 << 15
+DROP = 3
+#: Relative rounding slack of a certificate (float32 tests, scene-sized values).
+SLACK = 1e-4
+
+
+def view_motion(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_radius) -> np.ndarray:
+    """(K, 2) float64: per view the motion bound mu and the rounding slack of certificates.
+
+    ``old_pose``, ``new_pose``: (K, 6) positions and unit axes; the root sphere bounds every node.
+    """
+    old_pose, new_pose = np.asarray(old_pose, np.float64), np.asarray(new_pose, np.float64)
+    dp = np.linalg.norm(new_pose[:, :3] - old_pose[:, :3], axis=1)
+    dn = np.linalg.norm(new_pose[:, 3:] - old_pose[:, 3:], axis=1)
+    reach = np.linalg.norm(old_pose[:, :3] - np.asarray(root_center, np.float64), axis=1) \
+        + float(root_radius)
+    mu = dp + (reach + dp) * dn
+    slack = SLACK * (reach + np.linalg.norm(old_pose[:, :3], axis=1) + float(root_radius))
+    return np.stack([mu, slack], 1)
+
+
+def certify(views, nodes, margins, count, offsets, status, motion, num_views: int):
+    """Split the previous items ``nodes[:count]`` (all of one ``status``, view-sorted) into kept
+    items and suspects.
+
+    Returns (dense, before, suspects): ``dense`` per-item arrays (code: ``status`` for kept items,
+    DROP for suspects; node; remaining margin), ``before`` the counts of kept EMIT and CULL items
+    before each view's first item ((K+1,) each, the last the total), and ``suspects`` = (views,
+    nodes, count, offsets (K+1,)) of the other items, in order.
+    """
+    cp = ITEM_CHUNK
+    i32 = jnp.int32
+    n_items = nodes.shape[0]
+    dense = (jnp.zeros(n_items + cp, i32), jnp.zeros(n_items + cp, i32),
+             jnp.zeros(n_items + cp, margins.dtype))
+    sus = (jnp.zeros(n_items + cp, i32), jnp.zeros(n_items + cp, i32))
+    unset = jnp.full(offsets.shape, -1, i32)
+    mu, slack = motion[:, 0].astype(margins.dtype), motion[:, 1].astype(margins.dtype)
+
+    def body(c):
+        off, dense, sus, n_sus, run, before = c
+        i = off + jnp.arange(cp, dtype=i32)
+        ok = i < count
+        j = jnp.minimum(i, n_items - 1)
+        v = jnp.where(ok, views[j], 0)
+        n, m = nodes[j], margins[j]
+        keep = ok & (m > mu[v] + slack[v])
+        suspect = ok & ~keep
+        code = jnp.where(keep, status, DROP).astype(i32)
+        dense = tuple(lax.dynamic_update_slice(d, x, (off,))
+                      for d, x in zip(dense, (code, n, m - mu[v])))
+        rank, total = exclusive_ranks(jnp.stack([keep, suspect]))
+        # kept items before each view's first item, for the views that start in this chunk
+        local = offsets - off
+        inside = (local >= 0) & (local < cp)
+        before = jnp.where(inside, run + rank[0][jnp.clip(local, 0, cp - 1)], before)
+        dest = jnp.where(suspect, n_sus + rank[1], sus[0].shape[0])
+        sus = tuple(a.at[dest].set(x, mode="drop", unique_indices=True)
+                    for a, x in zip(sus, (v, n)))
+        return off + cp, dense, sus, n_sus + total[1], run + total[0], before
+
+    c0 = (jnp.int32(0), dense, sus, jnp.int32(0), jnp.int32(0), unset)
+    _, dense, sus, n_sus, kept, before = lax.while_loop(lambda c: c[0] < count, body, c0)
+    before = jnp.where(before < 0, kept, before)  # views starting at the end of the list
+    zero = jnp.zeros_like(before)
+    counts = (before, zero) if status == EMIT else (zero, before)
+    sus_offsets = offsets - before
+    return dense, counts, (sus[0], sus[1], n_sus, sus_offsets)
