@@ -89,7 +89,7 @@ def codes(sph, cone, pose, planes, s, *, with_margin: bool = False):
     if not with_margin:
         return code
     dot = w[0] * pose[..., 3] + w[1] * pose[..., 4] + w[2] * pose[..., 5]
-    margin = _margin(code, dot + r, d - r, d * s - r, leaf)
+    margin = _margin(code, dot + r, d - r, (d * s - r) / s, leaf)
     if planes is not None or cone is not None:
         margin = jnp.zeros_like(margin)  # (no certificate: frustum and cone tests not bounded)
     return code, margin
@@ -98,8 +98,8 @@ def codes(sph, cone, pose, planes, s, *, with_margin: bool = False):
 def _margin(code, a, b1, b2, leaf):
     """How far a view may move (position change plus distance times axis change, see
     docs/lod.md) before the code of a node can change: the distance of the deciding test values
-    from their thresholds. Culled: a = dot + r < 0; small: b1 = d - r > 0 and b2 = d s - r >= 0
-    (each moves at most as much as the view); leaves stay leaves."""
+    from their thresholds, in units of view motion. Culled: a = dot + r < 0; small: b1 = d - r > 0
+    and b2 = d - r / s >= 0 (d moves at most as much as the view); leaves stay leaves."""
     cull_m = jnp.abs(a)
     emit_m = jnp.minimum(cull_m, jnp.where(leaf, jnp.inf, jnp.minimum(jnp.abs(b1), jnp.abs(b2))))
     # not small: whichever of d <= r, r > d s holds must keep holding

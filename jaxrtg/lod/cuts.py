@@ -77,8 +77,8 @@ def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
     # trees of one size share one compiled cut
     m = max(tree.num_surfels, 1)
     depth_bound = int(math.ceil(math.log(m) / math.log(4 / 3))) + 2 if m > 1 else 1
-    # (a multiple of 128: the chunk's 2 * chunk slots are ranked in blocks of 16 x 16)
-    chunk = max(128, _pow2(chunk or min(CHUNK, _pow2(max(capacity, 2)))))
+    # (at least 512: the chunk's 2 * chunk slots are ranked in groups of 16 x 16, at least 4)
+    chunk = max(512, _pow2(chunk or min(CHUNK, _pow2(max(capacity, 2)))))
     capacity = capacity + capacity % 2
     return Config(num_views=int(num_views), emit_capacity=int(capacity),
                   cull_capacity=int(capacity), frontier_capacity=int(capacity), chunk=int(chunk),
@@ -139,16 +139,19 @@ def _replicated(tree, ex: dict, device) -> dict:
 def _per_device(tree, ex, views: Views, dtype, s, cfg: Config, devices, k_local: int):
     """One cut per device over its contiguous block of ``k_local`` views (the last block padded
     with copies of the last view, which the roots leave out), the tree replicated. JAX dispatch
-    is asynchronous: the devices run concurrently (on CPU host devices, one core each)."""
+    is asynchronous: the devices run concurrently (on CPU host devices, one core each). Every
+    input is placed first: a transfer to a device that is already computing waits for it."""
     K = views.num_views
-    outs = []
+    inputs = []
     for d, dev in enumerate(devices):
         idx = np.minimum(np.arange(d * k_local, (d + 1) * k_local), K - 1)
-        real = int(np.clip(K - d * k_local, 0, k_local))
-        va = jax.device_put(views.take(idx).arrays(dtype), dev)
-        out, ws = _cut_jit(_replicated(tree, ex, dev), va, jax.device_put(s, dev),
-                           jax.device_put(jnp.int32(real), dev), cfg,
-                           take_workspace(cfg, dev))
+        real = np.int32(np.clip(K - d * k_local, 0, k_local))
+        va = {k: np.asarray(v) for k, v in views.take(idx).arrays(dtype).items()}
+        inputs.append((_replicated(tree, ex, dev),
+                       jax.device_put((va, np.asarray(s), real), dev), take_workspace(cfg, dev)))
+    outs = []
+    for dev, (ex_d, (va, s_d, real), ws) in zip(devices, inputs):
+        out, ws = _cut_jit(ex_d, va, s_d, real, cfg, ws)
         give_workspace(cfg, ws, dev)
         outs.append(out)
     return outs
@@ -192,7 +195,7 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
             ``overflow=True``.
         devices: a list of devices to shard the views axis over (tree replicated); results are
             identical to one device.
-        chunk: frontier pairs per chunk of a pass (tuning; rounded to a power of 2 >= 128).
+        chunk: frontier pairs per chunk of a pass (tuning; rounded to a power of 2 >= 512).
 
     Returns:
         :class:`Cut`.

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, codes
-from jaxrtg.lod.ranks import exclusive_ranks
+from jaxrtg.lod.ranks import category_ranks
 
 __all__ = ["Config", "bfs", "place", "roots"]
 
@@ -150,16 +150,15 @@ def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
             v = vj[:, 0]
             child_row, child, emit, cull, refine, t = _expand(
                 ex, va, s, v, jnp.where(valid, vj[:, 1], ex["rows"].shape[0] - 1), valid, cfg)
-            # one destination per tested slot: emitted, culled or next frontier
-            em, cu, rf = emit.reshape(-1), cull.reshape(-1), refine.reshape(-1)
-            rank, total = exclusive_ranks(jnp.stack([em, cu, rf]))
+            # one destination per tested slot: emitted (category 0), culled (1) or next
+            # frontier (2) region, in order; 3: no destination
+            rf = refine.reshape(-1)
+            cat = jnp.where(emit, 0, jnp.where(cull, 1, jnp.where(refine, 2, 3))).reshape(-1)
+            rank, total = category_ranks(cat, 3)
             n_e, n_c, n_f = total[0], total[1], total[2]
-            de = ne + rank[0]
-            dc = E + nc + rank[1]
-            df = FR + nf + rank[2]
-            dest = jnp.where(em & (de < E), de,
-                             jnp.where(cu & (dc < FR), dc,
-                                       jnp.where(rf & (df < FR + W), df, dst.shape[0])))
+            dest = jnp.stack([ne, E + nc, FR + nf, i32(dst.shape[0])])[cat] + rank
+            limit = jnp.array([E, FR, FR + W, 0], i32)[cat]
+            dest = jnp.where(dest < limit, dest, dst.shape[0])
             vb = jnp.repeat(v, 2)
             rows = jnp.stack([jnp.where(rf, vb, pass_key + vb),
                               jnp.where(rf, child_row.reshape(-1), child.reshape(-1))], -1)
@@ -275,7 +274,7 @@ def place_into(out, sources, counts, starts, base, num_views: int):
             ok = (i >= off) & (i < count)
             k = jnp.where(ok, kn[:, 0], 0)
             dest = jnp.where(ok, i + delta[k], n_out)
-            return off + cp, scatter_pairs(out, dest, k % K, kn[:, 1])
+            return off + cp, scatter_pairs(out, dest, lax.rem(k, K), kn[:, 1])
 
         _, out = lax.while_loop(lambda c, count=count: c[0] < count, body, (jnp.int32(0), out))
         g0 += groups

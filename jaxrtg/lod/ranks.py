@@ -69,3 +69,45 @@ def exclusive_ranks(masks: jax.Array) -> tuple[jax.Array, jax.Array]:
         ranks.append(inc - x[k])
         totals.append(inc[-1])
     return jnp.stack(ranks), jnp.stack(totals)
+
+
+def category_ranks(cat: jax.Array, num_categories: int = 3) -> tuple[jax.Array, jax.Array]:
+    """Ranks of elements within their category: a stable partition's destinations.
+
+    Args:
+        cat: (n,) int32 in [0, num_categories]; ``num_categories`` itself means "none".
+            num_categories <= 3, n a multiple of 256 and at least 1024.
+
+    Returns:
+        (rank (n,) int32: elements of the same category before each element (0 for "none"),
+        totals (num_categories,) int32).
+
+    Example:
+        >>> import jax.numpy as jnp
+        >>> r, t = category_ranks(jnp.array([0, 2, 0, 1, 3, 2] * 256), 3)
+        >>> r[:6].tolist(), t.tolist()
+        ([0, 0, 1, 0, 0, 1], [512, 256, 512])
+    """
+    n = cat.shape[0]
+    if num_categories > _MAX_MASKS or n % (BLOCK * BLOCK) or n < 4 * BLOCK * BLOCK:
+        raise ValueError(f"category_ranks needs <= {_MAX_MASKS} categories and n a multiple "
+                         f"of {BLOCK * BLOCK}, >= {4 * BLOCK * BLOCK}; got {num_categories}, {n}")
+    some = cat < num_categories
+    shift = _BITS * jnp.where(some, cat, 0)
+    x = jnp.where(some, jnp.left_shift(1, shift), 0).astype(jnp.int32)
+    within, block_tot = _scan_blocks(x)              # packed, (n,), (n / 16,)
+    group_inc, group_tot = _scan_blocks(block_tot)   # packed, (n / 16,), (n / 256,)
+    field = (1 << _BITS) - 1
+    g_before, totals = [], []
+    for k in range(num_categories):
+        g = (group_tot >> (_BITS * k)) & field
+        inc = jnp.cumsum(g, dtype=jnp.int32)
+        g_before.append(inc - g)
+        totals.append(inc[-1])
+    g_before = jnp.stack(g_before)                  # (C, n / 256)
+    # packed counts before each element inside its group of 256, then the field of its category
+    b_before = group_inc - block_tot                # packed, (n / 16,)
+    local = within - x + jnp.repeat(b_before, BLOCK)
+    idx = jnp.arange(n, dtype=jnp.int32) // (BLOCK * BLOCK)
+    rank = ((local >> shift) & field) + g_before[jnp.where(some, cat, 0), idx]
+    return jnp.where(some, rank, 0), jnp.stack(totals)
