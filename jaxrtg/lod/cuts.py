@@ -89,11 +89,10 @@ def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
 def _finish(st, cfg: Config, ex: dict):
     """Place emitted, pending (on overflow) and culled pairs view-major."""
     K = cfg.num_views
-    pend, pend_count = st.pending(cfg)
     # a pending (view, row) pair stands for the row's node itself (the virtual root's: the root)
-    pend = lax.cond(st.over, lambda: pend.at[:, 1].set(ex["inner_node"][pend[:, 1]]),
-                    lambda: pend)
-    sources = st.sources(cfg, culled=False) + [(pend, 0, pend_count, 1)]
+    pend = st.pending(cfg, ex["inner_node"])
+    pend_count = pend[0][2] + pend[1][2]
+    sources = st.sources(cfg, culled=False) + pend
     ev, en, eo, ec = place(sources, K, cfg.emit_capacity)
     cv, cn, co, cc = place(st.sources(cfg, culled=True), K, cfg.cull_capacity)
     stats = dict(tests=st.tests, passes=st.passes, max_live=st.max_live,

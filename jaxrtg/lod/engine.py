@@ -99,12 +99,15 @@ class State(NamedTuple):
     over: jax.Array
     max_live: jax.Array
 
-    def pending(self, cfg: "Config"):
-        """(rows (W + chunk, 2) (view, expansion row), count): refining pairs whose children
-        were not tested (count 0 unless overflowed)."""
-        src = lax.cond(self.passes % 2 == 0, lambda: self.y1, lambda: self.y0)
+    def pending(self, cfg: "Config", inner_node):
+        """The refining pairs whose children were not tested (none unless overflowed), as two
+        :func:`place` sources (the frontier regions of both buffers, one of them empty) whose
+        (view, expansion row) rows stand for (view, ``inner_node[row]``)."""
         start = cfg.emit_capacity + cfg.cull_capacity
-        return src[start:], jnp.where(self.over, self.F, 0)
+        even = self.passes % 2 == 0  # the next pass would read y1
+        n1 = jnp.where(self.over & even, self.F, 0)
+        n0 = jnp.where(self.over & ~even, self.F, 0)
+        return [(self.y1, start, n1, 1, inner_node), (self.y0, start, n0, 1, inner_node)]
 
     def sources(self, cfg: "Config", culled: bool):
         """Emitted (or culled) regions of both buffers as :func:`place` sources."""
@@ -156,8 +159,9 @@ def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
             cat = jnp.where(emit, 0, jnp.where(cull, 1, jnp.where(refine, 2, 3))).reshape(-1)
             rank, total = category_ranks(cat, 3)
             n_e, n_c, n_f = total[0], total[1], total[2]
-            dest = jnp.stack([ne, E + nc, FR + nf, i32(dst.shape[0])])[cat] + rank
-            limit = jnp.array([E, FR, FR + W, 0], i32)[cat]
+            # (selects, not gathers from small tables: the loop vectorizes)
+            dest = rank + jnp.where(cat == 0, ne, jnp.where(cat == 1, E + nc, FR + nf))
+            limit = jnp.where(cat == 0, E, jnp.where(cat == 1, FR, jnp.where(cat == 2, FR + W, 0)))
             dest = jnp.where(dest < limit, dest, dst.shape[0])
             vb = jnp.repeat(v, 2)
             rows = jnp.stack([jnp.where(rf, vb, pass_key + vb),
@@ -213,8 +217,9 @@ def _lower_bound(rows, base, count, queries):
 def place(sources, num_views: int, out_capacity: int):
     """Merge view-sorted sources into one view-major list.
 
-    ``sources``: list of (rows (n, 2) int32, base, count, num_groups): rows[base:base+count] are
-    (group * num_views + view, node) pairs sorted by key. Groups of all sources are ordered
+    ``sources``: list of (rows (n, 2) int32, base, count, num_groups[, node_map]):
+    rows[base:base+count] are (group * num_views + view, node) pairs sorted by key (with a
+    ``node_map``: the node is ``node_map[rows[i, 1]]``). Groups of all sources are ordered
     source by source.
 
     Returns (view (out_capacity,), node (out_capacity,), offsets (K+1,), counts (K,)), -1 past
@@ -233,7 +238,7 @@ def source_counts(sources, num_views: int):
     """((G, K) pairs per group and view, [per-source key run starts]) of :func:`place` sources."""
     K = num_views
     starts, counts = [], []
-    for rows, base, count, groups in sources:
+    for rows, base, count, groups, *_ in sources:
         st = _lower_bound(rows, base, count, jnp.arange(groups * K + 1, dtype=jnp.int32))
         starts.append(st)
         counts.append((st[1:] - st[:-1]).reshape(groups, K))
@@ -257,14 +262,14 @@ def place_into(out, sources, counts, starts, base, num_views: int):
     before = jnp.cumsum(counts, 0) - counts  # (G, K) earlier groups of the same view
     n_out = (out[0] if isinstance(out, tuple) else out).shape[0]
     g0 = 0
-    for (rows, rbase, count, groups), st in zip(sources, starts):
+    for (rows, rbase, count, groups, *node_map), st in zip(sources, starts):
         # a run of key k = g K + v is contiguous in the source and in the output: row i goes to
         # i + delta[k] (one small-table gather per pair)
         delta = (base[None, :] + before[g0:g0 + groups]).reshape(-1) - st[:-1]
         # only the live prefix, chunk by chunk: cost follows the count, not the capacity
         cp = min(PLACE_CHUNK, rows.shape[0])
 
-        def body(c, rows=rows, rbase=rbase, count=count, delta=delta):
+        def body(c, rows=rows, rbase=rbase, count=count, delta=delta, node_map=node_map):
             off, out = c
             # contiguous read; near the buffer's end the start is clamped (rows before ``off``
             # were placed by the previous chunk and are masked)
@@ -274,7 +279,8 @@ def place_into(out, sources, counts, starts, base, num_views: int):
             ok = (i >= off) & (i < count)
             k = jnp.where(ok, kn[:, 0], 0)
             dest = jnp.where(ok, i + delta[k], n_out)
-            return off + cp, scatter_pairs(out, dest, lax.rem(k, K), kn[:, 1])
+            node = node_map[0][kn[:, 1]] if node_map else kn[:, 1]
+            return off + cp, scatter_pairs(out, dest, lax.rem(k, jnp.int32(K)), node)
 
         _, out = lax.while_loop(lambda c, count=count: c[0] < count, body, (jnp.int32(0), out))
         g0 += groups

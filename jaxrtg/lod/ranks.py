@@ -104,10 +104,12 @@ def category_ranks(cat: jax.Array, num_categories: int = 3) -> tuple[jax.Array, 
         inc = jnp.cumsum(g, dtype=jnp.int32)
         g_before.append(inc - g)
         totals.append(inc[-1])
-    g_before = jnp.stack(g_before)                  # (C, n / 256)
     # packed counts before each element inside its group of 256, then the field of its category
+    # (selects and repeats, no gathers: XLA vectorizes the per-element loop only without them)
     b_before = group_inc - block_tot                # packed, (n / 16,)
     local = within - x + jnp.repeat(b_before, BLOCK)
-    idx = jnp.arange(n, dtype=jnp.int32) // (BLOCK * BLOCK)
-    rank = ((local >> shift) & field) + g_before[jnp.where(some, cat, 0), idx]
+    group = jnp.repeat(g_before[-1], BLOCK * BLOCK)
+    for k in range(num_categories - 2, -1, -1):
+        group = jnp.where(cat == k, jnp.repeat(g_before[k], BLOCK * BLOCK), group)
+    rank = ((local >> shift) & field) + group
     return jnp.where(some, rank, 0), jnp.stack(totals)
