@@ -19,10 +19,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxrtg.lod.criterion import EMIT
 from jaxrtg.lod.ranks import exclusive_ranks
 
-__all__ = ["ITEM_CHUNK", "DROP", "certify", "view_motion"]
+__all__ = ["ITEM_CHUNK", "DROP", "certify", "kept", "suspect_capacity", "view_motion"]
 
 ITEM_CHUNK = 1 << 15
 DROP = 3
@@ -45,50 +44,50 @@ def view_motion(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_ra
     return np.stack([mu, slack], 1)
 
 
-def certify(views, nodes, margins, count, offsets, status, motion, num_views: int):
-    """Split the previous items ``nodes[:count]`` (all of one ``status``, view-sorted) into kept
-    items and suspects.
+def kept(margins, motion, v, m):
+    """Whether items (views ``v``, margins ``m``) keep their place under ``motion`` (K, 2)."""
+    return m > motion[v, 0].astype(m.dtype) + motion[v, 1].astype(m.dtype)
 
-    Returns (dense, before, suspects): ``dense`` per-item arrays (code: ``status`` for kept items,
-    DROP for suspects; node; remaining margin), ``before`` the counts of kept EMIT and CULL items
-    before each view's first item ((K+1,) each, the last the total), and ``suspects`` = (views,
-    nodes, count, offsets (K+1,)) of the other items, in order.
+
+def suspect_capacity(n_items: int) -> int:
+    """Rows of the suspects buffer: a quarter of the items (more falls back to a full update)."""
+    return max(n_items // 4, ITEM_CHUNK)
+
+
+def certify(views, nodes, margins, count, offsets, motion):
+    """Split the previous items ``nodes[:count]`` (view-sorted) into kept items and suspects.
+
+    Returns (before, suspects, overflow): ``before`` the kept items before each view's first
+    item ((K+1,), the last the total), ``suspects`` = (views, nodes, count, offsets (K+1,)) of
+    the other items, in order, in a buffer of :func:`suspect_capacity` rows; ``overflow`` when
+    they do not fit it.
     """
     cp = ITEM_CHUNK
     i32 = jnp.int32
     n_items = nodes.shape[0]
-    dense = (jnp.zeros(n_items + cp, i32), jnp.zeros(n_items + cp, i32),
-             jnp.zeros(n_items + cp, margins.dtype))
-    sus = (jnp.zeros(n_items + cp, i32), jnp.zeros(n_items + cp, i32))
+    cap = suspect_capacity(n_items)
+    sus = (jnp.zeros(cap + cp, i32), jnp.zeros(cap + cp, i32))
     unset = jnp.full(offsets.shape, -1, i32)
-    mu, slack = motion[:, 0].astype(margins.dtype), motion[:, 1].astype(margins.dtype)
 
     def body(c):
-        off, dense, sus, n_sus, run, before = c
+        off, sus, n_sus, run, before = c
         i = off + jnp.arange(cp, dtype=i32)
         ok = i < count
         j = jnp.minimum(i, n_items - 1)
         v = jnp.where(ok, views[j], 0)
-        n, m = nodes[j], margins[j]
-        keep = ok & (m > mu[v] + slack[v])
+        keep = ok & kept(margins, motion, v, margins[j])
         suspect = ok & ~keep
-        code = jnp.where(keep, status, DROP).astype(i32)
-        dense = tuple(lax.dynamic_update_slice(d, x, (off,))
-                      for d, x in zip(dense, (code, n, m - mu[v])))
         rank, total = exclusive_ranks(jnp.stack([keep, suspect]))
         # kept items before each view's first item, for the views that start in this chunk
         local = offsets - off
         inside = (local >= 0) & (local < cp)
         before = jnp.where(inside, run + rank[0][jnp.clip(local, 0, cp - 1)], before)
-        dest = jnp.where(suspect, n_sus + rank[1], sus[0].shape[0])
+        dest = jnp.where(suspect, n_sus + rank[1], cap + cp)
         sus = tuple(a.at[dest].set(x, mode="drop", unique_indices=True)
-                    for a, x in zip(sus, (v, n)))
-        return off + cp, dense, sus, n_sus + total[1], run + total[0], before
+                    for a, x in zip(sus, (v, nodes[j])))
+        return off + cp, sus, n_sus + total[1], run + total[0], before
 
-    c0 = (jnp.int32(0), dense, sus, jnp.int32(0), jnp.int32(0), unset)
-    _, dense, sus, n_sus, kept, before = lax.while_loop(lambda c: c[0] < count, body, c0)
-    before = jnp.where(before < 0, kept, before)  # views starting at the end of the list
-    zero = jnp.zeros_like(before)
-    counts = (before, zero) if status == EMIT else (zero, before)
-    sus_offsets = offsets - before
-    return dense, counts, (sus[0], sus[1], n_sus, sus_offsets)
+    c0 = (jnp.int32(0), sus, jnp.int32(0), jnp.int32(0), unset)
+    _, sus, n_sus, n_kept, before = lax.while_loop(lambda c: c[0] < count, body, c0)
+    before = jnp.where(before < 0, n_kept, before)  # views starting at the end of the list
+    return before, (sus[0], sus[1], n_sus, offsets - before), n_sus > cap

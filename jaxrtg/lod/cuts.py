@@ -71,6 +71,12 @@ def _pow2(n: int) -> int:
     return 1 << max(int(math.ceil(math.log2(max(int(n), 1)))), 0)
 
 
+def cull_capacity(capacity: int, num_views: int) -> int:
+    """Culled markers held for a capacity: a quarter of it (markers sit high in the tree, a few
+    percent of the emitted pairs in the benchmarks), at least one per view."""
+    return int(max(capacity // 4, num_views))
+
+
 def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
                 chunk: int | None = None) -> Config:
     # passes from a bound on the depth (splits keep at least a quarter of a range per side), so
@@ -81,7 +87,8 @@ def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
     chunk = max(512, _pow2(chunk or min(CHUNK, _pow2(max(capacity, 2)))))
     capacity = capacity + capacity % 2
     return Config(num_views=int(num_views), emit_capacity=int(capacity),
-                  cull_capacity=int(capacity), frontier_capacity=int(capacity), chunk=int(chunk),
+                  cull_capacity=cull_capacity(capacity, num_views),
+                  frontier_capacity=int(capacity), chunk=int(chunk),
                   max_passes=int(max(depth_bound, tree.depth)) + 1,
                   cull_backfaces=bool(cull_backfaces))
 
@@ -265,10 +272,13 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
         over = any(bool(p["overflow"]) for p in parts)
         buffers = {}
     if not over:
-        # the largest buffer any device needed (capacity is per device)
-        stats["required_capacity"] = max(
-            int(max(np.asarray(p["count"]).sum(), np.asarray(p["culled_count"]).sum(),
-                    int(p["stats"]["max_live"]), cfg.num_views)) for p in parts)
+        # the largest buffer any device needed (capacity is per device); culled markers get a
+        # quarter of it
+        def need(p):
+            culled = int(np.asarray(p["culled_count"]).sum())
+            return int(max(np.asarray(p["count"]).sum(), int(p["stats"]["max_live"]),
+                           cfg.num_views, 4 * culled if culled > cfg.num_views else 0))
+        stats["required_capacity"] = max(need(p) for p in parts)
     return Cut(em.view, em.node, em.offsets, em.count, cu, over, stats, tau, bool(cull_backfaces),
                buffers)
 

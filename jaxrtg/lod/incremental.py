@@ -28,7 +28,7 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     make_config, take_workspace
-from jaxrtg.lod.certify import DROP, ITEM_CHUNK, certify, view_motion
+from jaxrtg.lod.certify import DROP, ITEM_CHUNK, certify, kept, view_motion
 from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.ranks import exclusive_ranks
@@ -156,33 +156,51 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
     return dense, (be, bc), x
 
 
-def _scatter_items(out, views, count, dense, before, base_e, base_c):
-    """Write each kept item at its final row of ``out`` (view, node, margin arrays): emitted from
-    ``base_e[v]``, culled from ``base_c[v]``, in item order within the view (``before``: counts
-    before each view)."""
-    code, node, margin = dense
+def _dense_reader(dense):
+    """Chunk reader of :func:`_outcomes`' dense (code, node, margin) arrays."""
+    def read(off, i, ok, v):
+        return tuple(lax.dynamic_slice(d, (off,), (ITEM_CHUNK,)) for d in dense)
+    return read
+
+
+def _kept_reader(nodes, margins, status, motion):
+    """Chunk reader of a previous list whose certified items keep their place (status, their
+    margin less the view's motion) and whose suspects are dropped (settled elsewhere)."""
+    def read(off, i, ok, v):
+        j = jnp.minimum(i, nodes.shape[0] - 1)
+        m = margins[j]
+        code = jnp.where(kept(margins, motion, v, m), status, DROP).astype(jnp.int32)
+        return code, nodes[j], m - motion[v, 0].astype(m.dtype)
+    return read
+
+
+def _scatter_items(outs, views, count, read, before, base_e, base_c):
+    """Write each kept item at its final row: emitted ones into ``outs[0]`` from ``base_e[v]``,
+    culled ones into ``outs[1]`` from ``base_c[v]`` (each a (view, node, margin) tuple), in item
+    order within the view (``before``: counts before each view; ``read``: a chunk reader)."""
     be, bc = before
     cp = ITEM_CHUNK
     n_items = views.shape[0]
     i32 = jnp.int32
 
     def body(c):
-        off, out, run_e, run_c = c
+        off, outs, run_e, run_c = c
         i = off + jnp.arange(cp, dtype=i32)
         ok = i < count
         v = jnp.where(ok, views[jnp.minimum(i, n_items - 1)], 0)
-        cd = lax.dynamic_slice(code, (off,), (cp,))
-        em = ok & (cd == EMIT)
-        cu = ok & (cd == CULL)
+        code, node, margin = read(off, i, ok, v)
+        em = ok & (code == EMIT)
+        cu = ok & (code == CULL)
         ranks, tot = exclusive_ranks(jnp.stack([em, cu]))
-        de = base_e[v] + run_e + ranks[0] - be[v]
-        dc = base_c[v] + run_c + ranks[1] - bc[v]
-        dest = jnp.where(em, de, jnp.where(cu, dc, out[0].shape[0]))
-        vals = (v, lax.dynamic_slice(node, (off,), (cp,)), lax.dynamic_slice(margin, (off,), (cp,)))
-        out = tuple(o.at[dest].set(x, mode="drop", unique_indices=True) for o, x in zip(out, vals))
-        return off + cp, out, run_e + tot[0], run_c + tot[1]
+        out_e, out_c = outs
+        de = jnp.where(em, base_e[v] + run_e + ranks[0] - be[v], out_e[0].shape[0])
+        dc = jnp.where(cu, base_c[v] + run_c + ranks[1] - bc[v], out_c[0].shape[0])
+        vals = (v, node, margin)
+        outs = tuple(tuple(o.at[d].set(x, mode="drop", unique_indices=True)
+                           for o, x in zip(out, vals)) for out, d in ((out_e, de), (out_c, dc)))
+        return off + cp, outs, run_e + tot[0], run_c + tot[1]
 
-    c0 = (jnp.int32(0), out, jnp.int32(0), jnp.int32(0))
+    c0 = (jnp.int32(0), outs, jnp.int32(0), jnp.int32(0))
     return lax.while_loop(lambda c: c[0] < count, body, c0)[1]
 
 
@@ -191,23 +209,26 @@ def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: boo
     K = cfg.num_views
     i32 = jnp.int32
     x_cap = cfg.frontier_capacity + cfg.chunk
-    e_out = cfg.emit_capacity
     x = (jnp.zeros((x_cap, 2), i32), i32(0))
     lists = [(prev["view"], prev["node"], prev["margin"], prev["count_e"], EMIT,
               prev["offsets"]),
              (prev["culled_view"], prev["culled_node"], prev["culled_margin"], prev["count_c"],
               CULL, prev["culled_offsets"])]
-    settled = []  # (views, count, dense, before) of every list of settled items
+    settled = []  # (views, count, reader, before) of every list of settled items
     n_tested = i32(0)
+    over = jnp.bool_(False)
     for g, (lv, ln, lm, cnt, status, offs) in enumerate(lists):
+        sv, sn, scnt, soffs = lv, ln, cnt, offs
         if certified:
             # kept items need no test; the suspects are settled by the full rules below
-            dense, before, (lv, ln, cnt, offs) = certify(lv, ln, lm, cnt, offs, status, motion,
-                                                        K)
-            settled.append((lists[g][0], lists[g][3], dense, before))
-        d, b, x = _outcomes(tr, va, s, lv, ln, cnt, offs, status, active, cfg, x, g)
-        settled.append((lv, cnt, d, b))
-        n_tested += cnt
+            kb, (sv, sn, scnt, soffs), sus_over = certify(lv, ln, lm, cnt, offs, motion)
+            zero = jnp.zeros_like(kb)
+            settled.append((lv, cnt, _kept_reader(ln, lm, status, motion),
+                            (kb, zero) if status == EMIT else (zero, kb)))
+            over |= sus_over
+        d, b, x = _outcomes(tr, va, s, sv, sn, scnt, soffs, status, active, cfg, x, g)
+        settled.append((sv, scnt, _dense_reader(d), b))
+        n_tested += scnt
     xb, nx = x
     # the items to expand, view-sorted, become the first frontier
     x_src = [(xb, 0, nx, 2)]
@@ -216,7 +237,7 @@ def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: boo
     seeds = place_into(jnp.zeros_like(xb), x_src, x_counts, x_starts, x_off[:-1], K)
     seeds = seeds.at[:, 1].set(ex["inner_rank"][jnp.maximum(seeds[:, 1], 0)])
     st = bfs(ex, va, s, seeds, nx, cfg, ws)
-    over = st.over | (nx > cfg.frontier_capacity)
+    over |= st.over | (nx > cfg.frontier_capacity)
     # per-view counts: kept items of each list, then the expansion's passes
     ke = [b[0][1:] - b[0][:-1] for _, _, _, b in settled]
     kc = [b[1][1:] - b[1][:-1] for _, _, _, b in settled]
@@ -227,28 +248,26 @@ def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: boo
     zero = jnp.zeros(1, i32)
     eo = jnp.concatenate([zero, jnp.cumsum(tot_e).astype(i32)])
     co = jnp.concatenate([zero, jnp.cumsum(tot_c).astype(i32)])
-    over |= (eo[-1] > e_out) | (co[-1] > cfg.cull_capacity)
-    n_rows = e_out + cfg.cull_capacity
-    out = (jnp.full(n_rows, -1, i32), jnp.full(n_rows, -1, i32),
-           jnp.zeros(n_rows, prev["margin"].dtype))
-    base_e = eo[:-1]
-    base_c = e_out + co[:-1]
-    for (lv, cnt, d, b), k_e, k_c in zip(settled, ke, kc):
-        out = _scatter_items(out, lv, cnt, d, b, base_e, base_c)
+    over |= (eo[-1] > cfg.emit_capacity) | (co[-1] > cfg.cull_capacity)
+    mdt = prev["margin"].dtype
+    outs = tuple((jnp.full(n, -1, i32), jnp.full(n, -1, i32), jnp.zeros(n, mdt))
+                 for n in (cfg.emit_capacity, cfg.cull_capacity))
+    base_e, base_c = eo[:-1], co[:-1]
+    for (lv, cnt, read, b), k_e, k_c in zip(settled, ke, kc):
+        outs = _scatter_items(outs, lv, cnt, read, b, base_e, base_c)
         base_e, base_c = base_e + k_e, base_c + k_c
-    out = place_into(out, st.sources(cfg, culled=False), be_counts, be_starts, base_e, K)
-    out = place_into(out, st.sources(cfg, culled=True), bc_counts, bc_starts, base_c, K)
+    out_e = place_into(outs[0], st.sources(cfg, culled=False), be_counts, be_starts, base_e, K)
+    out_c = place_into(outs[1], st.sources(cfg, culled=True), bc_counts, bc_starts, base_c, K)
     n_prev = prev["count_e"] + prev["count_c"]
     collapsed = n_prev - jnp.sum(tot_e - jnp.sum(be_counts, 0)) - \
         jnp.sum(tot_c - jnp.sum(bc_counts, 0)) - nx
     stats = dict(tests=st.tests + 2 * n_tested, passes=st.passes, max_live=st.max_live,
                  pending=jnp.int32(0), expanded=nx, collapsed=collapsed,
                  certified=n_prev - n_tested)
-    view, node, margin = out
-    return dict(view=view[:e_out], node=node[:e_out], margin=margin[:e_out], offsets=eo,
-                count=tot_e, culled_view=view[e_out:], culled_node=node[e_out:],
-                culled_margin=margin[e_out:], culled_offsets=co, culled_count=tot_c,
-                overflow=over, stats=stats), (st.y0, st.y1)
+    return dict(view=out_e[0], node=out_e[1], margin=out_e[2], offsets=eo, count=tot_e,
+                culled_view=out_c[0], culled_node=out_c[1], culled_margin=out_c[2],
+                culled_offsets=co, culled_count=tot_c, overflow=over, stats=stats), \
+        (st.y0, st.y1)
 
 
 def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset=None,
@@ -307,6 +326,7 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
     pcfg: Config = previous.buffers["cfg"]
     cap = pcfg.emit_capacity if capacity is None else int(capacity)
     pose = np.concatenate([views.positions, views.directions], 1)
+    allow_certified = True
     retries = 0
     while True:
         cfg = make_config(tree, K, max(cap, K), cbf)
@@ -318,7 +338,8 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             same_shape = (cfg.emit_capacity == previous.buffers["view"].shape[0]
                           and cfg.cull_capacity == previous.buffers["culled_view"].shape[0])
             prev = previous.buffers if same_shape else _resized(previous, cfg)
-            certified = _certifiable(previous, tr, views, t, cbf, active, same_shape)
+            certified = allow_certified and _certifiable(previous, tr, views, t, cbf, active,
+                                                         same_shape)
             args = {k: prev[k] for k in ("view", "node", "culled_view", "culled_node")}
             for k in ("margin", "culled_margin"):
                 # (without certificates only the dtype is read)
@@ -342,6 +363,10 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
                                    kind=views.kind, resolution=views.resolution)
                 res.stats["certified_update"] = certified
                 return res
+            if certified:
+                # too many suspects (or a real overflow): the same capacity without certificates
+                allow_certified = False
+                continue
         if not strict:
             return cut(tree, views, t, capacity=cap, cull_backfaces=cbf, strict=False)
         if not retry:
