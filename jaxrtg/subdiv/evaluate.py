@@ -8,16 +8,21 @@
    patch's table row), unrolled like step 1. Then per configuration group: one gather of the
    control points and one dense matmul with the group's table rows (P' x S). With
    ``normals="shading"`` the M1 positions and normals are gathered side by side, (S, n, 6), so
-   one matmul (P' x S) @ (S x 6n) gives both; with ``normals="limit"`` the position and two
-   tangent tables are stacked into one (3P' x S) matmul over the positions.
+   one matmul (P' x S) @ (S x 6n) gives both, while a frame's matmul outputs stay within
+   :data:`SHARED_MATMUL_BYTES` (above, positions and normals get a gather and a matmul each);
+   with ``normals="limit"`` the position and two tangent tables are stacked into one (3P' x S)
+   matmul over the positions. Gathers keep their natural (S, n, C) shape (see ``_gather``).
 4. Each part (the M1 vertices, then every group) is written at its offset into the welded output
    (each vertex is owned by one patch) with ``dynamic_update_slice``, which XLA performs in place,
    the normals normalized on the way: the only full-size passes are the matmul outputs and these
    writes. :func:`jaxrtg.subdiv.evaluate` writes into fresh zeroed arrays,
    :func:`jaxrtg.subdiv.evaluate_into` into donated ones.
 
-Frames are a leading axis: (T, V, 3) runs the same per-frame program over the frames (a loop
-writing frame t in place at index t); ``jax.vmap`` of :func:`evaluate` batches it instead.
+Frames are a leading axis: (T, V, 3) runs the same per-frame program over the frames (a
+``fori_loop`` writing frame t in place at index t); ``jax.vmap`` of :func:`evaluate` batches it
+instead. Top-level calls on CPU use XLA's memory-optimized schedule
+(:data:`CPU_COMPILER_OPTIONS`); calls inside another jit/vmap/grad trace, or off the CPU, use a
+plain jit of the same program.
 """
 
 from __future__ import annotations
