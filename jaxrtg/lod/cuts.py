@@ -163,9 +163,18 @@ def _per_device(tree, ex, views: Views, dtype, s, cfg: Config, devices, k_local:
     return outs
 
 
+def prefix(x: jax.Array, n: int) -> jax.Array:
+    """``x[:n]``; on CPU without a copy (a NumPy view of the buffer, placed zero-copy: the
+    cut's arrays are prefixes of capacity-sized buffers, and copying them cost more than
+    placing them)."""
+    if x.is_fully_addressable and all(d.platform == "cpu" for d in x.devices()):
+        return jax.device_put(np.asarray(x)[:n], next(iter(x.devices())))
+    return x[:n]
+
+
 def _pairs(v, n, off, cnt) -> Pairs:
     total = int(off[-1])
-    return Pairs(v[:total], n[:total], off, cnt)
+    return Pairs(prefix(v, total), prefix(n, total), off, cnt)
 
 
 def _host_stats(out, cfg: Config, retries: int) -> dict:
