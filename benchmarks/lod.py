@@ -135,26 +135,35 @@ def main():
             rows["jaxrtg cut, 2 devices"] = dict(t=t_cut2.median, tests=tests,
                                                  passes=c2.stats["passes"], compile=float("nan"),
                                                  mem=2 * jax_memory_mb(cfg2))
-        # update after small motion (1e-3 of the scene size) vs a fresh cut of the moved views
+        # updates after small motion (1e-3 of the scene size per frame) vs a fresh cut of the
+        # moved views: the first update after a cut tests every item (and computes margins), a
+        # steady-state update (from an update) keeps the certified items untested
         mv = moved(views, rng, 1e-3)
+        mv2 = moved(mv, rng, 1e-3)
         u = lod.update(tree, c, mv, tau, capacity=cap)
         fresh = lod.cut(tree, mv, tau, capacity=cap)
         assert np.array_equal(np.asarray(u.count), np.asarray(fresh.count)), "update != fresh"
-        t0 = time.perf_counter()
-        lod.update(tree, c, mv, tau, capacity=cap)  # compiled already; first call cost
+        u2 = lod.update(tree, u, mv2, tau, capacity=cap)
+        fresh2 = lod.cut(tree, mv2, tau, capacity=cap)
+        assert np.array_equal(np.asarray(u2.count), np.asarray(fresh2.count)), "update != fresh"
+        assert u2.stats["certified_update"]
         t_upd = time_call(lod.update, tree, c, mv, tau, capacity=cap, repeat=3)
-        t_fresh = time_call(lod.cut, tree, mv, tau, capacity=cap, repeat=3)
-        rows["jaxrtg update (small motion)"] = dict(
+        t_cert = time_call(lod.update, tree, u, mv2, tau, capacity=cap, repeat=3)
+        t_fresh = time_call(lod.cut, tree, mv2, tau, capacity=cap, repeat=3)
+        rows["jaxrtg update, first after a cut"] = dict(
             t=t_upd.median, tests=u.stats["tests"], passes=u.stats["passes"], compile=float("nan"),
             mem=jax_memory_mb(cfg))
+        rows["jaxrtg update, steady state (certified)"] = dict(
+            t=t_cert.median, tests=u2.stats["tests"], passes=u2.stats["passes"],
+            compile=float("nan"), mem=jax_memory_mb(cfg))
         sub = lod.round_robin(K, max(K // 8, 1), 1)
         ua = lod.update(tree, c, mv, tau, capacity=cap, views_subset=sub)
         t_am = time_call(lod.update, tree, c, mv, tau, capacity=cap, views_subset=sub, repeat=3)
         rows["jaxrtg update, 1/8 of views (round robin)"] = dict(
             t=t_am.median, tests=ua.stats["tests"], passes=ua.stats["passes"],
             compile=float("nan"), mem=float("nan"))
-        rows["jaxrtg cut (moved views)"] = dict(t=t_fresh.median, tests=fresh.stats["tests"],
-                                                passes=fresh.stats["passes"],
+        rows["jaxrtg cut (moved views)"] = dict(t=t_fresh.median, tests=fresh2.stats["tests"],
+                                                passes=fresh2.stats["passes"],
                                                 compile=float("nan"), mem=jax_memory_mb(cfg))
         # peers
         arr = lod_peers.arrays(tree, views, tau)
@@ -192,19 +201,31 @@ def main():
                                          "compile s": x["compile"], "memory MB": x["mem"],
                                          "x numpy": t_np / x["t"]})
         summary.append(dict(case=case, cut=t_cut.median, numpy=t_np,
-                            numba2=rows["numba DFS 2 threads"]["t"], update=t_upd.median,
+                            cut2=rows.get("jaxrtg cut, 2 devices", {}).get("t", float("nan")),
+                            numba2=rows["numba DFS 2 threads"]["t"], update=t_cert.median,
+                            certified=u2.stats["certified"] / max(len(u) + len(u.culled), 1),
                             fresh=t_fresh.median, build=build_s, amortized=t_am.median))
         if any(mismatch.values()):
             rep.note(f"{case}: cut-size differences vs jaxrtg from float32 ties: {mismatch}")
         rep.note(f"{case}: tree build {build_s:.2f} s (host topology + jit refit, compile "
                  f"included); {pairs} cut pairs, {len(c.culled)} culled markers; update expanded "
-                 f"{u.stats['expanded']} and collapsed {u.stats['collapsed']} pairs")
+                 f"{u.stats['expanded']} and collapsed {u.stats['collapsed']} pairs; the "
+                 f"steady-state update kept {u2.stats['certified']} of "
+                 f"{len(u) + len(u.culled)} items untested")
     for srow in summary:
         rep.note(f"{srow['case']}: cut vs numpy BFS {srow['numpy'] / srow['cut']:.2f}x "
-                 f"(target >= 2), vs numba 2 threads {srow['numba2'] / srow['cut']:.2f}x "
-                 f"(target >= 0.5); update vs fresh cut {srow['fresh'] / srow['update']:.2f}x "
+                 f"(target >= 2), vs numba 2 threads {srow['numba2'] / srow['cut']:.2f}x on one "
+                 f"device and {srow['numba2'] / srow['cut2']:.2f}x on two (target >= 0.5); "
+                 f"steady-state update vs fresh cut {srow['fresh'] / srow['update']:.2f}x "
                  f"(target >= 2); amortized update of 1/8 of the views vs fresh cut "
                  f"{srow['fresh'] / srow['amortized']:.2f}x")
+    if len(jax.devices()) < 2:
+        rep.note("The 2-device rows are missing: jax was imported before this script could ask "
+                 "for two host devices (run it alone: python -m benchmarks.lod).")
+    else:
+        rep.note("2 devices: XLA_FLAGS=--xla_force_host_platform_device_count=2, the views split "
+                 "in two halves, one cut per device dispatched concurrently (one core each, like "
+                 "numba's two threads); results equal one device's.")
     rep.note("Timings are medians of 3 steady-state runs after a warm-up; `compile s` is XLA "
              "lower+compile of the cut (numba: first call incl. compile). 'tests' are the "
              "(view, node) tests of a breadth-first traversal. The 2 cores are shared with other "
@@ -215,14 +236,14 @@ def main():
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 4))
-    peers = ["jaxrtg cut", "jaxrtg update (small motion)", "numpy BFS", "numba DFS 1 thread",
-             "numba DFS 2 threads"]
+    peers = ["jaxrtg cut", "jaxrtg cut, 2 devices", "jaxrtg update, steady state (certified)",
+             "numpy BFS", "numba DFS 1 thread", "numba DFS 2 threads"]
     names = [s["case"] for s in summary]
     for i, peer in enumerate(peers):
         vals = [next((r["M tests/s"] for r in rep.rows if r["case"] == c and r["peer"] == peer),
                      0) for c in names]
-        ax.bar(np.arange(len(cases)) + i * 0.16, vals, 0.16, label=peer)
-    ax.set_xticks(np.arange(len(names)) + 0.32, names, rotation=15, fontsize=8)
+        ax.bar(np.arange(len(cases)) + i * 0.14, vals, 0.14, label=peer)
+    ax.set_xticks(np.arange(len(names)) + 0.35, names, rotation=15, fontsize=8)
     ax.set_ylabel("M (view, node) tests / s")
     ax.legend(fontsize=7)
     rep.write(plots=[("throughput", fig)])
