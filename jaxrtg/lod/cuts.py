@@ -9,7 +9,6 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax import lax
 
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.criterion import check_tau, sin_half_angle, tree_arrays

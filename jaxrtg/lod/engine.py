@@ -3,9 +3,8 @@
 The frontier holds (view, row) pairs that refine, sorted by view, ``row`` the node's row in the
 expansion table (:mod:`jaxrtg.lod.expansion`: both children's data in one row, level order).
 Each pass reads the frontier in fixed-size chunks and tests both children of every pair; every
-tested slot has one destination (emitted, culled marker or next frontier), so the prefix counts
-of three masks over the chunk (:func:`~jaxrtg.lod.ranks.exclusive_ranks`) and one scatter
-append all three. Work per pass follows the live pairs, not the buffer capacity.
+tested slot has one destination (emitted, culled marker or next frontier), so one rank pass
+over the chunk (:func:`~jaxrtg.lod.ranks.category_ranks`) and one scatter append all three. Work per pass follows the live pairs, not the buffer capacity.
 
 Output order: emitted pairs are appended pass by pass, each pass sorted by view (compaction
 keeps order); a final placement puts them view-major using per-(pass, view) counts found by
