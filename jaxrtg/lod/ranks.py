@@ -1,4 +1,5 @@
-"""Prefix counts of masks for compaction: ``exclusive_ranks``, a faster ``cumsum`` on CPU.
+"""Prefix counts for compaction: ``exclusive_ranks`` of masks and ``category_ranks`` (a stable
+partition's destinations), faster than ``cumsum`` on CPU.
 
 ``jnp.cumsum`` lowers to an associative scan (dozens of strided slices and pads) and runs at
 ~3-4 ns per element on this CPU; it was the largest single cost of a cut pass. Here up to three
@@ -14,7 +15,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-__all__ = ["BLOCK", "exclusive_ranks"]
+__all__ = ["BLOCK", "category_ranks", "exclusive_ranks"]
 
 BLOCK = 16
 _BITS = 10  # a field holds a count up to BLOCK**2 = 256 < 2**10

@@ -11,11 +11,12 @@ from hypothesis import given, strategies as st
 import jaxrtg.lod as lod
 from jaxrtg.lod.criterion import tree_arrays
 from jaxrtg.lod.expansion import expansion_arrays
-from jaxrtg.lod.ranks import exclusive_ranks
+from jaxrtg.lod.ranks import category_ranks, exclusive_ranks
 from tests.lod.conftest import surfels
 from tests.strategies import surfel_sets
 
 _ranks = jax.jit(exclusive_ranks)
+_categories = jax.jit(category_ranks, static_argnums=1)
 
 
 @given(st.sampled_from([1, 2, 3]), st.sampled_from([100, 1024, 4096, 12288]),
@@ -35,6 +36,17 @@ def test_exclusive_ranks_all_set_fills_every_field():
     ranks, totals = _ranks(jnp.asarray(masks))
     assert np.array_equal(np.asarray(ranks), np.tile(np.arange(4096), (3, 1)))
     assert np.array_equal(np.asarray(totals), [4096] * 3)
+
+
+@given(st.sampled_from([1, 2, 3]), st.sampled_from([1024, 4096, 65536]), st.integers(0, 2**31 - 1))
+def test_category_ranks_are_a_stable_partition(k, n, seed):
+    cat = np.random.default_rng(seed).integers(0, k + 1, n).astype(np.int32)  # k: none
+    rank, totals = _categories(jnp.asarray(cat), k)
+    want = np.zeros(n, np.int64)
+    for c in range(k):
+        want[cat == c] = np.arange(np.sum(cat == c))
+    assert np.array_equal(np.asarray(rank), want)
+    assert np.array_equal(np.asarray(totals), [np.sum(cat == c) for c in range(k)])
 
 
 def _check_table(tree, cull_backfaces):
