@@ -12,7 +12,7 @@ import numpy as np
 
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.criterion import check_tau, sin_half_angle, tree_arrays
-from jaxrtg.lod.engine import Config, bfs, buffer_rows, place, roots
+from jaxrtg.lod.engine import MIN_CHUNK, Config, bfs, buffer_rows, place, roots
 from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.views import Views
 
@@ -82,8 +82,7 @@ def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
     # trees of one size share one compiled cut
     m = max(tree.num_surfels, 1)
     depth_bound = int(math.ceil(math.log(m) / math.log(4 / 3))) + 2 if m > 1 else 1
-    # (at least 512: the chunk's 2 * chunk slots are ranked in groups of 16 x 16, at least 4)
-    chunk = max(512, _pow2(chunk or min(CHUNK, _pow2(max(capacity, 2)))))
+    chunk = max(MIN_CHUNK, _pow2(chunk or min(CHUNK, _pow2(max(capacity, 2)))))
     capacity = capacity + capacity % 2
     return Config(num_views=int(num_views), emit_capacity=int(capacity),
                   cull_capacity=cull_capacity(capacity, num_views),

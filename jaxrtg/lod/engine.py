@@ -29,6 +29,8 @@ from jaxrtg.lod.ranks import category_ranks
 __all__ = ["Config", "bfs", "place", "roots"]
 
 PLACE_CHUNK = 1 << 16
+#: Smallest chunk: its 2 * chunk slots are ranked in groups of 256, at least four.
+MIN_CHUNK = 512
 
 
 class Config(NamedTuple):
@@ -141,7 +143,7 @@ def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
     st = State(y0, y1, init_count.astype(i32), z2, z2, z, z,
                jnp.bool_(False), init_count.astype(i32))
 
-    def one_pass(st: State, src, dst, q):
+    def one_pass(st: State, src, dst, q, C):
         pass_key = st.passes * K
         ne_all, nc_all = jnp.sum(st.ne, dtype=i32), jnp.sum(st.nc, dtype=i32)
 
@@ -187,14 +189,34 @@ def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
                                               jnp.where(ok, ne_all - st.ne[q] + ne + nf, 0)))
         return st, dst
 
-    def two_passes(st: State) -> State:
-        st, y0 = one_pass(st, st.y1, st.y0, 0)
+    def two_passes(st: State, C) -> State:
+        st, y0 = one_pass(st, st.y1, st.y0, 0, C)
         st = st._replace(y0=y0)
-        st, y1 = one_pass(st, st.y0, st.y1, 1)
+        st, y1 = one_pass(st, st.y0, st.y1, 1, C)
         return st._replace(y1=y1)
 
-    return lax.while_loop(lambda st: (st.F > 0) & ~st.over & (st.passes < cfg.max_passes),
-                          two_passes, st)
+    def live(st: State):
+        return (st.F > 0) & ~st.over & (st.passes < cfg.max_passes)
+
+    # Small frontiers (the top levels, the last ones) in small chunks: a chunk costs its size,
+    # live or not. Phases alternate in nested loops (no conditional carrying the buffers, which
+    # would copy them); each loop iteration runs two passes, so the phases keep the parity.
+    small = small_chunk(cfg)
+    if small == C:
+        return lax.while_loop(live, lambda st: two_passes(st, C), st)
+
+    def phases(st: State) -> State:
+        st = lax.while_loop(lambda st: live(st) & (st.F < C), lambda st: two_passes(st, small),
+                            st)
+        return lax.while_loop(lambda st: live(st) & (st.F >= C), lambda st: two_passes(st, C),
+                              st)
+
+    return lax.while_loop(live, phases, st)
+
+
+def small_chunk(cfg: Config) -> int:
+    """Chunk size of the passes over frontiers smaller than ``cfg.chunk``."""
+    return max(MIN_CHUNK, cfg.chunk // 16)
 
 
 def _lower_bound(rows, base, count, queries):
