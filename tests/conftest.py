@@ -20,7 +20,10 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = (REPO / ".." / "shared" / "data").resolve()
 
 # Compile once per machine: the persistent cache cuts repeated XLA compiles across test runs.
-jax.config.update("jax_compilation_cache_dir", str(REPO / ".jax_cache"))
+# One directory per xdist worker: without eviction JAX writes entries without a lock, so a worker
+# could read another's half-written executable (a worker crashed once in a -n 2 run here).
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "main")
+jax.config.update("jax_compilation_cache_dir", str(REPO / ".jax_cache" / _WORKER))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 settings.register_profile(
