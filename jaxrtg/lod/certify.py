@@ -4,7 +4,8 @@ Every item of an updated cut (an emitted node or a culled marker) carries a *mar
 its view may move before the item's test or its parent's could change (see
 :func:`~jaxrtg.lod.criterion.codes`, ``with_margin``). A view's move between frames is bounded
 by ``mu = |dp| + D |dn|`` (D bounds the distance from the view to any node centre: all lie in
-the root sphere), since every test value (d - r, d sin - r, dot + r) moves by at most that much.
+the root sphere), since every test value (d - r, d - r / sin, dot + r) moves by at most that
+much.
 So an item whose remaining margin exceeds ``mu`` (plus a rounding slack) keeps its code and its
 parent keeps refining: it stays in the cut untested, its margin shrinks by ``mu``. Only the
 other items (the *suspects*: few under small motion) are settled by the full rules.
@@ -44,7 +45,7 @@ def view_motion(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_ra
     return np.stack([mu, slack], 1)
 
 
-def kept(margins, motion, v, m):
+def kept(motion, v, m):
     """Whether items (views ``v``, margins ``m``) keep their place under ``motion`` (K, 2)."""
     return m > motion[v, 0].astype(m.dtype) + motion[v, 1].astype(m.dtype)
 
@@ -75,7 +76,7 @@ def certify(views, nodes, margins, count, offsets, motion):
         ok = i < count
         j = jnp.minimum(i, n_items - 1)
         v = jnp.where(ok, views[j], 0)
-        keep = ok & kept(margins, motion, v, margins[j])
+        keep = ok & kept(motion, v, margins[j])
         suspect = ok & ~keep
         rank, total = exclusive_ranks(jnp.stack([keep, suspect]))
         # kept items before each view's first item, for the views that start in this chunk

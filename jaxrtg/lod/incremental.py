@@ -169,7 +169,7 @@ def _kept_reader(nodes, margins, status, motion):
     def read(off, i, ok, v):
         j = jnp.minimum(i, nodes.shape[0] - 1)
         m = margins[j]
-        code = jnp.where(kept(margins, motion, v, m), status, DROP).astype(jnp.int32)
+        code = jnp.where(kept(motion, v, m), status, DROP).astype(jnp.int32)
         return code, nodes[j], m - motion[v, 0].astype(m.dtype)
     return read
 
