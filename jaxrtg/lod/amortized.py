@@ -7,12 +7,12 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from jaxrtg.lod.certify import ITEM_CHUNK
 from jaxrtg.lod.cuts import Cut, Pairs, _pow2, make_config
 from jaxrtg.lod.engine import Config
 
 __all__ = ["amortized_update"]
 
-ITEM_CHUNK = 1 << 15
 
 
 def _subset_index(offsets: np.ndarray, sub: np.ndarray):

@@ -22,7 +22,8 @@ from jax import lax
 
 from jaxrtg.lod.ranks import exclusive_ranks
 
-__all__ = ["ITEM_CHUNK", "DROP", "certify", "kept", "suspect_capacity", "view_motion"]
+__all__ = ["ITEM_CHUNK", "DROP", "certify", "kept", "record_view_starts", "suspect_capacity",
+           "view_motion"]
 
 ITEM_CHUNK = 1 << 15
 DROP = 3
@@ -48,6 +49,14 @@ def view_motion(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_ra
 def kept(motion, v, m):
     """Whether items (views ``v``, margins ``m``) keep their place under ``motion`` (K, 2)."""
     return m > motion[v, 0].astype(m.dtype) + motion[v, 1].astype(m.dtype)
+
+
+def record_view_starts(before, offsets, off, counts):
+    """``before`` (K+1,) with, for every view whose first item lies in the chunk starting at item
+    ``off``, the chunk's running count ``counts`` (chunk,) at that item."""
+    local = offsets - off
+    inside = (local >= 0) & (local < counts.shape[0])
+    return jnp.where(inside, counts[jnp.clip(local, 0, counts.shape[0] - 1)], before)
 
 
 def suspect_capacity(n_items: int) -> int:
@@ -80,9 +89,7 @@ def certify(views, nodes, margins, count, offsets, motion):
         suspect = ok & ~keep
         rank, total = exclusive_ranks(jnp.stack([keep, suspect]))
         # kept items before each view's first item, for the views that start in this chunk
-        local = offsets - off
-        inside = (local >= 0) & (local < cp)
-        before = jnp.where(inside, run + rank[0][jnp.clip(local, 0, cp - 1)], before)
+        before = record_view_starts(before, offsets, off, run + rank[0])
         dest = jnp.where(suspect, n_sus + rank[1], cap + cp)
         sus = tuple(a.at[dest].set(x, mode="drop", unique_indices=True)
                     for a, x in zip(sus, (v, nodes[j])))

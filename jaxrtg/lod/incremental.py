@@ -28,7 +28,8 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     make_config, take_workspace
-from jaxrtg.lod.certify import DROP, ITEM_CHUNK, certify, kept, view_motion
+from jaxrtg.lod.certify import DROP, ITEM_CHUNK, certify, kept, record_view_starts, \
+    view_motion
 from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.ranks import exclusive_ranks
@@ -118,16 +119,11 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
         em = (out_c == EMIT).astype(i32)
         cu = (out_c == CULL).astype(i32)
         ranks, tot = exclusive_ranks(jnp.stack([em, cu]))
-        cse = run_e + ranks[0] + em
-        csc = run_c + ranks[1] + cu
         dense = tuple(lax.dynamic_update_slice(d, val, (off,))
                       for d, val in zip(dense, (out_c, out_n, out_m)))
         # counts before each view's first item, for the views that start in this chunk
-        local = offsets - off
-        inside = (local >= 0) & (local < cp)
-        li = jnp.clip(local, 0, cp - 1)
-        be = jnp.where(inside, (cse - em)[li], be)
-        bc = jnp.where(inside, (csc - cu)[li], bc)
+        be = record_view_starts(be, offsets, off, run_e + ranks[0])
+        bc = record_view_starts(bc, offsets, off, run_c + ranks[1])
         # the (few) items to expand: gather-based compaction of at most SPARSE per chunk
         xm = (out_c == REFINE).astype(i32)
         xr = jnp.cumsum(xm)
@@ -146,7 +142,7 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
             return xbuf.at[dest].set(rows, mode="drop", unique_indices=True)
 
         xbuf = lax.cond(nxc <= SPARSE, sparse, full, xbuf)
-        return off + cp, dense, (xbuf, xcnt + nxc), cse[-1], csc[-1], be, bc
+        return off + cp, dense, (xbuf, xcnt + nxc), run_e + tot[0], run_c + tot[1], be, bc
 
     c0 = (jnp.int32(0), dense, x, jnp.int32(0), jnp.int32(0), unset, unset)
     _, dense, x, tot_e, tot_c, be, bc = lax.while_loop(lambda c: c[0] < count, body, c0)
