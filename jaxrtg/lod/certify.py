@@ -20,13 +20,14 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxrtg.lod.ranks import exclusive_ranks
 
-__all__ = ["ITEM_CHUNK", "DROP", "certify", "chunk_of", "kept", "record_view_starts",
-           "suspect_capacity", "view_motion"]
+__all__ = ["ITEM_CHUNK", "DROP", "KEEP", "certify", "chunk_of", "kept", "select_bits", "pack_bits",
+           "record_view_starts", "suspect_capacity", "view_motion"]
 
 ITEM_CHUNK = 1 << 15
 DROP = 3
+#: Outcome of an item that stays where it is (same node, same list).
+KEEP = 4
 #: Relative rounding slack of a certificate (float32 tests, scene-sized values).
 SLACK = 1e-4
 
@@ -77,37 +78,81 @@ def suspect_capacity(n_items: int) -> int:
     return max(n_items // 4, ITEM_CHUNK)
 
 
-def certify(views, nodes, margins, count, offsets, motion):
+def pack_bits(mask):
+    """(n,) bool, n a multiple of 32 -> (n / 32,) uint32 words, bit b of word w = mask[32 w + b]
+    (a reduction over a minor axis of 32: vectorized, ~0.1 ns per element)."""
+    bits = mask.reshape(-1, 32).astype(jnp.uint32) << jnp.arange(32, dtype=jnp.uint32)
+    return jnp.sum(bits, axis=1, dtype=jnp.uint32)
+
+
+def select_bits(words, inc, q0, n: int):
+    """Rows of the set bits number q0, q0 + 1, ..., q0 + n - 1 (0-based, over all words in
+    order; beyond the last: clamped garbage), given ``inc``, the inclusive prefix counts of the
+    words' bits. A bit's word is the number of words whose count ends at or before it (a
+    histogram of the counts ending in the range, summed up); the bit within the word is found
+    by halving (5 steps of popcounts)."""
+    i32 = jnp.int32
+    q = q0 + jnp.arange(n, dtype=i32)
+    hist = jnp.zeros(n, i32).at[jnp.where(inc >= q0, inc - q0, n)].add(1, mode="drop")
+    w = jnp.minimum(jnp.sum(inc < q0, dtype=i32) + jnp.cumsum(hist, dtype=i32),
+                    words.shape[0] - 1)
+    x = words[w]
+    k = q - (inc[w] - lax.population_count(x).astype(i32))
+    pos = jnp.zeros(n, i32)
+    for width in (16, 8, 4, 2, 1):
+        low = lax.population_count(x & jnp.uint32((1 << width) - 1)).astype(i32)
+        up = k >= low
+        k = jnp.where(up, k - low, k)
+        pos = jnp.where(up, pos + width, pos)
+        x = jnp.where(up, x >> width, x)
+    return 32 * w + pos
+
+
+#: Suspects compacted per round of a chunk (one round unless more than 1/16 are suspects).
+SELECT = ITEM_CHUNK // 16
+
+
+def certify(views, nodes, margins, count, motion, out):
     """Split the previous items ``nodes[:count]`` (view-sorted) into kept items and suspects.
 
-    Returns (before, suspects, overflow): ``before`` the kept items before each view's first
-    item ((K+1,), the last the total), ``suspects`` = (views, nodes, count, offsets (K+1,)) of
-    the other items, in order, in a buffer of :func:`suspect_capacity` rows; ``overflow`` when
-    they do not fit it.
+    ``out``: buffers (contents ignored) ``dm`` (>= len + ITEM_CHUNK rows, margin dtype) and the
+    suspects' ``view``, ``node``, ``position`` (their rows: the suspects' capacity).
+
+    Returns (dm, suspects, n_suspects, overflow): ``dm`` the items' margins less their view's
+    motion (what the kept ones carry into the next frame), in item order; ``suspects`` =
+    (view, node, position) of the other items in item order, ``n_suspects`` of them;
+    ``overflow`` when they do not fit their buffers. Suspects are compacted without a prefix
+    sum over the items: their flags are packed 32 to a word, and each suspect's row is found
+    from the words' prefix counts (:func:`select_bits`), :data:`SELECT` suspects per round.
     """
     cp = ITEM_CHUNK
     i32 = jnp.int32
-    n_items = nodes.shape[0]
-    cap = suspect_capacity(n_items)
-    sus = (jnp.zeros(cap + cp, i32), jnp.zeros(cap + cp, i32))
-    unset = jnp.full(offsets.shape, -1, i32)
+    dm, sus = out[0], tuple(out[1:])
+    cap = sus[0].shape[0]
 
     def body(c):
-        off, sus, n_sus, run, before = c
-        i = off + jnp.arange(cp, dtype=i32)
-        ok = i < count
+        off, dm, sus, n_sus = c
+        ok = off + jnp.arange(cp, dtype=i32) < count
         v = jnp.where(ok, chunk_of(views, off), 0)
-        keep = ok & kept(motion, v, chunk_of(margins, off))
-        suspect = ok & ~keep
-        rank, total = exclusive_ranks(jnp.stack([keep, suspect]))
-        # kept items before each view's first item, for the views that start in this chunk
-        before = record_view_starts(before, offsets, off, run + rank[0])
-        dest = jnp.where(suspect, n_sus + rank[1], cap + cp)
-        sus = tuple(a.at[dest].set(x, mode="drop", unique_indices=True)
-                    for a, x in zip(sus, (v, chunk_of(nodes, off))))
-        return off + cp, sus, n_sus + total[1], run + total[0], before
+        m = chunk_of(margins, off)
+        mu = motion[v, 0].astype(m.dtype)
+        dm = lax.dynamic_update_slice(dm, m - mu, (off,))
+        words = pack_bits(ok & (m <= mu + motion[v, 1].astype(m.dtype)))
+        inc = jnp.cumsum(lax.population_count(words).astype(i32), dtype=i32)
+        n = chunk_of(nodes, off)
 
-    c0 = (jnp.int32(0), sus, jnp.int32(0), jnp.int32(0), unset)
-    _, sus, n_sus, n_kept, before = lax.while_loop(lambda c: c[0] < count, body, c0)
-    before = jnp.where(before < 0, n_kept, before)  # views starting at the end of the list
-    return before, (sus[0], sus[1], n_sus, offsets - before), n_sus > cap
+        def one_round(c):
+            q0, sus = c
+            q = q0 + jnp.arange(SELECT, dtype=i32)
+            local = jnp.minimum(select_bits(words, inc, q0, SELECT), cp - 1)
+            dest = jnp.where(q < inc[-1], n_sus + q, cap)
+            sus = tuple(a.at[dest].set(x, mode="drop", unique_indices=True)
+                        for a, x in zip(sus, (v[local], n[local], off + local)))
+            return q0 + SELECT, sus
+
+        _, sus = lax.while_loop(lambda c: c[0] < inc[-1], one_round, (i32(0), sus))
+        return off + cp, dm, sus, n_sus + inc[-1]
+
+    _, dm, sus, n_sus = lax.while_loop(lambda c: c[0] < count, body,
+                                       (i32(0), dm, sus, i32(0)))
+    return dm, sus, n_sus, n_sus > cap

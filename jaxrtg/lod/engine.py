@@ -28,7 +28,7 @@ from jax import lax
 from jaxrtg.lod.criterion import CULL, EMIT, codes
 from jaxrtg.lod.ranks import computed_once, pair_destinations
 
-__all__ = ["Config", "bfs", "place", "roots", "workspace"]
+__all__ = ["Config", "bfs", "lower_bound", "place", "roots", "workspace"]
 
 PLACE_CHUNK = 1 << 16
 #: Smallest chunk: its pairs are ranked in groups of 256.
@@ -241,8 +241,9 @@ def _read(rows, start, n: int):
     return kn[:, 0], kn[:, 1]
 
 
-def _lower_bound(rows, base, count, queries):
-    """For each query q, the first i in [0, count) with key[base + i] >= q (keys sorted)."""
+def lower_bound(rows, base, count, queries):
+    """For each query q, the first i in [0, count) with key[base + i] >= q (keys sorted; the
+    keys: ``rows`` (n,) or its first column (n, 2))."""
     lo = jnp.zeros(queries.shape, jnp.int32)
     hi = jnp.full(queries.shape, count, jnp.int32)
     n = rows.shape[0]
@@ -254,7 +255,7 @@ def _lower_bound(rows, base, count, queries):
         lo, hi = c
         mid = (lo + hi) // 2
         i = jnp.minimum(base + mid, n - 1)
-        key = rows[i, 0]
+        key = rows[i, 0] if rows.ndim == 2 else rows[i]
         less = (key < queries) & (lo < hi)
         return jnp.where(less, mid + 1, lo), jnp.where(less | (lo >= hi), hi, mid)
 
@@ -285,7 +286,7 @@ def source_counts(sources, num_views: int):
     K = num_views
     starts, counts = [], []
     for rows, base, count, groups, *_ in sources:
-        st = _lower_bound(rows, base, count, jnp.arange(groups * K + 1, dtype=jnp.int32))
+        st = lower_bound(rows, base, count, jnp.arange(groups * K + 1, dtype=jnp.int32))
         starts.append(st)
         counts.append((st[1:] - st[:-1]).reshape(groups, K))
     return jnp.concatenate(counts, 0), starts

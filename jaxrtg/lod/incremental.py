@@ -29,9 +29,9 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     keep_outputs, make_config, recycled_outputs, take_workspace
-from jaxrtg.lod.certify import DROP, ITEM_CHUNK, certify, chunk_of, kept, record_view_starts, \
-    view_motion
-from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
+from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, certify, chunk_of, record_view_starts, \
+    suspect_capacity, view_motion
+from jaxrtg.lod.engine import Config, bfs, lower_bound, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.ranks import exclusive_ranks
 
@@ -43,23 +43,24 @@ SPARSE = 64  # expansions per chunk written by a gather-based compaction (more: 
 _POOL = Pool()
 
 
-def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Config, x, group):
-    """Settle the previous items ``nodes[:count]`` (all of one ``status``), chunk by chunk.
+def _outcomes(tr, va, s, views, nodes, positions, count, offsets, status, active, cfg: Config,
+              x, group, dense, bits, dm):
+    """Settle the items ``nodes[:count]`` (all of one ``status``, rows ``positions`` of their
+    list, None: rows 0, 1, ...), chunk by chunk.
 
-    Returns dense per-item arrays (written with contiguous slices, no scatter): the outcome code
-    (EMIT, CULL, REFINE = expand, DROP = collapsed into another item), the outcome node and its
-    certificate margin (items that stay: the smaller of their own and their parent's; 0 for
-    new items, which the next update re-tests); the
-    counts of EMIT and CULL outcomes before each view's first item ((K+1,) each, the last is the
-    total); and ``x``, the buffer of items to expand, appended with a sparse compaction.
+    Returns dense per-item arrays (``dense``, written with contiguous slices): the outcome code
+    (KEEP = stays where it is, EMIT or CULL = a new item of that list, REFINE = expand, DROP =
+    collapsed into another item), the outcome node and its certificate margin (items that stay:
+    the smaller of their own and their parent's; 0 for new items, which the next update
+    re-tests); the counts of EMIT and CULL outcomes and of moved items (all but KEEP) before each
+    view's first item ((K+1,) each, the last is the total); ``x``, the buffer of items to expand,
+    appended with a sparse compaction; ``bits`` with the moved items' rows set (one bit per
+    row, 32 per word); ``dm`` with the kept items' margins at their rows (with ``positions``;
+    else the dense margins are the list's).
     """
     K = cfg.num_views
     cp = ITEM_CHUNK
     i32 = jnp.int32
-    n_items = nodes.shape[0]
-    fdt = tr["sphere"].dtype
-    dense = (jnp.zeros(n_items + cp, i32), jnp.zeros(n_items + cp, i32),
-             jnp.zeros(n_items + cp, fdt))
     unset = jnp.full(offsets.shape, -1, i32)
 
     def codes(n, v, with_margin=False):
@@ -67,7 +68,7 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
                           with_margin=with_margin)
 
     def body(c):
-        off, dense, x, run_e, run_c, be, bc = c
+        off, dense, x, bits, dm, runs, before = c
         i = off + jnp.arange(cp, dtype=i32)
         ok = i < count
         v = jnp.where(ok, chunk_of(views, off), 0)
@@ -118,15 +119,22 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
         out_n = jnp.where(stay, n, a)
         out_c = jnp.where(act, jnp.where(stay, code_n, code_a), status)
         out_c = jnp.where(ok & (stay | rep), out_c, DROP)
-        out_m = jnp.where(stay & act, jnp.minimum(m_n, m_p), 0).astype(fdt)
-        em = (out_c == EMIT).astype(i32)
-        cu = (out_c == CULL).astype(i32)
-        ranks, tot = exclusive_ranks(jnp.stack([em, cu]))
+        out_c = jnp.where(stay & (out_c == status), KEEP, out_c)
+        out_m = jnp.where(stay & act, jnp.minimum(m_n, m_p), 0).astype(dense[2].dtype)
+        moved = ok & (out_c != KEEP)
+        ranks, tot = exclusive_ranks(jnp.stack([out_c == EMIT, out_c == CULL, moved]))
         dense = tuple(lax.dynamic_update_slice(d, val, (off,))
                       for d, val in zip(dense, (out_c, out_n, out_m)))
+        row = i if positions is None else jnp.where(ok, chunk_of(positions, off), 0)
+        word = jnp.where(moved, row >> 5, bits.shape[0])
+        bits = bits.at[word].add(jnp.left_shift(jnp.uint32(1), (row & 31).astype(jnp.uint32)),
+                                 mode="drop")
+        if positions is not None:
+            dm = dm.at[jnp.where(ok & ~moved, row, dm.shape[0])].set(out_m, mode="drop",
+                                                                       unique_indices=True)
         # counts before each view's first item, for the views that start in this chunk
-        be = record_view_starts(be, offsets, off, run_e + ranks[0])
-        bc = record_view_starts(bc, offsets, off, run_c + ranks[1])
+        before = tuple(record_view_starts(b, offsets, off, r + rk)
+                       for b, r, rk in zip(before, runs, ranks))
         # the (few) items to expand: gather-based compaction of at most SPARSE per chunk
         xm = (out_c == REFINE).astype(i32)
         xr = jnp.cumsum(xm)
@@ -145,30 +153,19 @@ def _outcomes(tr, va, s, views, nodes, count, offsets, status, active, cfg: Conf
             return xbuf.at[dest].set(rows, mode="drop", unique_indices=True)
 
         xbuf = lax.cond(nxc <= SPARSE, sparse, full, xbuf)
-        return off + cp, dense, (xbuf, xcnt + nxc), run_e + tot[0], run_c + tot[1], be, bc
+        return off + cp, dense, (xbuf, xcnt + nxc), bits, dm, runs + tot, before
 
-    c0 = (jnp.int32(0), dense, x, jnp.int32(0), jnp.int32(0), unset, unset)
-    _, dense, x, tot_e, tot_c, be, bc = lax.while_loop(lambda c: c[0] < count, body, c0)
+    c0 = (jnp.int32(0), dense, x, bits, dm, jnp.zeros(3, i32), (unset,) * 3)
+    _, dense, x, bits, dm, totals, before = lax.while_loop(lambda c: c[0] < count, body, c0)
     # views starting at the end of the list (no chunk holds them) start after everything
-    be = jnp.where(be < 0, tot_e, be)
-    bc = jnp.where(bc < 0, tot_c, bc)
-    return dense, (be, bc), x
+    before = tuple(jnp.where(b < 0, t, b) for b, t in zip(before, totals))
+    return dense, before, x, bits, dm
 
 
 def _dense_reader(dense):
     """Chunk reader of :func:`_outcomes`' dense (code, node, margin) arrays."""
     def read(off, i, ok, v):
         return tuple(lax.dynamic_slice(d, (off,), (ITEM_CHUNK,)) for d in dense)
-    return read
-
-
-def _kept_reader(nodes, margins, status, motion):
-    """Chunk reader of a previous list whose certified items keep their place (status, their
-    margin less the view's motion) and whose suspects are dropped (settled elsewhere)."""
-    def read(off, i, ok, v):
-        m = chunk_of(margins, off)
-        code = jnp.where(kept(motion, v, m), status, DROP).astype(jnp.int32)
-        return code, chunk_of(nodes, off), m - motion[v, 0].astype(m.dtype)
     return read
 
 
@@ -204,6 +201,101 @@ def _scatter_items(outs, views, count, read, before, base_e, base_c, statuses=(E
     return lax.while_loop(lambda c: c[0] < count, body, c0)[1]
 
 
+TILE = 64  # items per tile of a kept-items copy (two words of moved-item bits)
+
+
+def _window_scatter(out, starts, windows):
+    """``out`` with ``windows[w]`` (W, TILE) written at rows ``starts[w]`` onward (windows that
+    would not fit, e.g. at an out-of-range start, are dropped whole)."""
+    dn = lax.ScatterDimensionNumbers(update_window_dims=(1,), inserted_window_dims=(),
+                                     scatter_dims_to_operand_dims=(0,))
+    return lax.scatter(out, starts[:, None], windows.astype(out.dtype), dn,
+                       indices_are_sorted=False, unique_indices=True,
+                       mode=lax.GatherScatterMode.FILL_OR_DROP)
+
+
+def _tile_bits(bits, i0):
+    """The two words of moved-item bits of the tiles starting at rows ``i0`` (multiples of 64)."""
+    w = i0 >> 5
+    return bits[w], bits[w + 1]
+
+
+def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base):
+    """Copy the items of a list that stay where they are (their ``bits`` clear) to the output
+    ``outs`` (view, node, margin), view by view from row ``base[v]``, in list order.
+
+    ``moved_before`` (K+1,): moved items before each view's first item. An item i of view v
+    goes to ``i + base[v] - offsets[v] + moved_before[v] - (moved items before i)``: within a
+    tile of :data:`TILE` items of one view and without moved items that is one shift, so such
+    *clean* tiles are copied as windows (a contiguous read and write, ~0.1 ns per item); the
+    other (*dirty*) tiles, a few per moved item and per view start, are collected and then
+    written item by item. The margins come from ``dm`` (the items' next margins, by row).
+    """
+    cp = ITEM_CHUNK
+    nt = cp // TILE
+    i32 = jnp.int32
+    shift = base - offsets[:-1] + moved_before[:-1]
+    n_rows = outs[0].shape[0]
+    dirty = jnp.zeros((nodes.shape[0] // TILE + nt + 1, 2), i32)
+    t0 = TILE * jnp.arange(nt, dtype=i32)
+
+    def clean_tiles(c):
+        off, outs, dirty, n_dirty, run = c
+        i0 = off + t0
+        vw = chunk_of(views, off).reshape(nt, TILE)
+        w0, w1 = _tile_bits(bits, i0)
+        pc = (lax.population_count(w0) + lax.population_count(w1)).astype(i32)
+        inc = jnp.cumsum(pc, dtype=i32)
+        before = run + inc - pc  # moved items before each tile
+        v0 = jnp.clip(vw[:, 0], 0, shift.shape[0] - 1)
+        clean = (i0 + TILE <= count) & (v0 == vw[:, -1]) & (pc == 0) & (n_rows >= TILE)
+        start = jnp.where(clean, i0 + shift[v0] - before, n_rows)
+        wins = (jnp.broadcast_to(v0[:, None], (nt, TILE)),
+                chunk_of(nodes, off).reshape(nt, TILE),
+                lax.dynamic_slice(dm, (off,), (cp,)).reshape(nt, TILE))
+        if n_rows >= TILE:  # (else no tile is clean)
+            outs = tuple(_window_scatter(o, start, w) for o, w in zip(outs, wins))
+        is_dirty = (i0 < count) & ~clean
+        r, tot = exclusive_ranks(is_dirty[None])
+        dest = jnp.where(is_dirty, n_dirty + r[0], dirty.shape[0])
+        dirty = dirty.at[dest].set(jnp.stack([i0, before], -1), mode="drop",
+                                   unique_indices=True)
+        return off + cp, outs, dirty, n_dirty + tot[0], run + inc[-1]
+
+    c0 = (i32(0), outs, dirty, i32(0), i32(0))
+    _, outs, dirty, n_dirty, _ = lax.while_loop(lambda c: c[0] < count, clean_tiles, c0)
+
+    # an item's moved predecessors in its tile: the bits below it in its word, and the whole
+    # first word for items of the second
+    lane = jnp.arange(TILE, dtype=jnp.uint32)
+    below = (jnp.uint32(1) << (lane & 31)) - 1
+    low = jnp.where(lane < 32, below, jnp.uint32(0xFFFFFFFF))
+    high = jnp.where(lane < 32, jnp.uint32(0), below)
+    n_src = nodes.shape[0]
+
+    def dirty_tiles(c):
+        j, outs = c
+        rows = lax.dynamic_slice(dirty, (j, i32(0)), (nt, 2))
+        ok_t = j + jnp.arange(nt, dtype=i32) < n_dirty
+        i0, before = jnp.where(ok_t, rows[:, 0], 0), rows[:, 1]
+        i = i0[:, None] + jnp.arange(TILE, dtype=i32)
+        w0, w1 = _tile_bits(bits, i0)
+        w = jnp.where(lane < 32, w0[:, None], w1[:, None])
+        moved = (w >> (lane & 31)) & 1
+        earlier = lax.population_count(w0[:, None] & low) \
+            + lax.population_count(w1[:, None] & high)
+        src = jnp.minimum(i, n_src - 1)
+        v = jnp.clip(views[src], 0, shift.shape[0] - 1)
+        ok = ok_t[:, None] & (i < count) & (moved == 0)
+        dest = jnp.where(ok, i + shift[v] - before[:, None] - earlier.astype(i32), n_rows)
+        vals = (v, nodes[src], dm[jnp.minimum(i, dm.shape[0] - 1)])
+        outs = tuple(o.at[dest.reshape(-1)].set(x.reshape(-1), mode="drop", unique_indices=True)
+                     for o, x in zip(outs, vals))
+        return j + nt, outs
+
+    return lax.while_loop(lambda c: c[0] < n_dirty, dirty_tiles, (i32(0), outs))[1]
+
+
 def _update_outputs(cfg: Config, mdt):
     """The update's capacity-sized outputs (see :func:`~jaxrtg.lod.cuts.recycled_outputs`)."""
     i32 = jnp.int32
@@ -218,8 +310,39 @@ def seed_rows(cfg: Config) -> int:
     return min(cfg.frontier_capacity, max(cfg.emit_capacity // 32, ITEM_CHUNK))
 
 
-@partial(jax.jit, static_argnames=("cfg", "certified"), donate_argnames=("ws", "outs"))
-def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: bool, ws, outs):
+def _scratch(cfg: Config, certified: bool, mdt):
+    """(key, buffers) of the update's capacity-sized temporaries for ``cfg`` (contents
+    ignored), reused across calls: fresh buffers of this size page-fault on every call."""
+    cp = ITEM_CHUNK
+    i32 = jnp.int32
+    key = (cfg, certified, np.dtype(mdt).name)
+    bufs = _SCRATCH.pop(key, None)
+    if bufs is None:
+        specs = {}
+        for pre, rows in (("", cfg.emit_capacity), ("culled_", cfg.cull_capacity)):
+            n = suspect_capacity(rows) if certified else rows
+            specs.update({pre + "code": (n + cp, i32), pre + "onode": (n + cp, i32),
+                          pre + "omargin": (n + cp, mdt)})
+            if certified:
+                specs.update({pre + "dm": (rows + cp, mdt), pre + "sus_view": (n, i32),
+                              pre + "sus_node": (n, i32), pre + "sus_pos": (n, i32)})
+        bufs = {k: jnp.zeros(n, dt) for k, (n, dt) in specs.items()}
+    return key, bufs
+
+
+_SCRATCH: dict = {}
+
+
+def _give_scratch(key, bufs) -> None:
+    if len(_SCRATCH) > 4:  # a few configurations at most
+        _SCRATCH.clear()
+    _SCRATCH[key] = bufs
+
+
+@partial(jax.jit, static_argnames=("cfg", "certified"),
+         donate_argnames=("ws", "outs", "scratch"))
+def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: bool, ws, outs,
+                scratch):
     outs = tuple(tuple(outs[pre + k] for k in ("view", "node", "margin"))
                  for pre in ("", "culled_"))
     K = cfg.num_views
@@ -233,20 +356,32 @@ def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: boo
               prev["offsets"]),
              (prev["culled_view"], prev["culled_node"], prev["culled_margin"], prev["count_c"],
               CULL, prev["culled_offsets"])]
-    settled = []  # (views, count, reader, before, statuses) of every list of settled items
+    kept, settled, back = [], [], {}
     n_tested = i32(0)
     over = jnp.bool_(False)
     for g, (lv, ln, lm, cnt, status, offs) in enumerate(lists):
-        sv, sn, scnt, soffs = lv, ln, cnt, offs
+        pre = ("", "culled_")[g]
+        sc = {k[len(pre):]: v for k, v in scratch.items()
+              if k.startswith(pre) and (pre or not k.startswith("culled_"))}
+        dense = (sc["code"], sc["onode"], sc["omargin"])
+        bits = jnp.zeros(lv.shape[0] // 32 + ITEM_CHUNK // 32 + 2, jnp.uint32)
         if certified:
             # kept items need no test; the suspects are settled by the full rules below
-            kb, (sv, sn, scnt, soffs), sus_over = certify(lv, ln, lm, cnt, offs, motion)
-            zero = jnp.zeros_like(kb)
-            settled.append((lv, cnt, _kept_reader(ln, lm, status, motion),
-                            (kb, zero) if status == EMIT else (zero, kb), (status,)))
+            dm, sus, scnt, sus_over = certify(lv, ln, lm, cnt, motion,
+                                              (sc["dm"], sc["sus_view"], sc["sus_node"],
+                                               sc["sus_pos"]))
+            back.update({pre + "dm": dm, pre + "sus_view": sus[0], pre + "sus_node": sus[1],
+                         pre + "sus_pos": sus[2]})
+            sv, sn, sp = sus
+            soffs = lower_bound(sv, 0, scnt, jnp.arange(K + 1, dtype=i32))
             over |= sus_over
-        d, b, x = _outcomes(tr, va, s, sv, sn, scnt, soffs, status, active, cfg, x, g)
-        settled.append((sv, scnt, _dense_reader(d), b, (EMIT, CULL)))
+        else:
+            sv, sn, sp, scnt, soffs, dm = lv, ln, None, cnt, offs, None
+        dense, before, x, bits, dm = _outcomes(tr, va, s, sv, sn, sp, scnt, soffs, status,
+                                               active, cfg, x, g, dense, bits, dm)
+        back.update({pre + "code": dense[0], pre + "onode": dense[1], pre + "omargin": dense[2]})
+        kept.append((lv, ln, dense[2] if dm is None else dm, cnt, offs, bits, before[2]))
+        settled.append((sv, scnt, _dense_reader(dense), before[:2]))
         n_tested += scnt
     xb, nx = x
     # the items to expand, view-sorted, become the first frontier
@@ -257,20 +392,24 @@ def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: boo
     seeds = seeds.at[:, 1].set(ex["inner_rank"][jnp.maximum(seeds[:, 1], 0)])
     st = bfs(ex, va, s, seeds, nx, cfg, ws)
     over |= st.over | (nx > x_rows)
-    # per-view counts: kept items of each list, then the expansion's passes
-    ke = [b[0][1:] - b[0][:-1] for _, _, _, b, _ in settled]
-    kc = [b[1][1:] - b[1][:-1] for _, _, _, b, _ in settled]
+    # per view: the items that stay in each list, the new items of each settled list, then
+    # the expansion's passes
+    n_kept = [(offs[1:] - offs[:-1]) - (moved[1:] - moved[:-1])
+              for _, _, _, _, offs, _, moved in kept]
+    ke = [b[0][1:] - b[0][:-1] for _, _, _, b in settled]
+    kc = [b[1][1:] - b[1][:-1] for _, _, _, b in settled]
     be_counts, be_starts = source_counts(st.sources(cfg, culled=False), K)
     bc_counts, bc_starts = source_counts(st.sources(cfg, culled=True), K)
-    tot_e = sum(ke) + jnp.sum(be_counts, 0)
-    tot_c = sum(kc) + jnp.sum(bc_counts, 0)
+    tot_e = n_kept[0] + sum(ke) + jnp.sum(be_counts, 0)
+    tot_c = n_kept[1] + sum(kc) + jnp.sum(bc_counts, 0)
     zero = jnp.zeros(1, i32)
     eo = jnp.concatenate([zero, jnp.cumsum(tot_e).astype(i32)])
     co = jnp.concatenate([zero, jnp.cumsum(tot_c).astype(i32)])
     over |= (eo[-1] > cfg.emit_capacity) | (co[-1] > cfg.cull_capacity)
-    base_e, base_c = eo[:-1], co[:-1]
-    for (lv, cnt, read, b, statuses), k_e, k_c in zip(settled, ke, kc):
-        outs = _scatter_items(outs, lv, cnt, read, b, base_e, base_c, statuses)
+    outs = tuple(_copy_kept(o, *k, base) for o, k, base in zip(outs, kept, (eo[:-1], co[:-1])))
+    base_e, base_c = eo[:-1] + n_kept[0], co[:-1] + n_kept[1]
+    for (lv, cnt, read, b), k_e, k_c in zip(settled, ke, kc):
+        outs = _scatter_items(outs, lv, cnt, read, b, base_e, base_c)
         base_e, base_c = base_e + k_e, base_c + k_c
     out_e = place_into(outs[0], st.sources(cfg, culled=False), be_counts, be_starts, base_e, K)
     out_c = place_into(outs[1], st.sources(cfg, culled=True), bc_counts, bc_starts, base_c, K)
@@ -283,7 +422,7 @@ def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: boo
     return dict(view=out_e[0], node=out_e[1], margin=out_e[2], offsets=eo, count=tot_e,
                 culled_view=out_c[0], culled_node=out_c[1], culled_margin=out_c[2],
                 culled_offsets=co, culled_count=tot_c, overflow=over, stats=stats), \
-        (st.y0, st.y1)
+        (st.y0, st.y1), back
 
 
 def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset=None,
@@ -370,11 +509,14 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             else:
                 motion = np.zeros((K, 2))
             key, outs = _update_outputs(cfg, args["margin"].dtype)
-            out, ws = _update_jit(tr, expansion_arrays(tree, tr, cbf), views.arrays(dtype), s,
-                                  args, jnp.asarray(active), jnp.asarray(motion, dtype), cfg,
-                                  certified, take_workspace(cfg), outs)
+            skey, scratch = _scratch(cfg, certified, dtype)
+            out, ws, scratch = _update_jit(tr, expansion_arrays(tree, tr, cbf),
+                                           views.arrays(dtype), s, args, jnp.asarray(active),
+                                           jnp.asarray(motion, dtype), cfg, certified,
+                                           take_workspace(cfg), outs, scratch)
             del outs
             give_workspace(cfg, ws)
+            _give_scratch(skey, scratch)
             keep_outputs(_POOL, key, out)
             if not bool(out["overflow"]):
                 res = _assemble([out], cfg, [0], t, cbf, retries)
