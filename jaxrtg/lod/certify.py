@@ -21,8 +21,8 @@ import numpy as np
 from jax import lax
 
 
-__all__ = ["ITEM_CHUNK", "DROP", "KEEP", "certify", "chunk_of", "kept", "select_bits", "pack_bits",
-           "record_view_starts", "suspect_capacity", "view_motion"]
+__all__ = ["ITEM_CHUNK", "DROP", "KEEP", "certify", "choose_kappa", "chunk_of", "pack_bits",
+           "select_bits", "suspect_capacity", "view_motion"]
 
 ITEM_CHUNK = 1 << 15
 DROP = 3
@@ -30,21 +30,43 @@ DROP = 3
 KEEP = 4
 #: Relative rounding slack of a certificate (float32 tests, scene-sized values).
 SLACK = 1e-4
+#: The largest weight of the "small" tests' margins (see :func:`choose_kappa`).
+KAPPA_MAX = 64.0
 
 
-def view_motion(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_radius) -> np.ndarray:
+def view_motion(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_radius,
+                kappa: float = 1.0) -> np.ndarray:
     """(K, 2) float64: per view the motion bound mu and the rounding slack of certificates.
 
     ``old_pose``, ``new_pose``: (K, 6) positions and unit axes; the root sphere bounds every node.
+    A margin m bounds both the view-plane test's distance |dot + r| and kappa times the
+    "small" tests' distances |d - r|, |d - r / s|. The first moves by at most
+    ``|dp| + (D + |dp|) |dn|`` (D: the view's reach, its distance to the root sphere's far
+    side), the others by at most ``|dp|``; so m shrinks by mu = the larger of the first and
+    kappa |dp|.
     """
     old_pose, new_pose = np.asarray(old_pose, np.float64), np.asarray(new_pose, np.float64)
     dp = np.linalg.norm(new_pose[:, :3] - old_pose[:, :3], axis=1)
     dn = np.linalg.norm(new_pose[:, 3:] - old_pose[:, 3:], axis=1)
     reach = np.linalg.norm(old_pose[:, :3] - np.asarray(root_center, np.float64), axis=1) \
         + float(root_radius)
-    mu = dp + (reach + dp) * dn
-    slack = SLACK * (reach + np.linalg.norm(old_pose[:, :3], axis=1) + float(root_radius))
+    mu = np.maximum(dp + (reach + dp) * dn, kappa * dp)
+    slack = SLACK * max(kappa, 1.0) * (reach + np.linalg.norm(old_pose[:, :3], axis=1)
+                                       + float(root_radius))
     return np.stack([mu, slack], 1)
+
+
+def choose_kappa(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_radius) -> float:
+    """The weight of the "small" tests' margins (see :func:`view_motion`) for a cut whose views
+    moved from ``old_pose`` to ``new_pose``: the ratio of the two motion bounds (median over the
+    views) in [1, :data:`KAPPA_MAX`], so that under motion like this one both kinds of test
+    leave as much margin. Any kappa gives valid certificates; pure translation gives 1."""
+    plane = view_motion(old_pose, new_pose, root_center, root_radius)[:, 0]
+    dp = np.linalg.norm(np.asarray(new_pose, np.float64)[:, :3]
+                        - np.asarray(old_pose, np.float64)[:, :3], axis=1)
+    num, den = float(np.median(plane)), float(np.median(dp))
+    return float(np.clip(num / den, 1.0, KAPPA_MAX)) if den > 0 else (KAPPA_MAX if num > 0
+                                                                       else 1.0)
 
 
 def chunk_of(x, off):
@@ -58,19 +80,6 @@ def chunk_of(x, off):
     start = jnp.minimum(off, n - cp)
     w = lax.dynamic_slice(x, (start,), (cp,))
     return lax.cond(off == start, lambda: w, lambda: w[jnp.minimum(t + (off - start), cp - 1)])
-
-
-def kept(motion, v, m):
-    """Whether items (views ``v``, margins ``m``) keep their place under ``motion`` (K, 2)."""
-    return m > motion[v, 0].astype(m.dtype) + motion[v, 1].astype(m.dtype)
-
-
-def record_view_starts(before, offsets, off, counts):
-    """``before`` (K+1,) with, for every view whose first item lies in the chunk starting at item
-    ``off``, the chunk's running count ``counts`` (chunk,) at that item."""
-    local = offsets - off
-    inside = (local >= 0) & (local < counts.shape[0])
-    return jnp.where(inside, counts[jnp.clip(local, 0, counts.shape[0] - 1)], before)
 
 
 def suspect_capacity(n_items: int) -> int:

@@ -44,7 +44,7 @@ def sin_half_angle(tau: float, pixel_angle: float) -> float:
 
 
 def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool,
-               with_margin: bool = False):
+               with_margin: bool = False, kappa=1.0):
     """Codes (int32, REFINE/EMIT/CULL) of (view, node) pairs: :func:`codes` of gathered data.
 
     ``tr``: ``sphere`` (N, 4) centre and radius (negative for leaves), ``cone`` (N, 4) axis and
@@ -54,17 +54,18 @@ def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool,
     """
     planes = va["planes"][views] if va["planes"].shape[-1] else None
     cone = tr["cone"][nodes] if cull_backfaces else None
-    return codes(tr["sphere"][nodes], cone, va["pose"][views], planes, s, with_margin=with_margin)
+    return codes(tr["sphere"][nodes], cone, va["pose"][views], planes, s, with_margin=with_margin,
+                 kappa=kappa)
 
 
-def codes(sph, cone, pose, planes, s, *, with_margin: bool = False):
+def codes(sph, cone, pose, planes, s, *, with_margin: bool = False, kappa=1.0):
     """The criterion on gathered data, the kernel every pass calls; arrays broadcast together.
 
     ``sph`` (..., 4) centre and radius (negative for leaves); ``cone`` (..., 4) axis and angle, or
     None (no back-face culling); ``pose`` (..., 6) view position and axis; ``planes`` (..., 12)
     frustum normals or None (hemisphere views); ``s``: scalar from :func:`sin_half_angle`.
     Returns int32 codes REFINE / EMIT / CULL; with ``with_margin`` also the code's margin (see
-    :func:`_margin`).
+    :func:`_margin`, the distance tests' margins weighted by ``kappa``).
     """
     # Component by component: reductions over a minor axis of 3 or 4 vectorize badly on CPU
     # (a pass's classification ran 10x slower written with jnp.sum(..., axis=-1)).
@@ -89,17 +90,19 @@ def codes(sph, cone, pose, planes, s, *, with_margin: bool = False):
     if not with_margin:
         return code
     dot = w[0] * pose[..., 3] + w[1] * pose[..., 4] + w[2] * pose[..., 5]
-    margin = _margin(code, dot + r, d - r, (d * s - r) / s, leaf)
+    margin = _margin(code, dot + r, kappa * (d - r), kappa * (d * s - r) / s, leaf)
     if planes is not None or cone is not None:
         margin = jnp.zeros_like(margin)  # (no certificate: frustum and cone tests not bounded)
     return code, margin
 
 
 def _margin(code, a, b1, b2, leaf):
-    """How far a view may move (position change plus distance times axis change, see
-    docs/lod.md) before the code of a node can change: the distance of the deciding test values
-    from their thresholds, in units of view motion. Culled: a = dot + r < 0; small: b1 = d - r > 0
-    and b2 = d - r / s >= 0 (d moves at most as much as the view); leaves stay leaves."""
+    """How far a view may move before the code of a node can change: the distance of the
+    deciding test values from their thresholds (see docs/lod.md and
+    :func:`~jaxrtg.lod.certify.view_motion`). Culled: a = dot + r < 0 (moves by the position
+    change plus distance times axis change); small: b1 = kappa (d - r) > 0 and b2 = kappa (d - r /
+    s) >= 0 (d moves at most as much as the view position; weighted by kappa); leaves stay
+    leaves."""
     cull_m = jnp.abs(a)
     emit_m = jnp.minimum(cull_m, jnp.where(leaf, jnp.inf, jnp.minimum(jnp.abs(b1), jnp.abs(b2))))
     # not small: whichever of d <= r, r > d s holds must keep holding

@@ -294,7 +294,9 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
                             retries, num_views=K, device=devices[0])
         if not over or not strict:
             if res.buffers:
-                res.buffers["num_nodes"] = tree.num_nodes
+                # (the poses let the first update weigh its margins for the views' motion)
+                res.buffers.update(num_nodes=tree.num_nodes,
+                                   pose=np.concatenate([views.positions, views.directions], 1))
             return res
         if not retry:
             raise CapacityError(f"cut needs more than capacity={cfg.emit_capacity} pairs per "

@@ -19,6 +19,7 @@ a valid coarser cut, with ``overflow`` set.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -28,7 +29,7 @@ from jax import lax
 from jaxrtg.lod.criterion import CULL, EMIT, codes
 from jaxrtg.lod.ranks import computed_once, pair_destinations
 
-__all__ = ["Config", "bfs", "lower_bound", "place", "roots", "workspace"]
+__all__ = ["Config", "bfs", "place", "roots", "workspace"]
 
 PLACE_CHUNK = 1 << 16
 #: Smallest chunk: its pairs are ranked in groups of 256.
@@ -241,9 +242,8 @@ def _read(rows, start, n: int):
     return kn[:, 0], kn[:, 1]
 
 
-def lower_bound(rows, base, count, queries):
-    """For each query q, the first i in [0, count) with key[base + i] >= q (keys sorted; the
-    keys: ``rows`` (n,) or its first column (n, 2))."""
+def _lower_bound(rows, base, count, queries):
+    """For each query q, the first i in [0, count) with key[base + i] >= q (keys sorted)."""
     lo = jnp.zeros(queries.shape, jnp.int32)
     hi = jnp.full(queries.shape, count, jnp.int32)
     n = rows.shape[0]
@@ -255,7 +255,7 @@ def lower_bound(rows, base, count, queries):
         lo, hi = c
         mid = (lo + hi) // 2
         i = jnp.minimum(base + mid, n - 1)
-        key = rows[i, 0] if rows.ndim == 2 else rows[i]
+        key = rows[i, 0]
         less = (key < queries) & (lo < hi)
         return jnp.where(less, mid + 1, lo), jnp.where(less | (lo >= hi), hi, mid)
 
@@ -286,10 +286,33 @@ def source_counts(sources, num_views: int):
     K = num_views
     starts, counts = [], []
     for rows, base, count, groups, *_ in sources:
-        st = lower_bound(rows, base, count, jnp.arange(groups * K + 1, dtype=jnp.int32))
+        n_keys = groups * K
+        # a binary search per key, or (for sources shorter than the key range: an update's
+        # few expansions over every pass and view) a histogram of the keys
+        queries = jnp.arange(n_keys + 1, dtype=jnp.int32)
+        st = lax.cond(count < n_keys, partial(_histogram_starts, n_keys=n_keys),
+                      lambda r, b, c: _lower_bound(r, b, c, queries), rows, base, count)
         starts.append(st)
         counts.append((st[1:] - st[:-1]).reshape(groups, K))
     return jnp.concatenate(counts, 0), starts
+
+
+def _histogram_starts(rows, base, count, n_keys: int):
+    """The first row of each key 0..n_keys (as :func:`_lower_bound`) of ``rows[base:base+count]``
+    (sorted keys), from a histogram of the keys (cost ~ count + n_keys)."""
+    cp = min(PLACE_CHUNK, rows.shape[0])
+
+    def body(c):
+        off, hist = c
+        start = jnp.minimum(base + off, rows.shape[0] - cp)
+        key, _ = _read(rows, start, cp)
+        i = start - base + jnp.arange(cp, dtype=jnp.int32)
+        ok = (i >= off) & (i < count)
+        return off + cp, hist.at[jnp.where(ok, key, n_keys)].add(1, mode="drop")
+
+    hist = lax.while_loop(lambda c: c[0] < count, body,
+                          (jnp.int32(0), jnp.zeros(n_keys, jnp.int32)))[1]
+    return jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(hist, dtype=jnp.int32)])
 
 
 def scatter_pairs(out, dest, view, node):

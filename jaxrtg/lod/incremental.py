@@ -29,9 +29,9 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     keep_outputs, make_config, recycled_outputs, take_workspace
-from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, certify, chunk_of, record_view_starts, \
+from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, certify, choose_kappa, chunk_of, \
     suspect_capacity, view_motion
-from jaxrtg.lod.engine import Config, bfs, lower_bound, place_into, source_counts
+from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.ranks import exclusive_ranks
 
@@ -43,32 +43,31 @@ SPARSE = 64  # expansions per chunk written by a gather-based compaction (more: 
 _POOL = Pool()
 
 
-def _outcomes(tr, va, s, views, nodes, positions, count, offsets, status, active, cfg: Config,
-              x, group, dense, bits, dm):
+def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Config, group,
+              appended, bits, dm, kappa):
     """Settle the items ``nodes[:count]`` (all of one ``status``, rows ``positions`` of their
     list, None: rows 0, 1, ...), chunk by chunk.
 
-    Returns dense per-item arrays (``dense``, written with contiguous slices): the outcome code
-    (KEEP = stays where it is, EMIT or CULL = a new item of that list, REFINE = expand, DROP =
-    collapsed into another item), the outcome node and its certificate margin (items that stay:
-    the smaller of their own and their parent's; 0 for new items, which the next update
-    re-tests); the counts of EMIT and CULL outcomes and of moved items (all but KEEP) before each
-    view's first item ((K+1,) each, the last is the total); ``x``, the buffer of items to expand,
-    appended with a sparse compaction; ``bits`` with the moved items' rows set (one bit per
-    row, 32 per word); ``dm`` with the kept items' margins at their rows (with ``positions``;
-    else the dense margins are the list's).
+    An item stays where it is (same node, same list: its margin, the smaller of its own and its
+    parent's, goes to ``dm`` at its row), or it moves: its row's bit is set in ``bits`` (one bit
+    per row, 32 per word), and its outcome, a new item of the emitted or the culled list or an
+    item to expand (a new item's margin is 0: the next update re-tests it), is appended as a
+    (group * K + view, node) row to ``appended`` = ((buffer, count) of new emitted, new culled,
+    to expand); items collapsed into another item vanish. Margins weigh the "small" tests by
+    ``kappa`` (see :func:`~jaxrtg.lod.certify.view_motion`).
+
+    Returns (appended, bits, dm).
     """
     K = cfg.num_views
     cp = ITEM_CHUNK
     i32 = jnp.int32
-    unset = jnp.full(offsets.shape, -1, i32)
 
     def codes(n, v, with_margin=False):
         return node_codes(tr, va, s, jnp.maximum(n, 0), v, cull_backfaces=cfg.cull_backfaces,
-                          with_margin=with_margin)
+                          with_margin=with_margin, kappa=kappa)
 
     def body(c):
-        off, dense, x, bits, dm, runs, before = c
+        off, appended, bits, dm = c
         i = off + jnp.arange(cp, dtype=i32)
         ok = i < count
         v = jnp.where(ok, chunk_of(views, off), 0)
@@ -120,85 +119,39 @@ def _outcomes(tr, va, s, views, nodes, positions, count, offsets, status, active
         out_c = jnp.where(act, jnp.where(stay, code_n, code_a), status)
         out_c = jnp.where(ok & (stay | rep), out_c, DROP)
         out_c = jnp.where(stay & (out_c == status), KEEP, out_c)
-        out_m = jnp.where(stay & act, jnp.minimum(m_n, m_p), 0).astype(dense[2].dtype)
+        out_m = jnp.where(stay & act, jnp.minimum(m_n, m_p), 0).astype(dm.dtype)
         moved = ok & (out_c != KEEP)
-        ranks, tot = exclusive_ranks(jnp.stack([out_c == EMIT, out_c == CULL, moved]))
-        dense = tuple(lax.dynamic_update_slice(d, val, (off,))
-                      for d, val in zip(dense, (out_c, out_n, out_m)))
         row = i if positions is None else jnp.where(ok, chunk_of(positions, off), 0)
         word = jnp.where(moved, row >> 5, bits.shape[0])
         bits = bits.at[word].add(jnp.left_shift(jnp.uint32(1), (row & 31).astype(jnp.uint32)),
                                  mode="drop")
-        if positions is not None:
+        if positions is None:
+            dm = lax.dynamic_update_slice(dm, out_m, (off,))
+        else:
             dm = dm.at[jnp.where(ok & ~moved, row, dm.shape[0])].set(out_m, mode="drop",
                                                                        unique_indices=True)
-        # counts before each view's first item, for the views that start in this chunk
-        before = tuple(record_view_starts(b, offsets, off, r + rk)
-                       for b, r, rk in zip(before, runs, ranks))
-        # the (few) items to expand: gather-based compaction of at most SPARSE per chunk
-        xm = (out_c == REFINE).astype(i32)
-        xr = jnp.cumsum(xm)
-        nxc = xr[-1]
-        xbuf, xcnt = x
+        masks = jnp.stack([out_c == EMIT, out_c == CULL, out_c == REFINE])
+        ranks, tot = exclusive_ranks(masks)
         rows = jnp.stack([group * K + v, out_n], -1)
+        appended = tuple(
+            (buf.at[jnp.where(masks[k], n + ranks[k], buf.shape[0])].set(
+                rows, mode="drop", unique_indices=True), n + tot[k])
+            for k, (buf, n) in enumerate(appended))
+        return off + cp, appended, bits, dm
 
-        def sparse(xbuf):
-            j = jnp.arange(SPARSE, dtype=i32)
-            src = jnp.minimum(jnp.searchsorted(xr, j + 1, method="scan_unrolled"), cp - 1)
-            dest = jnp.where(j < nxc, xcnt + j, xbuf.shape[0])
-            return xbuf.at[dest].set(rows[src], mode="drop", unique_indices=True)
-
-        def full(xbuf):
-            dest = jnp.where(xm > 0, xcnt + xr - 1, xbuf.shape[0])
-            return xbuf.at[dest].set(rows, mode="drop", unique_indices=True)
-
-        xbuf = lax.cond(nxc <= SPARSE, sparse, full, xbuf)
-        return off + cp, dense, (xbuf, xcnt + nxc), bits, dm, runs + tot, before
-
-    c0 = (jnp.int32(0), dense, x, bits, dm, jnp.zeros(3, i32), (unset,) * 3)
-    _, dense, x, bits, dm, totals, before = lax.while_loop(lambda c: c[0] < count, body, c0)
-    # views starting at the end of the list (no chunk holds them) start after everything
-    before = tuple(jnp.where(b < 0, t, b) for b, t in zip(before, totals))
-    return dense, before, x, bits, dm
+    c0 = (jnp.int32(0), appended, bits, dm)
+    return lax.while_loop(lambda c: c[0] < count, body, c0)[1:]
 
 
-def _dense_reader(dense):
-    """Chunk reader of :func:`_outcomes`' dense (code, node, margin) arrays."""
-    def read(off, i, ok, v):
-        return tuple(lax.dynamic_slice(d, (off,), (ITEM_CHUNK,)) for d in dense)
-    return read
-
-
-def _scatter_items(outs, views, count, read, before, base_e, base_c, statuses=(EMIT, CULL)):
-    """Write each kept item at its final row: emitted ones into ``outs[0]`` from ``base_e[v]``,
-    culled ones into ``outs[1]`` from ``base_c[v]`` (each a (view, node, margin) tuple), in item
-    order within the view (``before``: counts before each view; ``read``: a chunk reader whose
-    codes are among ``statuses`` or DROP: the outputs of other statuses are not touched, which
-    spares a scatter per array and a rank over every item of a kept list)."""
-    be, bc = before
-    cp = ITEM_CHUNK
+def bits_before(bits, rows):
+    """Set bits of ``bits`` (uint32 words, bit b of word w for row 32 w + b) below each of
+    ``rows``."""
     i32 = jnp.int32
-    # per view: the first row of its items of this list less the items before it
-    parts = [(k, status, base - b[:-1]) for k, (status, base, b) in
-             enumerate(((EMIT, base_e, be), (CULL, base_c, bc))) if status in statuses]
-
-    def body(c):
-        off, outs, runs = c
-        i = off + jnp.arange(cp, dtype=i32)
-        ok = i < count
-        v = jnp.where(ok, chunk_of(views, off), 0)
-        code, node, margin = read(off, i, ok, v)
-        masks = [ok & (code == status) for _, status, _ in parts]
-        ranks, tot = exclusive_ranks(jnp.stack(masks))
-        outs, vals = list(outs), (v, node, margin)
-        for j, (k, _, shift) in enumerate(parts):
-            d = jnp.where(masks[j], shift[v] + runs[j] + ranks[j], outs[k][0].shape[0])
-            outs[k] = tuple(o.at[d].set(x, mode="drop", unique_indices=True)
-                            for o, x in zip(outs[k], vals))
-        return off + cp, tuple(outs), runs + tot
-
-    c0 = (jnp.int32(0), outs, jnp.zeros(len(parts), i32))
-    return lax.while_loop(lambda c: c[0] < count, body, c0)[1]
+    inc = jnp.cumsum(lax.population_count(bits).astype(i32), dtype=i32)
+    w = rows >> 5
+    below = (jnp.uint32(1) << (rows & 31).astype(jnp.uint32)) - 1
+    return jnp.where(w > 0, inc[jnp.maximum(w - 1, 0)], 0) \
+        + lax.population_count(bits[w] & below).astype(i32)
 
 
 TILE = 64  # items per tile of a kept-items copy (two words of moved-item bits)
@@ -320,12 +273,11 @@ def _scratch(cfg: Config, certified: bool, mdt):
     if bufs is None:
         specs = {}
         for pre, rows in (("", cfg.emit_capacity), ("culled_", cfg.cull_capacity)):
-            n = suspect_capacity(rows) if certified else rows
-            specs.update({pre + "code": (n + cp, i32), pre + "onode": (n + cp, i32),
-                          pre + "omargin": (n + cp, mdt)})
+            specs[pre + "dm"] = (rows + cp, mdt)
             if certified:
-                specs.update({pre + "dm": (rows + cp, mdt), pre + "sus_view": (n, i32),
-                              pre + "sus_node": (n, i32), pre + "sus_pos": (n, i32)})
+                n = suspect_capacity(rows)
+                specs.update({pre + "sus_view": (n, i32), pre + "sus_node": (n, i32),
+                              pre + "sus_pos": (n, i32)})
         bufs = {k: jnp.zeros(n, dt) for k, (n, dt) in specs.items()}
     return key, bufs
 
@@ -341,8 +293,8 @@ def _give_scratch(key, bufs) -> None:
 
 @partial(jax.jit, static_argnames=("cfg", "certified"),
          donate_argnames=("ws", "outs", "scratch"))
-def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: bool, ws, outs,
-                scratch):
+def _update_jit(tr, ex, va, s, prev, active, motion, kappa, cfg: Config, certified: bool, ws,
+                outs, scratch):
     outs = tuple(tuple(outs[pre + k] for k in ("view", "node", "margin"))
                  for pre in ("", "culled_"))
     K = cfg.num_views
@@ -351,39 +303,40 @@ def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: boo
     # only, so a small buffer (more: overflow, redone without certificates) spares a fresh
     # frontier-sized buffer, its zeroing, a full-size seed buffer and the copy into the bfs
     x_rows = seed_rows(cfg) if certified else cfg.frontier_capacity
-    x = (jnp.zeros((x_rows + cfg.chunk, 2), i32), i32(0))
+    # appended rows: new emitted items, new culled markers, items to expand
+    caps = (x_rows, min(x_rows, cfg.cull_capacity), x_rows)
+    appended = tuple((jnp.zeros((n + cfg.chunk, 2), i32), i32(0)) for n in caps)
     lists = [(prev["view"], prev["node"], prev["margin"], prev["count_e"], EMIT,
               prev["offsets"]),
              (prev["culled_view"], prev["culled_node"], prev["culled_margin"], prev["count_c"],
               CULL, prev["culled_offsets"])]
-    kept, settled, back = [], [], {}
+    kept, back = [], {}
     n_tested = i32(0)
     over = jnp.bool_(False)
     for g, (lv, ln, lm, cnt, status, offs) in enumerate(lists):
         pre = ("", "culled_")[g]
-        sc = {k[len(pre):]: v for k, v in scratch.items()
-              if k.startswith(pre) and (pre or not k.startswith("culled_"))}
-        dense = (sc["code"], sc["onode"], sc["omargin"])
         bits = jnp.zeros(lv.shape[0] // 32 + ITEM_CHUNK // 32 + 2, jnp.uint32)
         if certified:
             # kept items need no test; the suspects are settled by the full rules below
             dm, sus, scnt, sus_over = certify(lv, ln, lm, cnt, motion,
-                                              (sc["dm"], sc["sus_view"], sc["sus_node"],
-                                               sc["sus_pos"]))
-            back.update({pre + "dm": dm, pre + "sus_view": sus[0], pre + "sus_node": sus[1],
+                                              (scratch[pre + "dm"], scratch[pre + "sus_view"],
+                                               scratch[pre + "sus_node"],
+                                               scratch[pre + "sus_pos"]))
+            back.update({pre + "sus_view": sus[0], pre + "sus_node": sus[1],
                          pre + "sus_pos": sus[2]})
-            sv, sn, sp = sus
-            soffs = lower_bound(sv, 0, scnt, jnp.arange(K + 1, dtype=i32))
             over |= sus_over
         else:
-            sv, sn, sp, scnt, soffs, dm = lv, ln, None, cnt, offs, None
-        dense, before, x, bits, dm = _outcomes(tr, va, s, sv, sn, sp, scnt, soffs, status,
-                                               active, cfg, x, g, dense, bits, dm)
-        back.update({pre + "code": dense[0], pre + "onode": dense[1], pre + "omargin": dense[2]})
-        kept.append((lv, ln, dense[2] if dm is None else dm, cnt, offs, bits, before[2]))
-        settled.append((sv, scnt, _dense_reader(dense), before[:2]))
+            dm, sus, scnt = scratch[pre + "dm"], (lv, ln, None), cnt
+        appended, bits, dm = _outcomes(tr, va, s, *sus, scnt, status, active, cfg, g, appended,
+                                       bits, dm, kappa)
+        back[pre + "dm"] = dm
+        # items of each view that stay: its previous ones less the moved ones
+        moved = bits_before(bits, offs)
+        kept.append(((lv, ln, dm, cnt, offs, bits, moved),
+                     (offs[1:] - offs[:-1]) - (moved[1:] - moved[:-1])))
         n_tested += scnt
-    xb, nx = x
+    (ne_buf, n_ne), (nc_buf, n_nc), (xb, nx) = appended
+    over |= (n_ne > caps[0]) | (n_nc > caps[1]) | (nx > caps[2])
     # the items to expand, view-sorted, become the first frontier
     x_src = [(xb, 0, nx, 2)]
     x_counts, x_starts = source_counts(x_src, K)
@@ -391,33 +344,28 @@ def _update_jit(tr, ex, va, s, prev, active, motion, cfg: Config, certified: boo
     seeds = place_into(jnp.zeros_like(xb), x_src, x_counts, x_starts, x_off[:-1], K)
     seeds = seeds.at[:, 1].set(ex["inner_rank"][jnp.maximum(seeds[:, 1], 0)])
     st = bfs(ex, va, s, seeds, nx, cfg, ws)
-    over |= st.over | (nx > x_rows)
-    # per view: the items that stay in each list, the new items of each settled list, then
-    # the expansion's passes
-    n_kept = [(offs[1:] - offs[:-1]) - (moved[1:] - moved[:-1])
-              for _, _, _, _, offs, _, moved in kept]
-    ke = [b[0][1:] - b[0][:-1] for _, _, _, b in settled]
-    kc = [b[1][1:] - b[1][:-1] for _, _, _, b in settled]
-    be_counts, be_starts = source_counts(st.sources(cfg, culled=False), K)
-    bc_counts, bc_starts = source_counts(st.sources(cfg, culled=True), K)
-    tot_e = n_kept[0] + sum(ke) + jnp.sum(be_counts, 0)
-    tot_c = n_kept[1] + sum(kc) + jnp.sum(bc_counts, 0)
+    over |= st.over
+    # per view: the items that stay in its list, then the new items and the expansion's
+    src_e = [(ne_buf, 0, n_ne, 2)] + st.sources(cfg, culled=False)
+    src_c = [(nc_buf, 0, n_nc, 2)] + st.sources(cfg, culled=True)
+    (ce, se), (cc, sc) = source_counts(src_e, K), source_counts(src_c, K)
+    tot_e = kept[0][1] + jnp.sum(ce, 0)
+    tot_c = kept[1][1] + jnp.sum(cc, 0)
     zero = jnp.zeros(1, i32)
     eo = jnp.concatenate([zero, jnp.cumsum(tot_e).astype(i32)])
     co = jnp.concatenate([zero, jnp.cumsum(tot_c).astype(i32)])
     over |= (eo[-1] > cfg.emit_capacity) | (co[-1] > cfg.cull_capacity)
-    outs = tuple(_copy_kept(o, *k, base) for o, k, base in zip(outs, kept, (eo[:-1], co[:-1])))
-    base_e, base_c = eo[:-1] + n_kept[0], co[:-1] + n_kept[1]
-    for (lv, cnt, read, b), k_e, k_c in zip(settled, ke, kc):
-        outs = _scatter_items(outs, lv, cnt, read, b, base_e, base_c)
-        base_e, base_c = base_e + k_e, base_c + k_c
-    out_e = place_into(outs[0], st.sources(cfg, culled=False), be_counts, be_starts, base_e, K)
-    out_c = place_into(outs[1], st.sources(cfg, culled=True), bc_counts, bc_starts, base_c, K)
+    out_e = place_into(_copy_kept(outs[0], *kept[0][0], eo[:-1]), src_e, ce, se,
+                       eo[:-1] + kept[0][1], K)
+    out_c = place_into(_copy_kept(outs[1], *kept[1][0], co[:-1]), src_c, cc, sc,
+                       co[:-1] + kept[1][1], K)
+    n_new = jnp.sum(tot_e - kept[0][1]) + jnp.sum(tot_c - kept[1][1])
     n_prev = prev["count_e"] + prev["count_c"]
-    collapsed = n_prev - jnp.sum(tot_e - jnp.sum(be_counts, 0)) - \
-        jnp.sum(tot_c - jnp.sum(bc_counts, 0)) - nx
+    # (every previous item stays, expands, is replaced by a new item or collapses away)
+    moved = n_prev - jnp.sum(kept[0][1]) - jnp.sum(kept[1][1])
+    new_items = n_new - jnp.sum(st.ne) - jnp.sum(st.nc)
     stats = dict(tests=st.tests + 2 * n_tested, passes=st.passes, max_live=st.max_live,
-                 pending=jnp.int32(0), expanded=nx, collapsed=collapsed,
+                 pending=jnp.int32(0), expanded=nx, collapsed=moved - nx - new_items,
                  certified=n_prev - n_tested)
     return dict(view=out_e[0], node=out_e[1], margin=out_e[2], offsets=eo, count=tot_e,
                 culled_view=out_c[0], culled_node=out_c[1], culled_margin=out_c[2],
@@ -503,16 +451,23 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             args["count_c"] = jnp.int32(len(previous.culled))
             args["offsets"] = jnp.asarray(previous.offsets, jnp.int32)
             args["culled_offsets"] = jnp.asarray(previous.culled.offsets, jnp.int32)
+            root = np.asarray(tr["sphere"][0])
             if certified:
-                root = np.asarray(tr["sphere"][0])
-                motion = view_motion(previous.buffers["pose"], pose, root[:3], abs(root[3]))
+                kappa = previous.buffers["kappa"]
+                motion = view_motion(previous.buffers["pose"], pose, root[:3], abs(root[3]),
+                                     kappa)
             else:
                 motion = np.zeros((K, 2))
+                # fresh margins: weighted for motion like this frame's (any weight is valid)
+                old_pose = previous.buffers.get("pose")
+                kappa = 1.0 if old_pose is None else \
+                    choose_kappa(old_pose, pose, root[:3], abs(root[3]))
             key, outs = _update_outputs(cfg, args["margin"].dtype)
             skey, scratch = _scratch(cfg, certified, dtype)
             out, ws, scratch = _update_jit(tr, expansion_arrays(tree, tr, cbf),
                                            views.arrays(dtype), s, args, jnp.asarray(active),
-                                           jnp.asarray(motion, dtype), cfg, certified,
+                                           jnp.asarray(motion, dtype),
+                                           jnp.asarray(kappa, dtype), cfg, certified,
                                            take_workspace(cfg), outs, scratch)
             del outs
             give_workspace(cfg, ws)
@@ -521,7 +476,7 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             if not bool(out["overflow"]):
                 res = _assemble([out], cfg, [0], t, cbf, retries)
                 res.buffers.update(num_nodes=tree.num_nodes, pose=pose, sphere=tr["sphere"],
-                                   kind=views.kind, resolution=views.resolution)
+                                   kind=views.kind, resolution=views.resolution, kappa=kappa)
                 res.stats["certified_update"] = certified
                 return res
             if certified:
