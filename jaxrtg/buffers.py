@@ -62,6 +62,7 @@ class Pool:
         """Arrays of a remembered result under ``key`` that only the pool holds, or None.
 
         The arrays are forgotten by the pool: donate them (their values are stale)."""
+        _collect_deferred()
         with self._lock:
             for i, (k, arrays) in enumerate(self._entries):
                 if k == key and _unheld(arrays):
@@ -78,6 +79,20 @@ class Pool:
 
     def __len__(self) -> int:
         return len(self._entries)
+
+
+def _collect_deferred() -> None:
+    """Let jaxlib drop the Python references it defers (a freed array placed zero-copy from a
+    NumPy view keeps that view, and through it the viewed array, until jaxlib next collects
+    them: a cut's prefix arrays keep their result's buffers counted as held otherwise). A
+    private jaxlib function: without it, reuse is only less frequent."""
+    try:
+        from jax._src.lib import _jax
+    except ImportError:  # pragma: no cover (other jaxlib layouts)
+        return
+    collect = getattr(_jax, "collect_garbage", None)
+    if collect is not None:
+        collect()
 
 
 def _count(arrays: tuple, i: int) -> int:

@@ -36,7 +36,8 @@ KAPPA_MAX = 64.0
 
 def view_motion(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_radius,
                 kappa: float = 1.0) -> np.ndarray:
-    """(K, 2) float64: per view the motion bound mu and the rounding slack of certificates.
+    """(K, 2) float64: per view the motion bound mu and the certificates' threshold, mu plus a
+    rounding slack (an item whose margin exceeds it is kept; its margin shrinks by mu).
 
     ``old_pose``, ``new_pose``: (K, 6) positions and unit axes; the root sphere bounds every node.
     A margin m bounds both the view-plane test's distance |dot + r| and kappa times the
@@ -53,7 +54,7 @@ def view_motion(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_ra
     mu = np.maximum(dp + (reach + dp) * dn, kappa * dp)
     slack = SLACK * max(kappa, 1.0) * (reach + np.linalg.norm(old_pose[:, :3], axis=1)
                                        + float(root_radius))
-    return np.stack([mu, slack], 1)
+    return np.stack([mu, mu + slack], 1)
 
 
 def choose_kappa(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_radius) -> float:
@@ -69,11 +70,11 @@ def choose_kappa(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_r
                                                                        else 1.0)
 
 
-def chunk_of(x, off):
-    """``x[min(off + t, len(x) - 1)]`` for t < ITEM_CHUNK: a chunk of items, read as a contiguous
+def chunk_of(x, off, size: int = ITEM_CHUNK):
+    """``x[min(off + t, len(x) - 1)]`` for t < ``size``: a chunk of items, read as a contiguous
     slice (reading by computed indices is a gather, ~1 ns per element more on CPU); only a
     chunk past the end of ``x`` (the last of a full buffer) is shifted into place by a gather."""
-    cp, n = ITEM_CHUNK, x.shape[0]
+    cp, n = size, x.shape[0]
     t = jnp.arange(cp, dtype=jnp.int32)
     if n < cp:
         return x[jnp.minimum(off + t, n - 1)]
@@ -139,16 +140,17 @@ def certify(views, nodes, margins, count, motion, out):
     dm, sus = out[0], tuple(out[1:])
     cap = sus[0].shape[0]
 
+    last = nodes.shape[0] - 1
+
     def body(c):
         off, dm, sus, n_sus = c
         ok = off + jnp.arange(cp, dtype=i32) < count
         v = jnp.where(ok, chunk_of(views, off), 0)
         m = chunk_of(margins, off)
-        mu = motion[v, 0].astype(m.dtype)
-        dm = lax.dynamic_update_slice(dm, m - mu, (off,))
-        words = pack_bits(ok & (m <= mu + motion[v, 1].astype(m.dtype)))
+        mt = motion.astype(m.dtype)[v]  # (the view's motion and threshold: one gather)
+        dm = lax.dynamic_update_slice(dm, m - mt[:, 0], (off,))
+        words = pack_bits(ok & (m <= mt[:, 1]))
         inc = jnp.cumsum(lax.population_count(words).astype(i32), dtype=i32)
-        n = chunk_of(nodes, off)
 
         def one_round(c):
             q0, sus = c
@@ -156,7 +158,8 @@ def certify(views, nodes, margins, count, motion, out):
             local = jnp.minimum(select_bits(words, inc, q0, SELECT), cp - 1)
             dest = jnp.where(q < inc[-1], n_sus + q, cap)
             sus = tuple(a.at[dest].set(x, mode="drop", unique_indices=True)
-                        for a, x in zip(sus, (v[local], n[local], off + local)))
+                        for a, x in zip(sus, (v[local], nodes[jnp.minimum(off + local, last)],
+                                              off + local)))
             return q0 + SELECT, sus
 
         _, sus = lax.while_loop(lambda c: c[0] < inc[-1], one_round, (i32(0), sus))

@@ -212,13 +212,12 @@ def prefix(x: jax.Array, n: int) -> jax.Array:
     return x[:n]
 
 
-def _pairs(v, n, off, cnt) -> Pairs:
-    total = int(off[-1])
+def _pairs(v, n, off, cnt, total: int) -> Pairs:
     return Pairs(prefix(v, total), prefix(n, total), off, cnt)
 
 
-def _host_stats(out, cfg: Config, retries: int) -> dict:
-    st = {k: int(v) for k, v in out["stats"].items()}
+def _host_stats(stats: dict, cfg: Config, retries: int) -> dict:
+    st = {k: int(v) for k, v in stats.items()}
     st.update(capacity=cfg.emit_capacity, retries=retries, chunk=cfg.chunk)
     return st
 
@@ -281,8 +280,8 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
             del bufs
             give_workspace(cfg, ws)
             keep_outputs(_POOL, key, out)
-            over = bool(out["overflow"])
             res = _assemble([out], cfg, [0], t, cull_backfaces, retries)
+            over = res.overflow
         else:
             parts = _per_device(tree, ex, views, dtype, s, cfg, devices, k_local)
             # the small per-device results in one batched transfer (each int() or asarray of a
@@ -314,11 +313,15 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
     """Cut from one or several per-device results (views offset by ``view_base``)."""
     if len(parts) == 1 and num_views is None:
         out = parts[0]
-        em = _pairs(out["view"], out["node"], out["offsets"], out["count"])
+        # the small results in one transfer (an int() or bool() of a device value is one each)
+        small = jax.device_get({k: out[k] for k in _SMALL + ("offsets", "culled_offsets")})
+        em = _pairs(out["view"], out["node"], out["offsets"], out["count"],
+                    int(small["offsets"][-1]))
         cu = _pairs(out["culled_view"], out["culled_node"], out["culled_offsets"],
-                    out["culled_count"])
-        stats = _host_stats(out, cfg, retries)
-        over = bool(out["overflow"])
+                    out["culled_count"], int(small["culled_offsets"][-1]))
+        stats = _host_stats(small["stats"], cfg, retries)
+        over = bool(small["overflow"])
+        parts = [{**out, **small}]
         buffers = {k: out[k] for k in ("view", "node", "culled_view", "culled_node",
                                        "margin", "culled_margin") if k in out}
         buffers["cfg"] = cfg

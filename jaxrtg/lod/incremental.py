@@ -30,14 +30,14 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     keep_outputs, make_config, recycled_outputs, take_workspace
 from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, certify, choose_kappa, chunk_of, \
-    suspect_capacity, view_motion
+    pack_bits, select_bits, suspect_capacity, view_motion
 from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.ranks import exclusive_ranks
 
 __all__ = ["update"]
 
-SPARSE = 64  # expansions per chunk written by a gather-based compaction (more: full scatter)
+SPARSE = 1024  # collapsing items per chunk walked on a compacted list (more: every lane)
 #: Output buffers of dropped update results, donated to later updates (fresh CPU buffers of
 #: this size page-fault on every call: ~6 buffers of 8M rows cost tens of ms).
 _POOL = Pool()
@@ -59,19 +59,18 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
     Returns (appended, bits, dm).
     """
     K = cfg.num_views
-    cp = ITEM_CHUNK
     i32 = jnp.int32
 
     def codes(n, v, with_margin=False):
         return node_codes(tr, va, s, jnp.maximum(n, 0), v, cull_backfaces=cfg.cull_backfaces,
                           with_margin=with_margin, kappa=kappa)
 
-    def body(c):
+    def body(c, cp):
         off, appended, bits, dm = c
         i = off + jnp.arange(cp, dtype=i32)
         ok = i < count
-        v = jnp.where(ok, chunk_of(views, off), 0)
-        n = jnp.where(ok, chunk_of(nodes, off), 0)
+        v = jnp.where(ok, chunk_of(views, off, cp), 0)
+        n = jnp.where(ok, chunk_of(nodes, off, cp), 0)
         act = active[v]
         p = tr["parent"][n]
         code_n, m_n = codes(n, v, True)
@@ -82,9 +81,9 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
 
         # collapse: walk up from the parent while the next parent does not refine either, on a
         # compacted list of the (few) collapsing lanes
-        cm = (ok & ~stay).astype(i32)
-        cr = jnp.cumsum(cm)
-        ncol = cr[-1]
+        words = pack_bits(ok & ~stay)
+        inc = jnp.cumsum(lax.population_count(words).astype(i32), dtype=i32)
+        ncol = inc[-1]
 
         def walk(lanes):
             a, code_a, vv = p[lanes], code_p[lanes], v[lanes]
@@ -101,8 +100,8 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
             return a, code_a
 
         def sparse_walk():
-            j = jnp.arange(SPARSE, dtype=i32)
-            lanes = jnp.minimum(jnp.searchsorted(cr, j + 1, method="scan_unrolled"), cp - 1)
+            j = jnp.arange(min(SPARSE, cp), dtype=i32)
+            lanes = jnp.minimum(select_bits(words, inc, 0, min(SPARSE, cp)), cp - 1)
             a_s, c_s = walk(lanes)
             tgt = jnp.where(j < ncol, lanes, cp)
             return (p.at[tgt].set(a_s, mode="drop", unique_indices=True),
@@ -113,7 +112,7 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
             return jnp.where(stay, p, a), jnp.where(stay, code_p, code_a)
 
         a, code_a = lax.cond(ncol == 0, lambda: (p, code_p),
-                             lambda: lax.cond(ncol <= SPARSE, sparse_walk, full_walk))
+                             lambda: lax.cond(ncol <= min(SPARSE, cp), sparse_walk, full_walk))
         rep = ~stay & (tr["first"][n] == tr["first"][jnp.maximum(a, 0)])
         out_n = jnp.where(stay, n, a)
         out_c = jnp.where(act, jnp.where(stay, code_n, code_a), status)
@@ -121,7 +120,7 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         out_c = jnp.where(stay & (out_c == status), KEEP, out_c)
         out_m = jnp.where(stay & act, jnp.minimum(m_n, m_p), 0).astype(dm.dtype)
         moved = ok & (out_c != KEEP)
-        row = i if positions is None else jnp.where(ok, chunk_of(positions, off), 0)
+        row = i if positions is None else jnp.where(ok, chunk_of(positions, off, cp), 0)
         word = jnp.where(moved, row >> 5, bits.shape[0])
         bits = bits.at[word].add(jnp.left_shift(jnp.uint32(1), (row & 31).astype(jnp.uint32)),
                                  mode="drop")
@@ -139,8 +138,11 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
             for k, (buf, n) in enumerate(appended))
         return off + cp, appended, bits, dm
 
-    c0 = (jnp.int32(0), appended, bits, dm)
-    return lax.while_loop(lambda c: c[0] < count, body, c0)[1:]
+    # full chunks, then the rest in eighths (the few suspects of a small list or the tail of a
+    # long one cost a chunk each otherwise)
+    c = (jnp.int32(0), appended, bits, dm)
+    c = lax.while_loop(lambda c: c[0] + ITEM_CHUNK <= count, partial(body, cp=ITEM_CHUNK), c)
+    return lax.while_loop(lambda c: c[0] < count, partial(body, cp=ITEM_CHUNK // 8), c)[1:]
 
 
 def bits_before(bits, rows):
@@ -425,7 +427,7 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             active[sub] = True
     tr = tree_arrays(tree)
     dtype = tr["sphere"].dtype
-    s = jnp.asarray(sin_half_angle(t, views.pixel_angle), dtype)
+    s = np.asarray(sin_half_angle(t, views.pixel_angle), dtype)
     pcfg: Config = previous.buffers["cfg"]
     cap = pcfg.emit_capacity if capacity is None else int(capacity)
     pose = np.concatenate([views.positions, views.directions], 1)
@@ -444,14 +446,15 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             certified = allow_certified and _certifiable(previous, tr, views, t, cbf, active,
                                                          same_shape)
             args = {k: prev[k] for k in ("view", "node", "culled_view", "culled_node")}
+            fdt = np.dtype(dtype)
             for k in ("margin", "culled_margin"):
                 # (without certificates only the dtype is read)
-                args[k] = prev[k] if certified else jnp.zeros(1, dtype)
-            args["count_e"] = jnp.int32(len(previous))
-            args["count_c"] = jnp.int32(len(previous.culled))
-            args["offsets"] = jnp.asarray(previous.offsets, jnp.int32)
-            args["culled_offsets"] = jnp.asarray(previous.culled.offsets, jnp.int32)
-            root = np.asarray(tr["sphere"][0])
+                args[k] = prev[k] if certified else np.zeros(1, fdt)
+            args["count_e"] = np.int32(len(previous))
+            args["count_c"] = np.int32(len(previous.culled))
+            args["offsets"] = previous.offsets
+            args["culled_offsets"] = previous.culled.offsets
+            root = _root_sphere(tree, tr)
             if certified:
                 kappa = previous.buffers["kappa"]
                 motion = view_motion(previous.buffers["pose"], pose, root[:3], abs(root[3]),
@@ -464,17 +467,24 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
                     choose_kappa(old_pose, pose, root[:3], abs(root[3]))
             key, outs = _update_outputs(cfg, args["margin"].dtype)
             skey, scratch = _scratch(cfg, certified, dtype)
-            out, ws, scratch = _update_jit(tr, expansion_arrays(tree, tr, cbf),
-                                           views.arrays(dtype), s, args, jnp.asarray(active),
-                                           jnp.asarray(motion, dtype),
-                                           jnp.asarray(kappa, dtype), cfg, certified,
+            # the host inputs in one transfer (a transfer each cost ~0.1 ms per call; the
+            # device arrays are passed as they are)
+            host = {k: v for k, v in args.items() if isinstance(v, np.ndarray)}
+            va = {k: np.asarray(v, fdt) for k, v in views.arrays_host().items()}
+            host, va, small = jax.device_put(
+                (host, va, (s, active, motion.astype(fdt), np.asarray(kappa, fdt))))
+            args.update(host)
+            args["count_e"] = jnp.int32(len(previous))
+            args["count_c"] = jnp.int32(len(previous.culled))
+            out, ws, scratch = _update_jit(tr, expansion_arrays(tree, tr, cbf), va, small[0],
+                                           args, *small[1:], cfg, certified,
                                            take_workspace(cfg), outs, scratch)
             del outs
             give_workspace(cfg, ws)
             _give_scratch(skey, scratch)
             keep_outputs(_POOL, key, out)
-            if not bool(out["overflow"]):
-                res = _assemble([out], cfg, [0], t, cbf, retries)
+            res = _assemble([out], cfg, [0], t, cbf, retries)
+            if not res.overflow:
                 res.buffers.update(num_nodes=tree.num_nodes, pose=pose, sphere=tr["sphere"],
                                    kind=views.kind, resolution=views.resolution, kappa=kappa)
                 res.stats["certified_update"] = certified
@@ -489,6 +499,16 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
             raise CapacityError(f"update needs more than capacity={cap} pairs per buffer")
         cap = _pow2(cap * 4)
         retries += 1
+
+
+def _root_sphere(tree, tr: dict) -> np.ndarray:
+    """The root's sphere (centre, radius) on the host, cached on the tree (it bounds every
+    node's; a device read per call cost ~0.2 ms)."""
+    cache = tree.__dict__.setdefault("_root_sphere", {})
+    if id(tr["sphere"]) not in cache:
+        cache.clear()
+        cache[id(tr["sphere"])] = np.asarray(tr["sphere"][0], np.float64)
+    return cache[id(tr["sphere"])]
 
 
 def _certifiable(previous: Cut, tr: dict, views, tau: float, cull_backfaces: bool,

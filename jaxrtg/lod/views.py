@@ -111,13 +111,17 @@ class Views:
 
     def arrays(self, dtype=jnp.float32) -> dict:
         """Device arrays for the cut kernels: ``pose`` (K, 6) position and axis, ``planes``
-        (K, 12) frustum normals (zeros for hemisphere views)."""
+        (K, 12) frustum normals ((K, 0) for hemisphere views)."""
+        return {k: jnp.asarray(v, dtype) for k, v in self.arrays_host().items()}
+
+    def arrays_host(self) -> dict:
+        """:meth:`arrays` as float64 NumPy arrays."""
         pose = np.concatenate([self.positions, self.directions], axis=1)
         if self.kind == "pinhole":
             planes = self.frustum_normals().reshape(-1, 12)
         else:
             planes = np.zeros((self.num_views, 0))
-        return {"pose": jnp.asarray(pose, dtype), "planes": jnp.asarray(planes, dtype)}
+        return {"pose": pose, "planes": planes}
 
 
 def round_robin(num_views: int, per_frame: int, frame: int) -> np.ndarray:
