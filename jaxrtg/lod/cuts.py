@@ -203,17 +203,19 @@ def _per_device(tree, ex, views: Views, dtype, s, cfg: Config, devices, k_local:
     return outs
 
 
-def prefix(x: jax.Array, n: int) -> jax.Array:
-    """``x[:n]``; on CPU without a copy (a NumPy view of the buffer, placed zero-copy: the
-    cut's arrays are prefixes of capacity-sized buffers, and copying them cost more than
-    placing them)."""
-    if _on_cpu(x):
-        return jax.device_put(np.asarray(x)[:n], next(iter(x.devices())))
-    return x[:n]
-
-
-def _pairs(v, n, off, cnt, total: int) -> Pairs:
-    return Pairs(prefix(v, total), prefix(n, total), off, cnt)
+def _pairs(lists) -> list:
+    """:class:`Pairs` of (view, node, offsets, counts, total) buffers: their prefixes. On CPU
+    without a copy: NumPy views of the buffers, placed zero-copy (the cut's arrays are prefixes
+    of capacity-sized buffers, and copying them cost more than placing them), all in one call
+    (a placement costs ~0.1 ms)."""
+    bufs = [b for v, n, _, _, _ in lists for b in (v, n)]
+    if all(_on_cpu(b) for b in bufs):
+        views = [np.asarray(b)[:t] for v, n, _, _, t in lists for b, t in ((v, t), (n, t))]
+        placed = jax.device_put(views, next(iter(bufs[0].devices())))
+    else:
+        placed = [b[:t] for v, n, _, _, t in lists for b in (v, n)]
+    return [Pairs(placed[2 * i], placed[2 * i + 1], off, cnt)
+            for i, (_, _, off, cnt, _) in enumerate(lists)]
 
 
 def _host_stats(stats: dict, cfg: Config, retries: int) -> dict:
@@ -315,10 +317,10 @@ def _assemble(parts, cfg: Config, view_base, tau, cull_backfaces, retries, num_v
         out = parts[0]
         # the small results in one transfer (an int() or bool() of a device value is one each)
         small = jax.device_get({k: out[k] for k in _SMALL + ("offsets", "culled_offsets")})
-        em = _pairs(out["view"], out["node"], out["offsets"], out["count"],
-                    int(small["offsets"][-1]))
-        cu = _pairs(out["culled_view"], out["culled_node"], out["culled_offsets"],
-                    out["culled_count"], int(small["culled_offsets"][-1]))
+        ne, nc = int(small["offsets"][-1]), int(small["culled_offsets"][-1])
+        em, cu = _pairs([(out["view"], out["node"], out["offsets"], out["count"], ne),
+                         (out["culled_view"], out["culled_node"], out["culled_offsets"],
+                          out["culled_count"], nc)])
         stats = _host_stats(small["stats"], cfg, retries)
         over = bool(small["overflow"])
         parts = [{**out, **small}]

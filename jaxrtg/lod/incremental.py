@@ -52,8 +52,10 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
     parent's, goes to ``dm`` at its row), or it moves: its row's bit is set in ``bits`` (one bit
     per row, 32 per word), and its outcome, a new item of the emitted or the culled list or an
     item to expand (a new item's margin is 0: the next update re-tests it), is appended as a
-    (group * K + view, node) row to ``appended`` = ((buffer, count) of new emitted, new culled,
-    to expand); items collapsed into another item vanish. Margins weigh the "small" tests by
+    (group * K + view, node) row to ``appended`` = (rows, counts (3,)): new emitted items from
+    row 0, new culled markers from row R and items to expand from row 2 R (R = a third of the
+    rows less a chunk; counts past R are overflow, their rows dropped); items collapsed into
+    another item vanish. Margins weigh the "small" tests by
     ``kappa`` (see :func:`~jaxrtg.lod.certify.view_motion`).
 
     Returns (appended, bits, dm).
@@ -132,11 +134,15 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         masks = jnp.stack([out_c == EMIT, out_c == CULL, out_c == REFINE])
         ranks, tot = exclusive_ranks(masks)
         rows = jnp.stack([group * K + v, out_n], -1)
-        appended = tuple(
-            (buf.at[jnp.where(masks[k], n + ranks[k], buf.shape[0])].set(
-                rows, mode="drop", unique_indices=True), n + tot[k])
-            for k, (buf, n) in enumerate(appended))
-        return off + cp, appended, bits, dm
+        # each outcome has one region: one scatter for all three
+        buf, counts = appended
+        region = (buf.shape[0] - ITEM_CHUNK) // 3
+        k = jnp.where(masks[0], 0, jnp.where(masks[1], 1, 2))
+        at = jnp.where(k == 0, counts[0] + ranks[0],
+                       jnp.where(k == 1, counts[1] + ranks[1], counts[2] + ranks[2]))
+        dest = jnp.where(jnp.any(masks, 0) & (at < region), k * region + at, buf.shape[0])
+        buf = buf.at[dest].set(rows, mode="drop", unique_indices=True)
+        return off + cp, (buf, counts + tot), bits, dm
 
     # full chunks, then the rest in eighths (the few suspects of a small list or the tail of a
     # long one cost a chunk each otherwise)
@@ -197,13 +203,14 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
     def clean_tiles(c):
         off, outs, dirty, n_dirty, run = c
         i0 = off + t0
-        vw = chunk_of(views, off).reshape(nt, TILE)
+        # (a tile is of one view when its first and last items are: views are sorted)
+        first, last = (views[jnp.minimum(i, views.shape[0] - 1)] for i in (i0, i0 + TILE - 1))
         w0, w1 = _tile_bits(bits, i0)
         pc = (lax.population_count(w0) + lax.population_count(w1)).astype(i32)
         inc = jnp.cumsum(pc, dtype=i32)
         before = run + inc - pc  # moved items before each tile
-        v0 = jnp.clip(vw[:, 0], 0, shift.shape[0] - 1)
-        clean = (i0 + TILE <= count) & (v0 == vw[:, -1]) & (pc == 0) & (n_rows >= TILE)
+        v0 = jnp.clip(first, 0, shift.shape[0] - 1)
+        clean = (i0 + TILE <= count) & (first == last) & (pc == 0) & (n_rows >= TILE)
         start = jnp.where(clean, i0 + shift[v0] - before, n_rows)
         wins = (jnp.broadcast_to(v0[:, None], (nt, TILE)),
                 chunk_of(nodes, off).reshape(nt, TILE),
@@ -306,8 +313,7 @@ def _update_jit(tr, ex, va, s, prev, active, motion, kappa, cfg: Config, certifi
     # frontier-sized buffer, its zeroing, a full-size seed buffer and the copy into the bfs
     x_rows = seed_rows(cfg) if certified else cfg.frontier_capacity
     # appended rows: new emitted items, new culled markers, items to expand
-    caps = (x_rows, min(x_rows, cfg.cull_capacity), x_rows)
-    appended = tuple((jnp.zeros((n + cfg.chunk, 2), i32), i32(0)) for n in caps)
+    appended = (jnp.zeros((3 * x_rows + ITEM_CHUNK, 2), i32), jnp.zeros(3, i32))
     lists = [(prev["view"], prev["node"], prev["margin"], prev["count_e"], EMIT,
               prev["offsets"]),
              (prev["culled_view"], prev["culled_node"], prev["culled_margin"], prev["count_c"],
@@ -337,19 +343,20 @@ def _update_jit(tr, ex, va, s, prev, active, motion, kappa, cfg: Config, certifi
         kept.append(((lv, ln, dm, cnt, offs, bits, moved),
                      (offs[1:] - offs[:-1]) - (moved[1:] - moved[:-1])))
         n_tested += scnt
-    (ne_buf, n_ne), (nc_buf, n_nc), (xb, nx) = appended
-    over |= (n_ne > caps[0]) | (n_nc > caps[1]) | (nx > caps[2])
+    rows, (n_ne, n_nc, nx) = appended
+    over |= jnp.any(appended[1] > x_rows)
     # the items to expand, view-sorted, become the first frontier
-    x_src = [(xb, 0, nx, 2)]
+    x_src = [(rows, 2 * x_rows, nx, 2)]
     x_counts, x_starts = source_counts(x_src, K)
     x_off = jnp.concatenate([jnp.zeros(1, i32), jnp.cumsum(jnp.sum(x_counts, 0)).astype(i32)])
-    seeds = place_into(jnp.zeros_like(xb), x_src, x_counts, x_starts, x_off[:-1], K)
+    seeds = place_into(jnp.zeros((x_rows + cfg.chunk, 2), i32), x_src, x_counts, x_starts,
+                       x_off[:-1], K)
     seeds = seeds.at[:, 1].set(ex["inner_rank"][jnp.maximum(seeds[:, 1], 0)])
     st = bfs(ex, va, s, seeds, nx, cfg, ws)
     over |= st.over
     # per view: the items that stay in its list, then the new items and the expansion's
-    src_e = [(ne_buf, 0, n_ne, 2)] + st.sources(cfg, culled=False)
-    src_c = [(nc_buf, 0, n_nc, 2)] + st.sources(cfg, culled=True)
+    src_e = [(rows, 0, n_ne, 2)] + st.sources(cfg, culled=False)
+    src_c = [(rows, x_rows, n_nc, 2)] + st.sources(cfg, culled=True)
     (ce, se), (cc, sc) = source_counts(src_e, K), source_counts(src_c, K)
     tot_e = kept[0][1] + jnp.sum(ce, 0)
     tot_c = kept[1][1] + jnp.sum(cc, 0)
