@@ -65,3 +65,13 @@ def strict_promotion():
     """Strict dtype promotion and rank promotion errors for one test."""
     with jax.numpy_dtype_promotion("strict"), jax.numpy_rank_promotion("raise"):
         yield
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _fresh_jax_caches():
+    """Compiled programs are dropped after each test module. A sequence of lod test modules in
+    one process (an xdist worker's share) made XLA:CPU abort or segfault while compiling a later
+    program (jax 0.10.2; every module passes alone, and the same sequence passes with the caches
+    cleared between modules); the cost is a few recompilations."""
+    yield
+    jax.clear_caches()
