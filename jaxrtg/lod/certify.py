@@ -21,7 +21,7 @@ import numpy as np
 from jax import lax
 
 
-__all__ = ["ITEM_CHUNK", "DROP", "KEEP", "certify", "choose_kappa", "chunk_of", "pack_bits",
+__all__ = ["ITEM_CHUNK", "DROP", "KEEP", "bit_counts", "certify", "choose_kappa", "chunk_of", "pack_bits",
            "select_bits", "suspect_capacity", "view_motion"]
 
 ITEM_CHUNK = 1 << 15
@@ -95,6 +95,12 @@ def pack_bits(mask):
     return jnp.sum(bits, axis=1, dtype=jnp.uint32)
 
 
+def bit_counts(words):
+    """Inclusive prefix counts of the set bits of uint32 ``words`` (the ``inc`` of
+    :func:`select_bits`)."""
+    return jnp.cumsum(lax.population_count(words).astype(jnp.int32), dtype=jnp.int32)
+
+
 def select_bits(words, inc, q0, n: int):
     """Rows of the set bits number q0, q0 + 1, ..., q0 + n - 1 (0-based, over all words in
     order; beyond the last: clamped garbage), given ``inc``, the inclusive prefix counts of the
@@ -150,7 +156,7 @@ def certify(views, nodes, margins, count, motion, out):
         mt = motion.astype(m.dtype)[v]  # (the view's motion and threshold: one gather)
         dm = lax.dynamic_update_slice(dm, m - mt[:, 0], (off,))
         words = pack_bits(ok & (m <= mt[:, 1]))
-        inc = jnp.cumsum(lax.population_count(words).astype(i32), dtype=i32)
+        inc = bit_counts(words)
 
         def one_round(c):
             q0, sus = c

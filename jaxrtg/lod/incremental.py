@@ -29,7 +29,7 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     keep_outputs, make_config, recycled_outputs, take_workspace
-from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, certify, choose_kappa, chunk_of, \
+from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, bit_counts, certify, choose_kappa, chunk_of, \
     pack_bits, select_bits, suspect_capacity, view_motion
 from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
@@ -84,7 +84,7 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         # collapse: walk up from the parent while the next parent does not refine either, on a
         # compacted list of the (few) collapsing lanes
         words = pack_bits(ok & ~stay)
-        inc = jnp.cumsum(lax.population_count(words).astype(i32), dtype=i32)
+        inc = bit_counts(words)
         ncol = inc[-1]
 
         def walk(lanes):
@@ -155,7 +155,7 @@ def bits_before(bits, rows):
     """Set bits of ``bits`` (uint32 words, bit b of word w for row 32 w + b) below each of
     ``rows``."""
     i32 = jnp.int32
-    inc = jnp.cumsum(lax.population_count(bits).astype(i32), dtype=i32)
+    inc = bit_counts(bits)
     w = rows >> 5
     below = (jnp.uint32(1) << (rows & 31).astype(jnp.uint32)) - 1
     return jnp.where(w > 0, inc[jnp.maximum(w - 1, 0)], 0) \

@@ -13,7 +13,7 @@ from hypothesis import given, strategies as st
 
 import jaxrtg.lod as lod
 from jaxrtg.lod import certify, engine, incremental
-from jaxrtg.lod.certify import ITEM_CHUNK, SELECT, pack_bits, select_bits
+from jaxrtg.lod.certify import ITEM_CHUNK, SELECT, bit_counts, pack_bits, select_bits
 from tests.lod.checks import CAPACITY, assert_same_cut, check_partition
 
 _select = jax.jit(lambda mask, q0: _select_impl(mask, q0))
@@ -21,7 +21,7 @@ _select = jax.jit(lambda mask, q0: _select_impl(mask, q0))
 
 def _select_impl(mask, q0):
     words = pack_bits(mask)
-    inc = jnp.cumsum(jax.lax.population_count(words).astype(jnp.int32))
+    inc = bit_counts(words)
     return select_bits(words, inc, q0, SELECT), inc[-1]
 
 
