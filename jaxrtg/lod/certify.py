@@ -21,8 +21,8 @@ import numpy as np
 from jax import lax
 
 
-__all__ = ["ITEM_CHUNK", "DROP", "KEEP", "bit_counts", "certify", "choose_kappa", "chunk_of", "pack_bits",
-           "select_bits", "suspect_capacity", "view_motion"]
+__all__ = ["ITEM_CHUNK", "DROP", "KEEP", "TILE", "bit_counts", "certify", "choose_kappa",
+           "chunk_of", "pack_bits", "select_bits", "suspect_capacity", "view_motion"]
 
 ITEM_CHUNK = 1 << 15
 DROP = 3
@@ -128,6 +128,10 @@ def select_bits(words, inc, q0, n: int):
 SELECT = ITEM_CHUNK // 16
 
 
+#: Items per tile: a tile of one view reads its view's motion once (two reads per tile).
+TILE = 64
+
+
 def certify(views, nodes, margins, count, motion, out):
     """Split the previous items ``nodes[:count]`` (view-sorted) into kept items and suspects.
 
@@ -137,25 +141,33 @@ def certify(views, nodes, margins, count, motion, out):
     Returns (dm, suspects, n_suspects, overflow): ``dm`` the items' margins less their view's
     motion (what the kept ones carry into the next frame), in item order; ``suspects`` =
     (view, node, position) of the other items in item order, ``n_suspects`` of them;
-    ``overflow`` when they do not fit their buffers. Suspects are compacted without a prefix
-    sum over the items: their flags are packed 32 to a word, and each suspect's row is found
-    from the words' prefix counts (:func:`select_bits`), :data:`SELECT` suspects per round.
+    ``overflow`` when they do not fit their buffers. The motion is read per tile of
+    :data:`TILE` items: a tile of one view (its first and last items' views are equal: views
+    are sorted) gets its view's, a tile of several views the largest of all views' (a lower
+    margin: valid, a few more suspects); reading it per item is a gather, ~1 ns per item.
+    Suspects are compacted without a prefix sum over the items: their flags are packed 32 to
+    a word, and each suspect's row is found from the words' prefix counts
+    (:func:`select_bits`), :data:`SELECT` suspects per round.
     """
     cp = ITEM_CHUNK
+    nt = cp // TILE
     i32 = jnp.int32
     dm, sus = out[0], tuple(out[1:])
     cap = sus[0].shape[0]
-
     last = nodes.shape[0] - 1
+    mo = motion.astype(margins.dtype)
+    top = jnp.max(mo, 0)
+    t0 = TILE * jnp.arange(nt, dtype=i32)
 
     def body(c):
         off, dm, sus, n_sus = c
         ok = off + jnp.arange(cp, dtype=i32) < count
-        v = jnp.where(ok, chunk_of(views, off), 0)
-        m = chunk_of(margins, off)
-        mt = motion.astype(m.dtype)[v]  # (the view's motion and threshold: one gather)
-        dm = lax.dynamic_update_slice(dm, m - mt[:, 0], (off,))
-        words = pack_bits(ok & (m <= mt[:, 1]))
+        first, end = (views[jnp.minimum(i, last)] for i in (off + t0, off + t0 + TILE - 1))
+        mt = jnp.where((first == end)[:, None],
+                       mo[jnp.clip(first, 0, mo.shape[0] - 1)], top)  # (tiles, 2)
+        m = chunk_of(margins, off).reshape(nt, TILE)
+        dm = lax.dynamic_update_slice(dm, (m - mt[:, :1]).reshape(-1), (off,))
+        words = pack_bits(ok & (m <= mt[:, 1:]).reshape(-1))
         inc = bit_counts(words)
 
         def one_round(c):
@@ -163,9 +175,9 @@ def certify(views, nodes, margins, count, motion, out):
             q = q0 + jnp.arange(SELECT, dtype=i32)
             local = jnp.minimum(select_bits(words, inc, q0, SELECT), cp - 1)
             dest = jnp.where(q < inc[-1], n_sus + q, cap)
+            row = jnp.minimum(off + local, last)
             sus = tuple(a.at[dest].set(x, mode="drop", unique_indices=True)
-                        for a, x in zip(sus, (v[local], nodes[jnp.minimum(off + local, last)],
-                                              off + local)))
+                        for a, x in zip(sus, (views[row], nodes[row], off + local)))
             return q0 + SELECT, sus
 
         _, sus = lax.while_loop(lambda c: c[0] < inc[-1], one_round, (i32(0), sus))

@@ -29,8 +29,8 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     keep_outputs, make_config, recycled_outputs, take_workspace
-from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, bit_counts, certify, choose_kappa, chunk_of, \
-    pack_bits, select_bits, suspect_capacity, view_motion
+from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, TILE, bit_counts, certify, choose_kappa, \
+    chunk_of, pack_bits, select_bits, suspect_capacity, view_motion
 from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.ranks import exclusive_ranks
@@ -160,9 +160,6 @@ def bits_before(bits, rows):
     below = (jnp.uint32(1) << (rows & 31).astype(jnp.uint32)) - 1
     return jnp.where(w > 0, inc[jnp.maximum(w - 1, 0)], 0) \
         + lax.population_count(bits[w] & below).astype(i32)
-
-
-TILE = 64  # items per tile of a kept-items copy (two words of moved-item bits)
 
 
 def _window_scatter(out, starts, windows):
