@@ -300,9 +300,7 @@ def source_counts(sources, num_views: int):
 def _histogram_starts(rows, base, count, n_keys: int):
     """The first row of each key 0..n_keys (as :func:`_lower_bound`) of ``rows[base:base+count]``
     (sorted keys), from a histogram of the keys (cost ~ count + n_keys)."""
-    cp = min(PLACE_CHUNK, rows.shape[0])
-
-    def body(c):
+    def body(c, cp):
         off, hist = c
         start = jnp.minimum(base + off, rows.shape[0] - cp)
         key, _ = _read(rows, start, cp)
@@ -310,9 +308,19 @@ def _histogram_starts(rows, base, count, n_keys: int):
         ok = (i >= off) & (i < count)
         return off + cp, hist.at[jnp.where(ok, key, n_keys)].add(1, mode="drop")
 
-    hist = lax.while_loop(lambda c: c[0] < count, body,
-                          (jnp.int32(0), jnp.zeros(n_keys, jnp.int32)))[1]
+    hist = _chunked(body, min(PLACE_CHUNK, rows.shape[0]), count,
+                    (jnp.int32(0), jnp.zeros(n_keys, jnp.int32)))[1]
     return jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(hist, dtype=jnp.int32)])
+
+
+def _chunked(body, cp: int, count, carry):
+    """``carry`` through ``body(carry, cp=size)`` (carry[0]: the offset, advanced by the body)
+    over ``count`` items: full chunks of ``cp``, then the rest in chunks of a sixteenth (a
+    chunk costs its size: a short source, e.g. an update's few new items, would cost a full
+    chunk)."""
+    c = lax.while_loop(lambda c: c[0] + cp <= count, partial(body, cp=cp), carry)
+    small = max(cp // 16, 1)
+    return lax.while_loop(lambda c: c[0] < count, partial(body, cp=small), c)
 
 
 def scatter_pairs(out, dest, view, node):
@@ -337,9 +345,7 @@ def place_into(out, sources, counts, starts, base, num_views: int):
         # i + delta[k] (one small-table gather per pair)
         delta = (base[None, :] + before[g0:g0 + groups]).reshape(-1) - st[:-1]
         # only the live prefix, chunk by chunk: cost follows the count, not the capacity
-        cp = min(PLACE_CHUNK, rows.shape[0])
-
-        def body(c, rows=rows, rbase=rbase, count=count, delta=delta, node_map=node_map):
+        def body(c, cp, rows=rows, rbase=rbase, count=count, delta=delta, node_map=node_map):
             off, out = c
             # contiguous read; near the buffer's end the start is clamped (rows before ``off``
             # were placed by the previous chunk and are masked)
@@ -352,6 +358,6 @@ def place_into(out, sources, counts, starts, base, num_views: int):
             node = node_map[0][node] if node_map else node
             return off + cp, scatter_pairs(out, dest, lax.rem(k, jnp.int32(K)), node)
 
-        _, out = lax.while_loop(lambda c, count=count: c[0] < count, body, (jnp.int32(0), out))
+        _, out = _chunked(body, min(PLACE_CHUNK, rows.shape[0]), count, (jnp.int32(0), out))
         g0 += groups
     return out
