@@ -128,8 +128,10 @@ def select_bits(words, inc, q0, n: int):
 SELECT = ITEM_CHUNK // 16
 
 
-#: Items per tile: a tile of one view reads its view's motion once (two reads per tile).
-TILE = 64
+#: Items per tile (a word of flag bits): a tile of one view reads its view's motion once (see
+#: :func:`certify`), and a tile without moved items is copied as one window (see
+#: :func:`~jaxrtg.lod.incremental.update`).
+TILE = 32
 
 
 def certify(views, nodes, margins, count, motion, out):

@@ -33,7 +33,7 @@ from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, TILE, bit_counts, certify
     chunk_of, pack_bits, select_bits, suspect_capacity, view_motion
 from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
-from jaxrtg.lod.ranks import exclusive_ranks
+from jaxrtg.lod.ranks import computed_once, exclusive_ranks
 
 __all__ = ["update"]
 
@@ -79,6 +79,7 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         code_p, m_p = codes(p, v, True)
         code_p = jnp.where(p >= 0, code_p, REFINE)
         m_p = jnp.where(p >= 0, m_p, jnp.inf)
+        code_n, m_n, code_p, m_p, p = computed_once((code_n, m_n, code_p, m_p, p), v)
         stay = (p < 0) | (code_p == REFINE) | ~act
 
         # collapse: walk up from the parent while the next parent does not refine either, on a
@@ -144,11 +145,11 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         buf = buf.at[dest].set(rows, mode="drop", unique_indices=True)
         return off + cp, (buf, counts + tot), bits, dm
 
-    # full chunks, then the rest in eighths (the few suspects of a small list or the tail of a
-    # long one cost a chunk each otherwise)
+    # full chunks, then the rest in quarters (the few suspects of a small list or the tail of a
+    # long one cost a chunk each otherwise; smaller chunks cost more iterations)
     c = (jnp.int32(0), appended, bits, dm)
     c = lax.while_loop(lambda c: c[0] + ITEM_CHUNK <= count, partial(body, cp=ITEM_CHUNK), c)
-    return lax.while_loop(lambda c: c[0] < count, partial(body, cp=ITEM_CHUNK // 8), c)[1:]
+    return lax.while_loop(lambda c: c[0] < count, partial(body, cp=ITEM_CHUNK // 4), c)[1:]
 
 
 def bits_before(bits, rows):
@@ -172,12 +173,6 @@ def _window_scatter(out, starts, windows):
                        mode=lax.GatherScatterMode.FILL_OR_DROP)
 
 
-def _tile_bits(bits, i0):
-    """The two words of moved-item bits of the tiles starting at rows ``i0`` (multiples of 64)."""
-    w = i0 >> 5
-    return bits[w], bits[w + 1]
-
-
 def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base):
     """Copy the items of a list that stay where they are (their ``bits`` clear) to the output
     ``outs`` (view, node, margin), view by view from row ``base[v]``, in list order.
@@ -185,7 +180,8 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
     ``moved_before`` (K+1,): moved items before each view's first item. An item i of view v
     goes to ``i + base[v] - offsets[v] + moved_before[v] - (moved items before i)``: within a
     tile of :data:`TILE` items of one view and without moved items that is one shift, so such
-    *clean* tiles are copied as windows (a contiguous read and write, ~0.1 ns per item); the
+    *clean* tiles are copied as windows (~0.4 ns per item and array, a third of a scatter item
+    by item); the
     other (*dirty*) tiles, a few per moved item and per view start, are collected and then
     written item by item. The margins come from ``dm`` (the items' next margins, by row).
     """
@@ -202,8 +198,7 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
         i0 = off + t0
         # (a tile is of one view when its first and last items are: views are sorted)
         first, last = (views[jnp.minimum(i, views.shape[0] - 1)] for i in (i0, i0 + TILE - 1))
-        w0, w1 = _tile_bits(bits, i0)
-        pc = (lax.population_count(w0) + lax.population_count(w1)).astype(i32)
+        pc = lax.population_count(bits[i0 >> 5]).astype(i32)  # (a tile: one word of bits)
         inc = jnp.cumsum(pc, dtype=i32)
         before = run + inc - pc  # moved items before each tile
         v0 = jnp.clip(first, 0, shift.shape[0] - 1)
@@ -224,12 +219,9 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
     c0 = (i32(0), outs, dirty, i32(0), i32(0))
     _, outs, dirty, n_dirty, _ = lax.while_loop(lambda c: c[0] < count, clean_tiles, c0)
 
-    # an item's moved predecessors in its tile: the bits below it in its word, and the whole
-    # first word for items of the second
+    # an item's moved predecessors in its tile: the bits below it in the tile's word
     lane = jnp.arange(TILE, dtype=jnp.uint32)
-    below = (jnp.uint32(1) << (lane & 31)) - 1
-    low = jnp.where(lane < 32, below, jnp.uint32(0xFFFFFFFF))
-    high = jnp.where(lane < 32, jnp.uint32(0), below)
+    below = (jnp.uint32(1) << lane) - 1
     n_src = nodes.shape[0]
 
     def dirty_tiles(c):
@@ -238,11 +230,9 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
         ok_t = j + jnp.arange(nt, dtype=i32) < n_dirty
         i0, before = jnp.where(ok_t, rows[:, 0], 0), rows[:, 1]
         i = i0[:, None] + jnp.arange(TILE, dtype=i32)
-        w0, w1 = _tile_bits(bits, i0)
-        w = jnp.where(lane < 32, w0[:, None], w1[:, None])
-        moved = (w >> (lane & 31)) & 1
-        earlier = lax.population_count(w0[:, None] & low) \
-            + lax.population_count(w1[:, None] & high)
+        w = bits[i0 >> 5][:, None]
+        moved = (w >> lane) & 1
+        earlier = lax.population_count(w & below)
         src = jnp.minimum(i, n_src - 1)
         v = jnp.clip(views[src], 0, shift.shape[0] - 1)
         ok = ok_t[:, None] & (i < count) & (moved == 0)
