@@ -21,13 +21,11 @@ import numpy as np
 from jax import lax
 
 
-__all__ = ["ITEM_CHUNK", "DROP", "KEEP", "TILE", "bit_counts", "certify", "choose_kappa",
+__all__ = ["ITEM_CHUNK", "DROP", "TILE", "bit_counts", "certify", "choose_kappa",
            "chunk_of", "pack_bits", "select_bits", "suspect_capacity", "view_motion"]
 
 ITEM_CHUNK = 1 << 15
 DROP = 3
-#: Outcome of an item that stays where it is (same node, same list).
-KEEP = 4
 #: Relative rounding slack of a certificate (float32 tests, scene-sized values).
 SLACK = 1e-4
 #: The largest weight of the "small" tests' margins (see :func:`choose_kappa`).

@@ -29,7 +29,7 @@ from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_
     tree_arrays
 from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     keep_outputs, make_config, recycled_outputs, take_workspace
-from jaxrtg.lod.certify import DROP, ITEM_CHUNK, KEEP, TILE, bit_counts, certify, choose_kappa, \
+from jaxrtg.lod.certify import DROP, ITEM_CHUNK, TILE, bit_counts, certify, choose_kappa, \
     chunk_of, pack_bits, select_bits, suspect_capacity, view_motion
 from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
@@ -37,7 +37,6 @@ from jaxrtg.lod.ranks import computed_once, exclusive_ranks
 
 __all__ = ["update"]
 
-SPARSE = 1024  # collapsing items per chunk walked on a compacted list (more: every lane)
 #: Output buffers of dropped update results, donated to later updates (fresh CPU buffers of
 #: this size page-fault on every call: ~6 buffers of 8M rows cost tens of ms).
 _POOL = Pool()
@@ -81,16 +80,27 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         m_p = jnp.where(p >= 0, m_p, jnp.inf)
         code_n, m_n, code_p, m_p, p = computed_once((code_n, m_n, code_p, m_p, p), v)
         stay = (p < 0) | (code_p == REFINE) | ~act
-
-        # collapse: walk up from the parent while the next parent does not refine either, on a
-        # compacted list of the (few) collapsing lanes
-        words = pack_bits(ok & ~stay)
+        keep = stay & (jnp.where(act, code_n, status) == status)
+        row = i if positions is None else jnp.where(ok, chunk_of(positions, off, cp), 0)
+        out_m = jnp.where(act, jnp.minimum(m_n, m_p), 0).astype(dm.dtype)
+        if positions is None:
+            dm = lax.dynamic_update_slice(dm, out_m, (off,))
+        else:
+            dm = dm.at[jnp.where(ok & keep, row, dm.shape[0])].set(out_m, mode="drop",
+                                                                     unique_indices=True)
+        # the moved items (a few of the suspects) are settled on a compacted list, a round of
+        # cp / 4 at a time
+        words = pack_bits(ok & ~keep)
         inc = bit_counts(words)
-        ncol = inc[-1]
+        sel = cp // 4
 
-        def walk(lanes):
-            a, code_a, vv = p[lanes], code_p[lanes], v[lanes]
+        def one_round(c):
+            q0, (buf, counts), bits = c
+            live = q0 + jnp.arange(sel, dtype=i32) < inc[-1]
+            lanes = jnp.minimum(select_bits(words, inc, q0, sel), cp - 1)
+            vv, nn, a, code_a, st, rr, aa = (x[lanes] for x in (v, n, p, code_p, stay, row, act))
 
+            # collapse: walk up from the parent while the next parent does not refine either
             def up(c):
                 a, code_a, moving = c
                 pa = tr["parent"][a]
@@ -99,51 +109,29 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
                 return jnp.where(step, pa, a), jnp.where(step, code_pa, code_a), step
 
             a, code_a, _ = lax.while_loop(lambda c: jnp.any(c[2]), up,
-                                          (a, code_a, jnp.ones(lanes.shape, bool)))
-            return a, code_a
+                                          (a, code_a, live & ~st))
+            rep = ~st & (tr["first"][nn] == tr["first"][jnp.maximum(a, 0)])
+            out_n = jnp.where(st, nn, a)
+            out_c = jnp.where(aa, jnp.where(st, code_n[lanes], code_a), status)
+            out_c = jnp.where(live & (st | rep), out_c, DROP)
+            word = jnp.where(live, rr >> 5, bits.shape[0])
+            bits = bits.at[word].add(jnp.left_shift(jnp.uint32(1), (rr & 31).astype(jnp.uint32)),
+                                     mode="drop")
+            masks = jnp.stack([out_c == EMIT, out_c == CULL, out_c == REFINE])
+            ranks, tot = exclusive_ranks(masks)
+            rows = jnp.stack([group * K + vv, out_n], -1)
+            # each outcome has one region: one scatter for all three
+            region = (buf.shape[0] - ITEM_CHUNK) // 3
+            k = jnp.where(masks[0], 0, jnp.where(masks[1], 1, 2))
+            at = jnp.where(k == 0, counts[0] + ranks[0],
+                           jnp.where(k == 1, counts[1] + ranks[1], counts[2] + ranks[2]))
+            dest = jnp.where(jnp.any(masks, 0) & (at < region), k * region + at, buf.shape[0])
+            buf = buf.at[dest].set(rows, mode="drop", unique_indices=True)
+            return q0 + sel, (buf, counts + tot), bits
 
-        def sparse_walk():
-            j = jnp.arange(min(SPARSE, cp), dtype=i32)
-            lanes = jnp.minimum(select_bits(words, inc, 0, min(SPARSE, cp)), cp - 1)
-            a_s, c_s = walk(lanes)
-            tgt = jnp.where(j < ncol, lanes, cp)
-            return (p.at[tgt].set(a_s, mode="drop", unique_indices=True),
-                    code_p.at[tgt].set(c_s, mode="drop", unique_indices=True))
-
-        def full_walk():
-            a, code_a = walk(jnp.arange(cp, dtype=i32))
-            return jnp.where(stay, p, a), jnp.where(stay, code_p, code_a)
-
-        a, code_a = lax.cond(ncol == 0, lambda: (p, code_p),
-                             lambda: lax.cond(ncol <= min(SPARSE, cp), sparse_walk, full_walk))
-        rep = ~stay & (tr["first"][n] == tr["first"][jnp.maximum(a, 0)])
-        out_n = jnp.where(stay, n, a)
-        out_c = jnp.where(act, jnp.where(stay, code_n, code_a), status)
-        out_c = jnp.where(ok & (stay | rep), out_c, DROP)
-        out_c = jnp.where(stay & (out_c == status), KEEP, out_c)
-        out_m = jnp.where(stay & act, jnp.minimum(m_n, m_p), 0).astype(dm.dtype)
-        moved = ok & (out_c != KEEP)
-        row = i if positions is None else jnp.where(ok, chunk_of(positions, off, cp), 0)
-        word = jnp.where(moved, row >> 5, bits.shape[0])
-        bits = bits.at[word].add(jnp.left_shift(jnp.uint32(1), (row & 31).astype(jnp.uint32)),
-                                 mode="drop")
-        if positions is None:
-            dm = lax.dynamic_update_slice(dm, out_m, (off,))
-        else:
-            dm = dm.at[jnp.where(ok & ~moved, row, dm.shape[0])].set(out_m, mode="drop",
-                                                                       unique_indices=True)
-        masks = jnp.stack([out_c == EMIT, out_c == CULL, out_c == REFINE])
-        ranks, tot = exclusive_ranks(masks)
-        rows = jnp.stack([group * K + v, out_n], -1)
-        # each outcome has one region: one scatter for all three
-        buf, counts = appended
-        region = (buf.shape[0] - ITEM_CHUNK) // 3
-        k = jnp.where(masks[0], 0, jnp.where(masks[1], 1, 2))
-        at = jnp.where(k == 0, counts[0] + ranks[0],
-                       jnp.where(k == 1, counts[1] + ranks[1], counts[2] + ranks[2]))
-        dest = jnp.where(jnp.any(masks, 0) & (at < region), k * region + at, buf.shape[0])
-        buf = buf.at[dest].set(rows, mode="drop", unique_indices=True)
-        return off + cp, (buf, counts + tot), bits, dm
+        _, appended, bits = lax.while_loop(lambda c: c[0] < inc[-1], one_round,
+                                           (i32(0), appended, bits))
+        return off + cp, appended, bits, dm
 
     # full chunks, then the rest in quarters (the few suspects of a small list or the tail of a
     # long one cost a chunk each otherwise; smaller chunks cost more iterations)
