@@ -69,9 +69,11 @@ def strict_promotion():
 
 @pytest.fixture(autouse=True, scope="module")
 def _fresh_jax_caches():
-    """Compiled programs are dropped after each test module. A sequence of lod test modules in
-    one process (an xdist worker's share) made XLA:CPU abort or segfault while compiling a later
-    program (jax 0.10.2; every module passes alone, and the same sequence passes with the caches
-    cleared between modules); the cost is a few recompilations."""
+    """Compiled programs are dropped after each test module. XLA:CPU maps every compiled kernel
+    on its own (a lod update executable holds ~1900 memory mappings), and a process that
+    reaches vm.max_map_count (65530) aborts in its next compile ("LLVM compilation error:
+    Cannot allocate memory"): an xdist worker's share of the suite compiles far more than that.
+    The lod cut and update also drop their own executables when the process nears the cap
+    (jaxrtg/compile_room.py); the cost here is a few recompilations."""
     yield
     jax.clear_caches()

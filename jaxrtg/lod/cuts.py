@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.buffers import Pool
+from jaxrtg.compile_room import CompileRoom
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.criterion import check_tau, sin_half_angle, tree_arrays
 from jaxrtg.lod.engine import MIN_CHUNK, Config, bfs, place, roots, workspace
@@ -168,6 +169,11 @@ def _cut_jit(ex, va, s, num_real, cfg: Config, ws, outs):
     return _finish(st, cfg, ex, outs), (st.y0, st.y1)
 
 
+#: The cut's and the update's executables, dropped when compiled code crowds the process (see
+#: :mod:`jaxrtg.compile_room`; an update executable holds ~1900 memory mappings).
+ROOM = CompileRoom(_cut_jit)
+
+
 def _replicated(tree, ex: dict, device) -> dict:
     """The expansion arrays on ``device`` (copied once per tree and device)."""
     cache = tree.__dict__.setdefault("_device_copies", {})
@@ -293,6 +299,7 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
             over = any(bool(p["overflow"]) for p in parts)
             res = _assemble(parts, cfg, list(np.arange(ndev) * k_local), t, cull_backfaces,
                             retries, num_views=K, device=devices[0])
+        ROOM.after_call()
         if not over or not strict:
             if res.buffers:
                 # (the poses let the first update weigh its margins for the views' motion)

@@ -27,7 +27,7 @@ from jaxrtg.buffers import Pool
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_half_angle, \
     tree_arrays
-from jaxrtg.lod.cuts import Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
+from jaxrtg.lod.cuts import ROOM, Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
     keep_outputs, make_config, recycled_outputs, take_workspace
 from jaxrtg.lod.certify import DROP, ITEM_CHUNK, TILE, bit_counts, certify, choose_kappa, \
     chunk_of, pack_bits, select_bits, suspect_capacity, view_motion
@@ -54,8 +54,11 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
     (group * K + view, node) row to ``appended`` = (rows, counts (3,)): new emitted items from
     row 0, new culled markers from row R and items to expand from row 2 R (R = a third of the
     rows less a chunk; counts past R are overflow, their rows dropped); items collapsed into
-    another item vanish. Margins weigh the "small" tests by
-    ``kappa`` (see :func:`~jaxrtg.lod.certify.view_motion`).
+    another item vanish. Margins weigh the "small" tests by ``kappa`` (see
+    :func:`~jaxrtg.lod.certify.view_motion`). Every item of a chunk is tested; the moved ones
+    (under small motion a few of the suspects) are then compacted from flag words
+    (:func:`~jaxrtg.lod.certify.select_bits`) and settled on the compacted list (the collapse
+    walk, their bits and their appended rows), so that work does not run over every lane.
 
     Returns (appended, bits, dm).
     """
@@ -167,11 +170,11 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
 
     ``moved_before`` (K+1,): moved items before each view's first item. An item i of view v
     goes to ``i + base[v] - offsets[v] + moved_before[v] - (moved items before i)``: within a
-    tile of :data:`TILE` items of one view and without moved items that is one shift, so such
-    *clean* tiles are copied as windows (~0.4 ns per item and array, a third of a scatter item
-    by item); the
-    other (*dirty*) tiles, a few per moved item and per view start, are collected and then
-    written item by item. The margins come from ``dm`` (the items' next margins, by row).
+    tile of :data:`TILE` items (one word of ``bits``) of one view and without moved items that
+    is one shift, so such *clean* tiles are copied as windows (~0.4 ns per item and array, a
+    third of a scatter item by item); the other (*dirty*) tiles, a few per moved item and per
+    view start, are collected and then written item by item. The margins come from ``dm``
+    (the items' next margins, by row).
     """
     cp = ITEM_CHUNK
     nt = cp // TILE
@@ -357,6 +360,9 @@ def _update_jit(tr, ex, va, s, prev, active, motion, kappa, cfg: Config, certifi
         (st.y0, st.y1), back
 
 
+ROOM.watch(_update_jit)
+
+
 def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset=None,
            capacity: int | None = None, cull_backfaces: bool | None = None,
            strict: bool = True, retry: bool = True) -> Cut:
@@ -462,6 +468,7 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
                                            args, *small[1:], cfg, certified,
                                            take_workspace(cfg), outs, scratch)
             del outs
+            ROOM.after_call()
             give_workspace(cfg, ws)
             _give_scratch(skey, scratch)
             keep_outputs(_POOL, key, out)
