@@ -153,8 +153,13 @@ def main():
         assert np.array_equal(np.asarray(u2.count), np.asarray(fresh2.count)), "update != fresh"
         assert u2.stats["certified_update"]
         t_upd = time_call(lod.update, tree, c, mv, tau, capacity=cap, **TIMING)
-        t_cert = time_call(lod.update, tree, u, mv2, tau, capacity=cap, **TIMING)
-        t_fresh = time_call(lod.cut, tree, mv2, tau, capacity=cap, **TIMING)
+        # the steady update and the fresh cut it is compared with, in alternating rounds (the
+        # small cases' times are bimodal across a run; the ratio should see the same modes)
+        rounds = [(time_call(lod.update, tree, u, mv2, tau, capacity=cap, **TIMING),
+                   time_call(lod.cut, tree, mv2, tau, capacity=cap, **TIMING))
+                  for _ in range(3)]
+        t_cert = sorted((r[0] for r in rounds), key=lambda t: t.median)[1]
+        t_fresh = sorted((r[1] for r in rounds), key=lambda t: t.median)[1]
         rows["jaxrtg update, first after a cut"] = dict(
             t=t_upd.median, tests=u.stats["tests"], passes=u.stats["passes"], compile=float("nan"),
             mem=jax_memory_mb(cfg))
@@ -232,7 +237,8 @@ def main():
                  "in two halves, one cut per device dispatched concurrently (one core each, like "
                  "numba's two threads); results equal one device's.")
     rep.note("Timings are medians of >= 3 steady-state runs and >= 0.5 s after a warm-up "
-             "(NumPy BFS: one run); `compile s` is XLA "
+             "(NumPy BFS: one run; the steady update and the moved views' cut: the middle of "
+             "three such medians, the two measured in alternating rounds); `compile s` is XLA "
              "lower+compile of the cut (numba: first call incl. compile). 'tests' are the "
              "(view, node) tests of a breadth-first traversal. The 2 cores are shared with other "
              "processes during the run: ratios are from the same run, absolute times are noisy.")
