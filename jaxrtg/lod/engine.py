@@ -308,18 +308,18 @@ def _histogram_starts(rows, base, count, n_keys: int):
         ok = (i >= off) & (i < count)
         return off + cp, hist.at[jnp.where(ok, key, n_keys)].add(1, mode="drop")
 
-    hist = _chunked(body, min(PLACE_CHUNK, rows.shape[0]), count,
+    hist = chunked(body, min(PLACE_CHUNK, rows.shape[0]), count,
                     (jnp.int32(0), jnp.zeros(n_keys, jnp.int32)))[1]
     return jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(hist, dtype=jnp.int32)])
 
 
-def _chunked(body, cp: int, count, carry):
+def chunked(body, cp: int, count, carry, tail: int = 16):
     """``carry`` through ``body(carry, cp=size)`` (carry[0]: the offset, advanced by the body)
-    over ``count`` items: full chunks of ``cp``, then the rest in chunks of a sixteenth (a
+    over ``count`` items: full chunks of ``cp``, then the rest in chunks of ``cp / tail`` (a
     chunk costs its size: a short source, e.g. an update's few new items, would cost a full
-    chunk)."""
+    chunk; smaller chunks cost more iterations)."""
     c = lax.while_loop(lambda c: c[0] + cp <= count, partial(body, cp=cp), carry)
-    small = max(cp // 16, 1)
+    small = max(cp // tail, 1)
     return lax.while_loop(lambda c: c[0] < count, partial(body, cp=small), c)
 
 
@@ -358,6 +358,6 @@ def place_into(out, sources, counts, starts, base, num_views: int):
             node = node_map[0][node] if node_map else node
             return off + cp, scatter_pairs(out, dest, lax.rem(k, jnp.int32(K)), node)
 
-        _, out = _chunked(body, min(PLACE_CHUNK, rows.shape[0]), count, (jnp.int32(0), out))
+        _, out = chunked(body, min(PLACE_CHUNK, rows.shape[0]), count, (jnp.int32(0), out))
         g0 += groups
     return out

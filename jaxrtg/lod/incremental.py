@@ -31,7 +31,7 @@ from jaxrtg.lod.cuts import ROOM, Cut, _assemble, _check_views, _pow2, cut, give
     keep_outputs, make_config, recycled_outputs, take_workspace
 from jaxrtg.lod.certify import DROP, ITEM_CHUNK, TILE, bit_counts, certify, choose_kappa, \
     chunk_of, pack_bits, select_bits, suspect_capacity, view_motion
-from jaxrtg.lod.engine import Config, bfs, place_into, source_counts
+from jaxrtg.lod.engine import Config, bfs, chunked, place_into, source_counts
 from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.ranks import computed_once, exclusive_ranks
 
@@ -137,10 +137,8 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         return off + cp, appended, bits, dm
 
     # full chunks, then the rest in quarters (the few suspects of a small list or the tail of a
-    # long one cost a chunk each otherwise; smaller chunks cost more iterations)
-    c = (jnp.int32(0), appended, bits, dm)
-    c = lax.while_loop(lambda c: c[0] + ITEM_CHUNK <= count, partial(body, cp=ITEM_CHUNK), c)
-    return lax.while_loop(lambda c: c[0] < count, partial(body, cp=ITEM_CHUNK // 4), c)[1:]
+    # long one)
+    return chunked(body, ITEM_CHUNK, count, (jnp.int32(0), appended, bits, dm), tail=4)[1:]
 
 
 def bits_before(bits, rows):
