@@ -60,8 +60,9 @@ def test_lod_executables_are_dropped_and_their_mappings_freed(monkeypatch):
     u = lod.update(tree, c, moved, 1.0)
     grown = map_count()
     monkeypatch.setattr(cuts.ROOM, "limit", 2)
+    cleared = cuts.ROOM.cleared  # (the room is shared: earlier tests may have cleared it)
     u2 = lod.update(tree, u, moved, 1.0, capacity=779)  # a new configuration: compiles
-    assert cuts.ROOM.cleared >= 1
+    assert cuts.ROOM.cleared == cleared + 1
     assert all(f._cache_size() == 0 for f in cuts.ROOM.functions)
     assert grown - before > 1000  # (a cut and an update: ~2600 mappings)
     assert map_count() < grown - 1000
