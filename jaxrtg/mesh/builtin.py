@@ -148,7 +148,16 @@ def irregular() -> Mesh:
     return Mesh(vertices=base.vertices, faces=f, name="irregular")
 
 
-BUILTINS = {
+def _named(name: str, make):
+    def builtin() -> Mesh:
+        return make().replace(name=name)
+    builtin.__doc__ = f"The built-in mesh {name!r} (named so, as ``--builtin`` accepts it)."
+    return builtin
+
+
+#: Built-in meshes by name; each makes a fresh :class:`Mesh` whose ``name`` is its key here, the
+#: name ``jaxrtg mesh-info --builtin`` accepts.
+BUILTINS = {name: _named(name, make) for name, make in {
     "tetrahedron": tetrahedron,
     "octahedron": octahedron,
     "icosahedron": icosahedron,
@@ -159,4 +168,4 @@ BUILTINS = {
     "grid": grid,
     "grid_quad": lambda: grid(quads=True),
     "irregular": irregular,
-}
+}.items()}

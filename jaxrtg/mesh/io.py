@@ -15,6 +15,7 @@ Rules (see docs/mesh.md):
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -200,6 +201,8 @@ def load(path, *, format: str | None = None, weld: bool = True) -> Mesh:
     """
     path = Path(path)
     fmt = _format(path, format)
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory, not a mesh file")
     if not path.is_file():
         raise InputError(f"{path}: no such mesh file")
     if fmt == "obj":
@@ -211,9 +214,30 @@ def load(path, *, format: str | None = None, weld: bool = True) -> Mesh:
     return read_stl(path, weld=weld)
 
 
+def check_writable(path) -> Path:
+    """Raise :class:`InputError` unless ``path`` names a file that can be created or replaced:
+    its folder exists and is writable, and the path is not a directory. Called before any work
+    by writers and commands, so nothing is computed for an output that cannot be written."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory; give a file name")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"{path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InputError(f"{path}: not writable")
+    return path
+
+
 def save(path, mesh: Mesh, *, format: str | None = None) -> None:
     """Write a mesh. OBJ keeps everything (tags included), OFF positions and polygons, PLY
-    positions, normals, uv and polygons, STL fan-triangulated positions only."""
+    positions, normals, uv and polygons, STL fan-triangulated positions only.
+
+    Raises:
+        InputError: unknown format, a missing or unwritable folder, a directory as ``path``
+            (checked before anything is written).
+    """
     path = Path(path)
     fmt = _format(path, format)
+    check_writable(path)
     {"obj": write_obj, "off": write_off, "ply": write_ply, "stl": write_stl}[fmt](path, mesh)

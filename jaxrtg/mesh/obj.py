@@ -84,10 +84,44 @@ def _per_vertex(corner_pos: np.ndarray, corner_attr: np.ndarray, values: list, n
 
 def _index(token: str, count: int, *, where: str, kind: str) -> int:
     i = int(token)
-    i = i - 1 if i > 0 else count + i  # OBJ is 1-based; negative counts back from the last one
+    if i == 0:  # OBJ indices are 1-based (or negative, counting back); 0 names no element
+        raise InputError(f"{where}: {kind} index 0 is invalid (OBJ indices start at 1)")
+    i = i - 1 if i > 0 else count + i  # negative counts back from the last one
     if i < 0:  # forward references are checked once the whole file is read
         raise InputError(f"{where}: {kind} index {token} out of range (have {count})")
     return i
+
+
+# values per record: (fewest, most); `v` may carry w or an RGB colour after x y z
+_ARITY = {"v": (3, 7), "vt": (1, 3), "vn": (3, 3)}
+
+
+def _floats(tok: list[str], *, where: str) -> list[float]:
+    lo, hi = _ARITY[tok[0]]
+    n = len(tok) - 1
+    if not lo <= n <= hi:
+        want = f"{lo}" if lo == hi else f"{lo} to {hi}"
+        raise InputError(f"{where}: '{tok[0]}' line has {n} values (need {want})")
+    values = [float(x) for x in tok[1:]]
+    if not all(np.isfinite(values)):
+        raise InputError(f"{where}: '{tok[0]}' line has a NaN or infinite value")
+    return values
+
+
+def _logical_lines(text: str):
+    """(first line number, line) with backslash continuations joined."""
+    start, parts = None, []
+    for lineno, line in enumerate(text.splitlines(), 1):
+        if start is None:
+            start = lineno
+        if line.endswith("\\"):
+            parts.append(line[:-1])
+            continue
+        parts.append(line)
+        yield start, " ".join(parts)
+        start, parts = None, []
+    if parts:
+        yield start, " ".join(parts)
 
 
 @dataclasses.dataclass
@@ -95,7 +129,8 @@ class ObjRecords:
     """The records of an OBJ file, 0-based, as stored: the one OBJ scanner of the project.
 
     ``faces[i]`` is a list of (position, uv, normal) index triples (-1 where absent);
-    ``face_material[i]`` is the ``usemtl`` name in force for face i ("" before any).
+    ``face_material[i]`` is the ``usemtl`` name in force for face i ("" before any);
+    ``face_lines[i]`` the line it was read from.
     """
 
     positions: list
@@ -105,30 +140,34 @@ class ObjRecords:
     face_material: list
     mtllibs: list
     tags: list
+    face_lines: list = dataclasses.field(default_factory=list)  # line number of each face
 
 
 def scan_obj(path: Path) -> ObjRecords:
     """Scan an OBJ's ``v``/``vt``/``vn``/``f``/``usemtl``/``mtllib``/``t`` lines (others ignored),
-    raising :class:`InputError` with ``file:line`` for anything malformed or out of range."""
+    raising :class:`InputError` with ``file:line`` for anything malformed or out of range: a
+    record with too few or too many values, a value that is not a finite number, index 0, a face
+    with fewer than 3 corners, a file with no vertices or no faces."""
     rec = ObjRecords([], [], [], [], [], [], [])
     material = ""
-    text = Path(path).read_text(errors="replace").replace("\\\n", " ")
-    for lineno, line in enumerate(text.splitlines(), 1):
+    for lineno, line in _logical_lines(Path(path).read_text(errors="replace")):
         tok = line.split("#", 1)[0].split()
         if not tok:
             continue
         where, head = f"{path}:{lineno}", tok[0]
         try:
             if head == "v":
-                rec.positions.append([float(x) for x in tok[1:4]])
+                rec.positions.append(_floats(tok, where=where)[:3])
             elif head == "vt":
-                rec.uvs.append([float(x) for x in (tok[1:3] + ["0"])[:2]])
+                rec.uvs.append((_floats(tok, where=where) + [0.0])[:2])
             elif head == "vn":
-                rec.normals.append([float(x) for x in tok[1:4]])
+                rec.normals.append(_floats(tok, where=where))
             elif head == "f":
                 corners = []
                 for corner in tok[1:]:
                     parts = corner.split("/")
+                    if len(parts) > 3 or not parts[0]:
+                        raise InputError(f"{where}: malformed face corner {corner!r}")
                     corners.append((
                         _index(parts[0], len(rec.positions), where=where, kind="v"),
                         _index(parts[1], len(rec.uvs), where=where, kind="vt") if len(parts) > 1 and parts[1] else -1,
@@ -138,6 +177,7 @@ def scan_obj(path: Path) -> ObjRecords:
                     raise InputError(f"{where}: face with {len(corners)} corners (need >= 3)")
                 rec.faces.append(corners)
                 rec.face_material.append(material)
+                rec.face_lines.append(lineno)
             elif head == "usemtl":
                 material = " ".join(tok[1:])
             elif head == "mtllib":
@@ -150,10 +190,20 @@ def scan_obj(path: Path) -> ObjRecords:
             raise InputError(f"{where}: cannot parse '{line.strip()}' ({e})") from None
     if not rec.positions:
         raise InputError(f"{path}: no vertices ('v' lines)")
-    if any(len(v) != 3 for v in rec.positions):
-        bad = next(i for i, v in enumerate(rec.positions) if len(v) != 3)
-        raise InputError(f"{path}: vertex {bad} has {len(rec.positions[bad])} coordinates (need 3)")
+    if not rec.faces:
+        raise InputError(f"{path}: no faces ('f' lines; is the file truncated?)")
     return rec
+
+
+def check_forward_references(path: Path, rec: ObjRecords) -> None:
+    """Faces may name vertices, uvs and normals defined later in the file; once it is read, each
+    index must exist. The message names the face's line and the 1-based index as written."""
+    counts = (("vertex", len(rec.positions)), ("uv", len(rec.uvs)), ("normal", len(rec.normals)))
+    for face, lineno in zip(rec.faces, rec.face_lines):
+        for corner in face:
+            for (what, count), i in zip(counts, corner):
+                if i >= count:
+                    raise InputError(f"{path}:{lineno}: face uses {what} {i + 1} but the file has {count}")
 
 
 def read_obj(path: Path) -> Mesh:
@@ -163,8 +213,7 @@ def read_obj(path: Path) -> Mesh:
     nv = len(rec.positions)
     polys = [[c[0] for c in face] for face in rec.faces]
     flat = np.array([i for p in polys for i in p], np.int64)
-    if len(flat) and flat.max() >= nv:
-        raise InputError(f"{path}: a face uses vertex {int(flat.max())} but the file has {nv}")
+    check_forward_references(path, rec)
     faces, sizes = pack_polygons(polys)
     uv_idx = np.array([c[1] for face in rec.faces for c in face], np.int64)
     vn_idx = np.array([c[2] for face in rec.faces for c in face], np.int64)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxrtg.errors import InputError
-from jaxrtg.mesh.obj import scan_obj
+from jaxrtg.mesh.obj import check_forward_references, scan_obj
 from jaxrtg.scene.camera import Camera
 from jaxrtg.scene.lights import PointLight
 from jaxrtg.scene.material import Material
@@ -137,13 +137,7 @@ def load(path, *, texture=None, width: int = 256, height: int = 256) -> Scene:
         if not mtl.exists():
             raise InputError(f"{path.name}: material library {lib} not found beside it")
         materials.update(_parse_mtl(mtl))
-    if not rec.faces:
-        raise InputError(f"{path}: no faces")
-    for what, column, count in (("vertex", 0, len(rec.positions)), ("uv", 1, len(rec.uvs)),
-                                ("normal", 2, len(rec.normals))):
-        worst = max(c[column] for face in rec.faces for c in face)
-        if worst >= count:
-            raise InputError(f"{path.name}: a face uses {what} index {worst + 1} but the file has {count}")
+    check_forward_references(path, rec)
     # every distinct (position, uv, normal) corner becomes one scene vertex; polygons -> fans
     key_of: dict[tuple[int, int, int], int] = {}
     tri_corners: list[tuple[int, int, int]] = []

@@ -90,4 +90,6 @@ def test_demo_part_writes_table(tmp_path):
     text = (tmp_path / "mesh_info.md").read_text()
     assert rows[0]["file"].endswith("mesh_info.md")
     for name, make in M.BUILTINS.items():
-        assert f"`{make().name}`" in text
+        # the table names each mesh as `mesh-info --builtin` accepts it
+        assert make().name == name and f"`{name}`" in text
+        assert main(["mesh-info", "--builtin", name]) == 0

@@ -152,6 +152,9 @@ def _write(tmp_path, name, text):
     return p
 
 
+TRI = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+
+
 def test_load_errors(tmp_path):
     with pytest.raises(InputError, match="no such mesh file"):
         M.load(tmp_path / "missing.obj")
@@ -165,18 +168,56 @@ def test_load_errors(tmp_path):
         M.load(_write(tmp_path, "b.obj", "v 0 0 0\nv 1 x 0\n"))
     with pytest.raises(InputError, match=r"c.obj:4: face with 2 corners"):
         M.load(_write(tmp_path, "c.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n"))
-    with pytest.raises(InputError, match=r"d.obj: a face uses vertex 5 but the file has 3"):
+    with pytest.raises(InputError, match=r"d.obj:4: face uses vertex 6 but the file has 3"):
         M.load(_write(tmp_path, "d.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 6\n"))
     with pytest.raises(InputError, match=r"e.obj:4: v index -4 out of range"):
         M.load(_write(tmp_path, "e.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -4\n"))
-    with pytest.raises(InputError, match=r"f.obj: vertex 1 has 2 coordinates"):
+    with pytest.raises(InputError, match=r"f.obj:2: 'v' line has 2 values \(need 3 to 7\)"):
         M.load(_write(tmp_path, "f.obj", "v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n"))
     with pytest.raises(InputError, match=r"g.obj:2: malformed tag line 't crease 2/1/0 0 1'"):
         M.load(_write(tmp_path, "g.obj", "v 0 0 0\nt crease 2/1/0 0 1\n"))
     with pytest.raises(InputError, match=r"h.obj: crease tag needs >= 2 vertices"):
-        M.load(_write(tmp_path, "h.obj", "v 0 0 0\nt crease 2/2/0 0 1 1.0 2.0\n"))
+        M.load(_write(tmp_path, "h.obj", TRI + "t crease 2/2/0 0 1 1.0 2.0\n"))
     with pytest.raises(InputError, match=r"i.obj: corner tag needs 1 or 2 sharpness values, got 3"):
-        M.load(_write(tmp_path, "i.obj", "v 0 0 0\nt corner 2/3/0 0 1 1 2 3\n"))
+        M.load(_write(tmp_path, "i.obj", TRI + "t corner 2/3/0 0 1 1 2 3\n"))
+
+
+@pytest.mark.parametrize("text, message", [
+    # index 0 does not exist in OBJ (it used to wrap to the last vertex)
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 0 1 2\n", r"z.obj:5: v index 0 is invalid"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/0 2/1 3/1\n", r"z.obj:5: vt index 0 is invalid"),
+    # a file cut in the middle of a 'vn' line: the short record, then no faces
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0\n", r"z.obj:4: 'vn' line has 2 values \(need 3\)"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\n", r"z.obj: no faces"),
+    ("v 0 0 0\nvn 0 0 1 1\n", r"z.obj:2: 'vn' line has 4 values"),
+    ("v 0 0 0\nvt\n", r"z.obj:2: 'vt' line has 0 values \(need 1 to 3\)"),
+    ("v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", r"z.obj:1: 'v' line has a NaN or infinite value"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3/4/5/6\n", r"z.obj:4: malformed face corner '3/4/5/6'"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/1 3/2\nvt 0 0\n", r"z.obj:4: face uses uv 2 but the file has 1"),
+    # a continued line keeps the number of the line it starts on
+    ("v 0 0 \\\n 0\nv 1 0 0\nv 0 1 0\nf 1 2 \\\n 9\n", r"z.obj:5: face uses vertex 9 but the file has 3"),
+])
+def test_obj_malformed_lines_name_their_line(tmp_path, text, message):
+    with pytest.raises(InputError, match=message):
+        M.load(_write(tmp_path, "z.obj", text))
+
+
+def test_load_and_save_paths(tmp_path):
+    (tmp_path / "d.obj").mkdir()
+    with pytest.raises(InputError, match="is a directory, not a mesh file"):
+        M.load(tmp_path / "d.obj")
+    with pytest.raises(InputError, match="folder .*nowhere does not exist"):
+        M.save(tmp_path / "nowhere" / "m.obj", M.cube())
+    with pytest.raises(InputError, match="is a directory; give a file name"):
+        M.save(tmp_path / "d.obj", M.cube())
+    assert not (tmp_path / "nowhere").exists()
+
+
+def test_obj_forward_references_and_extra_values_load(tmp_path):
+    # faces may come before the vertices they use; 'v' may carry w or a colour
+    m = M.load(_write(tmp_path, "fw.obj", "f 1 2 3\nv 0 0 0 1\nv 1 0 0 0.5 0.5 0.5\nv 0 1 0\n"))
+    assert m.faces.tolist() == [[0, 1, 2]]
+    np.testing.assert_array_equal(m.vertices[1], [1, 0, 0])
 
 
 def test_obj_negative_indices_and_chains(tmp_path):
