@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import jax
+import pytest
 
 from jaxrtg.cli import build_parser, main
 
@@ -33,3 +34,40 @@ def test_every_command_module_registers_a_runnable_subcommand():
 def test_no_command_prints_help(capsys):
     assert main([]) == 0
     assert "usage: jaxrtg" in capsys.readouterr().out
+
+
+def test_unknown_option_is_reported_by_the_subcommand(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["mesh-info", "--nosuch"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "usage: jaxrtg mesh-info" in err and "unrecognized arguments: --nosuch" in err
+
+
+def test_demo_only_refuses_unknown_or_missing_parts(capsys):
+    for argv in (["demo", "--only", "nosuch"], ["demo", "--only"]):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'nosuch'" in err and "'mesh'" in err
+
+
+def test_subcommand_help_has_a_description_and_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    out = capsys.readouterr().out
+    assert "run every capability" in out and "(default: out)" in out
+    assert "mesh" in out and "raster" in out  # the part names are listed
+
+
+def test_os_errors_print_one_line_not_a_traceback(monkeypatch, capsys):
+    import jaxrtg.commands.info as info
+
+    def fail(args):
+        raise PermissionError(13, "Permission denied", "/proc/x")
+
+    monkeypatch.setattr(info, "run", fail)
+    assert main(["info"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "jaxrtg info: error: [Errno 13] Permission denied: '/proc/x'"

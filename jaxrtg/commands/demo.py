@@ -10,15 +10,24 @@ from pathlib import Path
 
 def register(sub) -> None:
     p = sub.add_parser("demo", help="run every capability on built-in data; write images and a summary")
-    p.add_argument("--out", default="out", help="output folder (default: out/)")
-    p.add_argument("--only", nargs="*", default=None, help="run only these parts (module names)")
+    p.add_argument("--out", default="out", help="output folder")
+    names = part_names()
+    p.add_argument("--only", nargs="+", default=None, choices=names, metavar="PART",
+                   help=f"run only these parts, of: {', '.join(names)}")
     p.set_defaults(func=run)
+
+
+def part_names() -> list[str]:
+    """The demo parts' module names (without importing them)."""
+    import jaxrtg.demos as demos
+
+    return sorted(m.name for m in pkgutil.iter_modules(demos.__path__))
 
 
 def parts():
     import jaxrtg.demos as demos
 
-    modules = [importlib.import_module(f"jaxrtg.demos.{m.name}") for m in pkgutil.iter_modules(demos.__path__)]
+    modules = [importlib.import_module(f"jaxrtg.demos.{m}") for m in part_names()]
     return sorted(modules, key=lambda m: (getattr(m, "ORDER", 100), m.__name__))
 
 

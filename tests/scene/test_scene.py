@@ -117,5 +117,9 @@ def test_bad_lights_and_files_raise(tmp_path):
         load(tmp_path / "missing.obj")
     bad = tmp_path / "bad.obj"
     bad.write_text("v 0 0 0\nv 1 0 0\nf 1 2 9\n")
-    with pytest.raises(InputError, match="a face uses vertex index 9 but the file has 2"):
+    with pytest.raises(InputError, match="bad.obj:3: face uses vertex 9 but the file has 2"):
+        load(bad)
+    # a NaN vertex is named by its line, not blamed on the camera derived from it
+    bad.write_text("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(InputError, match="bad.obj:2: 'v' line has a NaN"):
         load(bad)
