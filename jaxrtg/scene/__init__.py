@@ -5,6 +5,7 @@ from jaxrtg.scene.lights import DirectionalLight, LightArrays, PointLight, pack_
 from jaxrtg.scene.material import Material
 from jaxrtg.scene.scene import Scene
 from jaxrtg.scene.builtin import checker_texture, cornell_box
+from jaxrtg.scene.from_mesh import from_mesh, key_light
 from jaxrtg.scene.load import default_camera, from_srgb, lights_from_emitters, load, read_texture
 
 __all__ = [
@@ -17,6 +18,8 @@ __all__ = [
     "Material",
     "Scene",
     "cornell_box",
+    "from_mesh",
+    "key_light",
     "checker_texture",
     "load",
     "default_camera",
