@@ -20,7 +20,7 @@ def test_info_prints_versions_and_devices(capsys):
     assert main(["info"]) == 0
     out = capsys.readouterr().out
     assert f"jax          {jax.__version__}" in out
-    assert f"device       0: " in out and jax.default_backend() in out
+    assert "device       0: " in out and jax.default_backend() in out
 
 
 def test_every_command_module_registers_a_runnable_subcommand():

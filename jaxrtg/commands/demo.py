@@ -25,7 +25,6 @@ def part_names() -> list[str]:
 
 
 def parts():
-    import jaxrtg.demos as demos
 
     modules = [importlib.import_module(f"jaxrtg.demos.{m}") for m in part_names()]
     return sorted(modules, key=lambda m: (getattr(m, "ORDER", 100), m.__name__))

@@ -120,7 +120,7 @@ def test_reversing_one_face_is_inconsistent(m, data):
     f = data.draw(st.integers(0, m.num_faces - 1))
     faces = np.array(m.faces)
     faces[f] = faces[f, ::-1]
-    with pytest.raises(InputError, match=rf"faces \d+ and \d+ traverse edge .* inconsistent orientation"):
+    with pytest.raises(InputError, match=r"faces \d+ and \d+ traverse edge .* inconsistent orientation"):
         M.validate(m.replace(faces=faces))
 
 

@@ -8,7 +8,6 @@ import pytest
 
 import jaxrtg.mesh as M
 from jaxrtg import InputError
-from jaxrtg.mesh import topology as T
 from tests.conftest import shared_path
 from tests.mesh import brute
 
