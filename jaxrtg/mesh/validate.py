@@ -24,7 +24,7 @@ def polygon_areas(vertices: np.ndarray, faces: np.ndarray, face_sizes: np.ndarra
     return 0.5 * np.linalg.norm(newell, axis=1)
 
 
-def validate(mesh: Mesh, scheme: str | None = None, *, area_tol: float = 1e-12) -> Mesh:
+def validate(mesh: Mesh, *, scheme: str | None = None, area_tol: float = 1e-12) -> Mesh:
     """Check a mesh; raise :class:`jaxrtg.InputError` naming the first offending element.
 
     Checks, in order: finite coordinates (vertices, uv, normals); faces with at least 3
