@@ -47,3 +47,39 @@ def max_error(actual, expected) -> tuple[float, tuple[int, ...]]:
     err = np.abs(np.asarray(actual, np.float64) - np.asarray(expected, np.float64))
     idx = np.unravel_index(int(np.argmax(err)), err.shape) if err.ndim else ()
     return float(err[idx]), tuple(int(i) for i in idx)
+
+
+def ulp_distance(actual, expected) -> np.ndarray:
+    """Elementwise distance in units in the last place between two float arrays of one dtype
+    (0 for equal values and for infinities of the same sign; NaN vs non-NaN counts as huge)."""
+    a, e = np.asarray(actual), np.asarray(expected)
+    if a.dtype != e.dtype or a.dtype.kind != "f":
+        raise TypeError(f"ulp_distance needs two float arrays of one dtype, got {a.dtype} and {e.dtype}")
+    bits = {4: (np.int32, 0x7FFFFFFF), 8: (np.int64, 0x7FFFFFFFFFFFFFFF)}[a.dtype.itemsize]
+
+    def ordered(x):  # sign-magnitude bits -> integers that order like the floats
+        i = x.view(bits[0]).astype(np.int64)
+        return np.where(i < 0, -(i & bits[1]), i)
+
+    with np.errstate(over="ignore"):
+        d = np.abs(ordered(a) - ordered(e))
+    nan_a, nan_e = np.isnan(a), np.isnan(e)
+    return np.where(nan_a & nan_e, 0, np.where(nan_a | nan_e, np.iinfo(np.int64).max, d))
+
+
+def assert_ulp_close(actual, expected, *, max_ulp: int, name: str = "value") -> None:
+    """Assert every element is within ``max_ulp`` units in the last place of the expected one.
+
+    For floats from two different compiled programs (batched vs single, fused vs not): they may
+    round differently in the last bits on another CPU, so bit equality is not a valid test.
+    """
+    a, e = np.asarray(actual), np.asarray(expected)
+    if a.shape != e.shape:
+        raise AssertionError(f"{name}: shape {a.shape} != expected {e.shape}")
+    d = ulp_distance(a, e)
+    bad = d > max_ulp
+    if np.any(bad):
+        idx = np.unravel_index(int(np.argmax(d)), a.shape)
+        raise AssertionError(f"{name}: {int(bad.sum())} of {a.size} elements differ by more than {max_ulp} ulp; "
+                             f"largest {int(d[idx])} ulp at {tuple(int(i) for i in idx)} "
+                             f"(actual {a[idx]!r}, expected {e[idx]!r})")

@@ -1,8 +1,8 @@
 """Deferred shading of G-buffer samples and the box-filter resolve.
 
 Two entry points shade through one per-point function (:func:`shade_points`), so that SSAA and
-the adaptive scheduler agree bit for bit where they shade the same sample with the same
-footprint:
+the adaptive scheduler compute the same thing where they shade the same sample with the same
+footprint (bit for bit when XLA compiles both alike; to a few ulp in any case):
 
 - :func:`shade_every_sample`: every sample with its own footprint (SSAA, single sample);
 - :func:`shade_list`: the compacted representatives of a :class:`ShadeList`, each shaded at its

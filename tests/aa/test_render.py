@@ -11,7 +11,7 @@ import jaxrtg
 import reference.aa as ref
 from jaxrtg.aa import classify, light_grid, render, resolve, resolve_samples, schedule
 from jaxrtg.raster import gbuffer
-from tests.helpers import assert_close
+from tests.helpers import assert_close, assert_ulp_close
 from tests.strategies.gbuffer import gbuffers
 
 ZERO = dict(depth_tol=0.0, normal_tol_deg=0.0, specular_tol=0.0, texture_tol=0.0, light_tol=0.0)
@@ -25,11 +25,16 @@ def tiny(cornell, tiny_camera):
             gbuffer(cornell, tiny_camera, spp=1, pattern="grid"))
 
 
-def test_zero_thresholds_equal_ssaa_exactly(tiny):
+def test_zero_thresholds_equal_ssaa(tiny):
+    """With every threshold at 0 each covered sample is its own cluster, shaded with its own
+    footprint at its own position: adaptive is SSAA. The two go through different compiled
+    programs (shade_list vs shade_every_sample), which may round differently in the last bit on
+    another CPU; a pixel averages 16 samples, so one ulp of its brightest sample is at most 16 ulp
+    of the pixel."""
     scene, cam, lights, g16, _ = tiny
     ssaa, s1 = render(scene, cam, lights, g=g16, method="ssaa")
     adaptive, s2 = render(scene, cam, lights, g=g16, method="adaptive", **ZERO)
-    np.testing.assert_array_equal(adaptive, ssaa)
+    assert_ulp_close(adaptive, ssaa, max_ulp=16, name="adaptive (zero thresholds) vs ssaa")
     assert s2.shaded_samples == int((np.asarray(g16.tri_id) >= 0).sum())
 
 

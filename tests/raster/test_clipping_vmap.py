@@ -10,8 +10,14 @@ import jaxrtg
 import reference.raster as ref
 from jaxrtg.raster import rasterize, sample_offsets
 from jaxrtg.scene import stack_cameras
+from tests.helpers import assert_ulp_close
 from tests.raster.conftest import PAD, camera
 from tests.raster.raycast import raycast
+
+#: Batched and single-camera rasterization are different XLA programs: they may contract
+#: multiply-adds differently, so depths (|det| / sum E) agree to a few ulp, not bit for bit
+#: (2397 of 3072 differed by one ulp on one CPU). Triangle ids are compared exactly.
+DEPTH_ULP = 4
 
 
 def check_clipped(v, f, cam, spp=4, pattern="rotated"):
@@ -74,7 +80,7 @@ def test_vmap_over_cameras_equals_a_loop(torus_tri):
     for k, cam in enumerate(cams):
         single = rasterize(v, f, cam, spp=4, pattern="rotated", **PAD)
         np.testing.assert_array_equal(np.asarray(batched.tri_id[k]), np.asarray(single.tri_id))
-        np.testing.assert_array_equal(np.asarray(batched.depth[k]), np.asarray(single.depth))
+        assert_ulp_close(batched.depth[k], single.depth, max_ulp=DEPTH_ULP, name=f"depth, camera {k}")
         np.testing.assert_allclose(np.asarray(batched.bary[k]), np.asarray(single.bary), atol=1e-6)
 
 
@@ -159,4 +165,4 @@ def test_vmap_over_cameras_with_large_triangles():
     for k, cam in enumerate([c0, c1]):
         single = rasterize(scene.vertices, scene.faces, cam, spp=4, pattern="rotated")
         np.testing.assert_array_equal(np.asarray(batched.tri_id[k]), np.asarray(single.tri_id))
-        np.testing.assert_array_equal(np.asarray(batched.depth[k]), np.asarray(single.depth))
+        assert_ulp_close(batched.depth[k], single.depth, max_ulp=DEPTH_ULP, name=f"depth, camera {k}")
