@@ -12,13 +12,17 @@ Rooms (subpackages), each with a NumPy twin in ``reference/``:
 """
 
 from jaxrtg.errors import CapacityError, InputError
+from jaxrtg.compile_cache import enable_compilation_cache, enable_from_environment
 from jaxrtg import mesh, scene, raster, image, subdiv, lod, aa
+
+enable_from_environment()  # JAXRTG_COMPILATION_CACHE=folder: opt-in persistent compile cache
 
 __version__ = "0.1.0"
 
 __all__ = [
     "InputError",
     "CapacityError",
+    "enable_compilation_cache",
     "mesh",
     "scene",
     "raster",
