@@ -14,7 +14,8 @@ _INFERNO = np.array([
 
 
 def to_srgb(linear) -> np.ndarray:
-    """Linear [0, 1] -> sRGB-encoded [0, 1] (the IEC 61966-2-1 curve)."""
+    """``linear`` values in [0, 1] -> sRGB-encoded [0, 1] (the IEC 61966-2-1 curve): an array of
+    any shape to float32 of the same shape, values clamped to [0, 1] first."""
     x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055).astype(np.float32)
 
@@ -25,7 +26,8 @@ def to_display(radiance, *, exposure: float = 1.0) -> np.ndarray:
 
 
 def colormap(values, *, vmin: float = 0.0, vmax: float | None = None) -> np.ndarray:
-    """Scalar field (H, W) -> (H, W, 3) float32 colours ('inferno'); ``vmax`` defaults to the max."""
+    """Scalar field ``values`` (H, W) -> (H, W, 3) float32 colours ('inferno'), ``vmin`` at the
+    dark end and ``vmax`` (default: the largest value) at the bright end."""
     v = np.asarray(values, dtype=np.float64)
     hi = float(np.nanmax(v)) if vmax is None else float(vmax)
     t = np.clip((v - vmin) / max(hi - vmin, 1e-30), 0.0, 1.0)
@@ -36,7 +38,8 @@ def colormap(values, *, vmin: float = 0.0, vmax: float | None = None) -> np.ndar
 
 
 def error_map(reference, test, *, vmax: float | None = None) -> np.ndarray:
-    """Per-pixel mean absolute error of two (H, W, C) images, colour-mapped to (H, W, 3)."""
+    """Per-pixel mean absolute error of two (H, W, C) images ``reference`` and ``test``,
+    colour-mapped to (H, W, 3) by :func:`colormap` from 0 to ``vmax`` (default: the largest)."""
     ref = np.asarray(reference, dtype=np.float64)
     tst = np.asarray(test, dtype=np.float64)
     if ref.shape != tst.shape:

@@ -22,7 +22,7 @@ def _oiio():
 
 
 def read_channels(path) -> tuple[np.ndarray, tuple[str, ...]]:
-    """(pixels (H, W, C) float32, channel names) of an image file, in file order."""
+    """(pixels (H, W, C) float32, channel names) of the image file ``path``, in file order."""
     oiio = _oiio()
     path = Path(path)
     if not path.exists():
@@ -42,7 +42,7 @@ def read_channels(path) -> tuple[np.ndarray, tuple[str, ...]]:
     return pixels, names
 
 
-def read(path, channels: list[str] | tuple[str, ...] | None = None) -> np.ndarray:
+def read(path, *, channels: list[str] | tuple[str, ...] | None = None) -> np.ndarray:
     """Read an image as (H, W, C) float32 (8-bit files are scaled to [0, 1], not linearized).
 
     Args:
@@ -66,12 +66,13 @@ def read(path, channels: list[str] | tuple[str, ...] | None = None) -> np.ndarra
     return pixels[..., [names.index(c) for c in channels]]
 
 
-def write(path, array, channels: list[str] | tuple[str, ...] | None = None, *, dtype: str = "float") -> None:
-    """Write (H, W), (H, W, C) pixels.
+def write(path, array, *, channels: list[str] | tuple[str, ...] | None = None, dtype: str = "float") -> None:
+    """Write ``array``, (H, W) or (H, W, C) pixels, to the file ``path`` (format from its suffix).
 
     EXR keeps floats (``dtype="float"`` or ``"half"``) and any channel names. PNG and other 8-bit
     formats take values in [0, 1] (clipped) and at most 4 channels; they store the numbers as
-    given, so encode linear radiance first with :func:`jaxrtg.image.to_display`.
+    given, so encode linear radiance first with :func:`jaxrtg.image.to_display`. ``channels``
+    names the C channels (EXR; default R, G, B, A or Y).
     """
     oiio = _oiio()
     path = Path(path)

@@ -25,19 +25,24 @@ def _pair(reference, test, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def mse(reference, test) -> float:
-    """Mean squared error over all pixels and channels."""
+    """Mean squared error (float) over all pixels and channels of ``reference`` and ``test``, two
+    (H, W) or (H, W, C) arrays of one shape."""
     ref, tst = _pair(reference, test, "mse")
     return float(np.mean((ref - tst) ** 2))
 
 
 def psnr(reference, test, *, data_range: float = 1.0) -> float:
-    """Peak signal-to-noise ratio in dB, ``10 log10(data_range² / MSE)``; inf for equal images."""
+    """Peak signal-to-noise ratio in dB (float), ``10 log10(data_range² / MSE)``, of ``reference``
+    and ``test``, two (H, W) or (H, W, C) arrays of one shape whose values span ``data_range``;
+    inf for equal images."""
     err = mse(reference, test)
     return float("inf") if err == 0 else float(10.0 * np.log10(data_range**2 / err))
 
 
 def ssim(reference, test, *, data_range: float = 1.0) -> float:
-    """Mean structural similarity (scikit-image, Gaussian-free 7×7 windows, channels averaged)."""
+    """Mean structural similarity (float in [-1, 1]; scikit-image, Gaussian-free 7×7 windows,
+    channels averaged) of ``reference`` and ``test``, two (H, W) or (H, W, C) arrays of one
+    shape whose values span ``data_range``."""
     ref, tst = _pair(reference, test, "ssim")
     try:
         from skimage.metrics import structural_similarity
@@ -48,8 +53,10 @@ def ssim(reference, test, *, data_range: float = 1.0) -> float:
 
 
 def flip(reference, test, *, hdr: bool = False, return_map: bool = False):
-    """Mean FLIP error (NVIDIA's perceptual metric, 0 = identical); with ``return_map`` also the
-    (H, W) error map. LDR inputs are sRGB-encoded display values in [0, 1]."""
+    """Mean FLIP error (NVIDIA's perceptual metric, 0 = identical) of ``reference`` and
+    ``test``, two (H, W, 3) images; with ``return_map`` also the (H, W) error map. With
+    ``hdr=False`` the inputs are sRGB-encoded display values in [0, 1], with ``hdr=True`` linear
+    radiance."""
     ref, tst = _pair(reference, test, "flip")
     if ref.ndim != 3 or ref.shape[2] != 3:
         raise InputError(f"flip: images must be (H, W, 3), got {ref.shape}")

@@ -55,8 +55,8 @@ def icosahedron() -> Mesh:
 
 
 def cube(*, quads: bool = True) -> Mesh:
-    """The cube [-1, 1]^3: 8 vertices (vertex ``i`` has bits x, y, z), 6 outward quads, or 12
-    triangles (each quad fan-split at its corner 0) with ``quads=False``."""
+    """The cube [-1, 1]^3: 8 vertices (vertex ``i`` has bits x, y, z), 6 outward quads ((6, 4)
+    faces), or 12 triangles (each quad fan-split at its corner 0) with ``quads=False``."""
     v = np.array([[(i >> 0) & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], float) * 2 - 1
     f = np.array([[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]])
     m = Mesh(vertices=v, faces=_outward(v, f), name="cube")
@@ -96,7 +96,7 @@ def grid(nx: int = 4, ny: int = 4, *, quads: bool = False) -> Mesh:
     """An open ``nx`` by ``ny`` cell grid over [0, 1]^2 in the z = 0 plane, facing +z.
 
     Vertex ``j * (nx + 1) + i`` is at (i / nx, j / ny, 0). Each cell is one quad or two triangles
-    (a, b, c), (a, c, d), so interior vertices are regular (valence 6 or 4).
+    (a, b, c), (a, c, d) (``quads=False``), so interior vertices are regular (valence 6 or 4).
 
     Raises:
         InputError: ``nx`` or ``ny`` below 1.

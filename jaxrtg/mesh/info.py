@@ -79,7 +79,7 @@ def _hist_text(h: dict) -> str:
 
 
 def format_info(info: dict) -> str:
-    """Human-readable block for one :func:`describe` result."""
+    """Human-readable block (str, one line per fact) for ``info``, one :func:`describe` result."""
     rows = [
         ("vertices", f"{info['vertices']} stored, {info['vertices_used']} used"),
         ("faces", f"{info['faces']} {info['kind']} ({_hist_text(info['face_sizes'])})"),
@@ -105,7 +105,8 @@ TABLE_COLUMNS = ("name", "V (used)", "F", "faces", "boundary edges", "boundary l
 
 
 def markdown_table(infos: list[dict]) -> str:
-    """A Markdown table of several :func:`describe` results (the SOURCES.md columns)."""
+    """A Markdown table (str) of ``infos``, a list of :func:`describe` results, one row each, with
+    the columns of the shared data's SOURCES.md."""
     lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
     for d in infos:
         cells = [f"`{d['name']}`", str(d["vertices_used"]), str(d["faces"]),

@@ -230,7 +230,8 @@ def check_writable(path) -> Path:
 
 
 def save(path, mesh: Mesh, *, format: str | None = None) -> None:
-    """Write a mesh. OBJ keeps everything (tags included), OFF positions and polygons, PLY
+    """Write ``mesh`` (a :class:`Mesh`) to ``path`` (str or Path; format from the suffix unless
+    ``format`` is given). OBJ keeps everything (tags included), OFF positions and polygons, PLY
     positions, normals, uv and polygons, STL fan-triangulated positions only.
 
     Raises:

@@ -132,6 +132,11 @@ def vertex_faces(faces, face_sizes=None, *, num_vertices: int | None = None,
                  _backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
     """Faces incident to each vertex, CSR, ascending face index (no orientation needed).
 
+    Args:
+        faces, face_sizes: (F, k) int32 faces (or a Mesh); (F,) int32 corner counts for -1
+            padded polygons (None: every face has k corners).
+        num_vertices: V (None: one more than the largest index).
+
     Returns:
         offsets: (V + 1,) int64.
         faces: (sum,) int32; the faces of ``v`` are ``faces[offsets[v]:offsets[v + 1]]``. A face
@@ -148,14 +153,26 @@ def vertex_faces(faces, face_sizes=None, *, num_vertices: int | None = None,
 
 
 def valences(faces, face_sizes=None, *, num_vertices: int | None = None) -> np.ndarray:
-    """(V,) int32 number of distinct edge-neighbours of every vertex (0 when unused)."""
+    """(V,) int32 number of distinct edge-neighbours of every vertex (0 when unused).
+
+    Args:
+        faces, face_sizes: (F, k) int32 faces (or a Mesh); (F,) int32 corner counts for -1
+            padded polygons (None: every face has k corners).
+        num_vertices: V (None: one more than the largest index).
+    """
     f, s, nv = _as_faces(faces, face_sizes, num_vertices)
     e = edges(f, s)
     return np.bincount(e.vertices.reshape(-1), minlength=nv).astype(np.int32)
 
 
 def boundary_vertices(faces, face_sizes=None, *, num_vertices: int | None = None) -> np.ndarray:
-    """(V,) bool: the vertex is an endpoint of a boundary edge (an edge with one face)."""
+    """(V,) bool: the vertex is an endpoint of a boundary edge (an edge with one face).
+
+    Args:
+        faces, face_sizes: (F, k) int32 faces (or a Mesh); (F,) int32 corner counts for -1
+            padded polygons (None: every face has k corners).
+        num_vertices: V (None: one more than the largest index).
+    """
     f, s, nv = _as_faces(faces, face_sizes, num_vertices)
     e = edges(f, s)
     out = np.zeros(nv, bool)
@@ -164,12 +181,17 @@ def boundary_vertices(faces, face_sizes=None, *, num_vertices: int | None = None
 
 
 def extraordinary_vertices(faces, face_sizes=None, *, num_vertices: int | None = None) -> np.ndarray:
-    """Vertices whose valence is not the regular one, sorted int32 indices.
+    """Vertices whose valence is not the regular one: sorted (n,) int32 indices.
 
     Regular valence: 6 interior / 4 boundary for pure triangle meshes, 4 interior / 3 boundary
     for quad and mixed meshes. Vertices no face uses are never extraordinary (a vertex used only
     by degenerate sides has valence 0 and is). Split the result with
     :func:`boundary_vertices`.
+
+    Args:
+        faces, face_sizes: (F, k) int32 faces (or a Mesh); (F,) int32 corner counts for -1
+            padded polygons (None: every face has k corners).
+        num_vertices: V (None: one more than the largest index).
     """
     f, s, nv = _as_faces(faces, face_sizes, num_vertices)
     val = valences(f, s, num_vertices=nv)
@@ -190,6 +212,10 @@ def boundary_loops(faces, face_sizes=None) -> list[np.ndarray]:
     smallest unused outgoing edge, so every boundary edge is in exactly one loop. Where the
     orientation is inconsistent a walk can get stuck; it is then returned as an open chain
     (not rotated) that ends at its last vertex, so its edges are its consecutive pairs.
+
+    Args:
+        faces, face_sizes: (F, k) int32 faces (or a Mesh); (F,) int32 corner counts for -1
+            padded polygons (None: every face has k corners).
 
     Returns:
         list of (n_i,) int32 vertex loops.
@@ -233,6 +259,10 @@ def connected_components(faces, face_sizes=None, *, _backend: str = "auto") -> t
     """Faces connected through shared vertices (two faces touching at one vertex are one
     component, as in ``igl.vertex_components``).
 
+    Args:
+        faces, face_sizes: (F, k) int32 faces (or a Mesh); (F,) int32 corner counts for -1
+            padded polygons (None: every face has k corners).
+
     Returns:
         labels: (F,) int32 component of every face, numbered in order of first appearance.
         count: number of components.
@@ -256,11 +286,15 @@ def connected_components(faces, face_sizes=None, *, _backend: str = "auto") -> t
 
 
 def nonmanifold_vertices(faces, face_sizes=None) -> np.ndarray:
-    """Vertices whose incident faces do not form a single fan, sorted int32 indices.
+    """Vertices whose incident faces do not form a single fan: sorted (n,) int32 indices.
 
     Tolerant counterpart of the check in :func:`one_rings` (it never raises): the corners at a
     vertex are linked when they share an edge there; a vertex is non-manifold when its corners
     fall into more than one linked group (a bow-tie) or it ends a non-manifold edge.
+
+    Args:
+        faces, face_sizes: (F, k) int32 faces (or a Mesh); (F,) int32 corner counts for -1
+            padded polygons (None: every face has k corners).
     """
     f, s, nv = _as_faces(faces, face_sizes)
     c = _corners(f, s)

@@ -15,8 +15,9 @@ SCHEMES = {"loop": (3,), "catmark": None, "bilinear": None}
 
 
 def polygon_areas(vertices: np.ndarray, faces: np.ndarray, face_sizes: np.ndarray) -> np.ndarray:
-    """(F,) float64 area of every (possibly non-planar) polygon: half the norm of its Newell
-    vector sum_i p_i x p_{i+1}."""
+    """(F,) float64 area of every (possibly non-planar) polygon of ``faces`` ((F, k) int, -1
+    padded, ``face_sizes`` (F,) corners each) over ``vertices`` ((V, 3) float): half the norm of
+    its Newell vector sum_i p_i x p_{i+1}."""
     c = _corners(faces, face_sizes)
     cross = np.cross(vertices[c.vertex], vertices[c.next])
     newell = np.zeros((len(faces), 3))

@@ -48,8 +48,9 @@ _SURFACE_MATERIAL = {"light": "light", "red": "red", "green": "green"}
 
 
 def checker_texture(size: int = 256, checks: int = 16, *, lines: bool = True) -> np.ndarray:
-    """A (size, size, 3) float32 checkerboard with thin dark lines: high-frequency content that
-    aliases visibly without proper texture filtering."""
+    """A (size, size, 3) float32 checkerboard of ``checks`` × ``checks`` cells, with thin dark
+    lines along the cell edges when ``lines``: high-frequency content that aliases visibly
+    without proper texture filtering."""
     y, x = np.mgrid[0:size, 0:size]
     cell = size // checks
     board = ((x // cell + y // cell) % 2).astype(np.float32)

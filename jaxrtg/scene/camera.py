@@ -148,7 +148,8 @@ class Camera:
 
 
 def stack_cameras(cameras) -> Camera:
-    """Stack cameras of one image size into a batched Camera for ``jax.vmap``."""
+    """Stack N cameras of one image size into one batched Camera (every array leaf gains a
+    leading (N,) axis) for ``jax.vmap``."""
     cameras = list(cameras)
     sizes = {(c.width, c.height) for c in cameras}
     if len(sizes) != 1:

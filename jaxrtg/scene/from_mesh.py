@@ -17,8 +17,8 @@ FLOOR = Material(diffuse=(0.7, 0.7, 0.7), name="floor")
 
 
 def key_light(vertices, camera) -> PointLight:
-    """A white point light above and beside the camera, one bounding-box diagonal from the box
-    centre, bright enough that a white surface facing it at the centre has radiance ≈ 0.5
+    """A white point light above and beside ``camera``, one bounding-box diagonal from the
+    centre of the box of ``vertices`` ((V, 3) float), bright enough that a white surface facing it at the centre has radiance ≈ 0.5
     (irradiance ``I / d²`` with ``I = 1.5 d²``, times albedo/π)."""
     v = np.asarray(vertices, np.float64)
     lo, hi = v.min(0), v.max(0)

@@ -67,7 +67,8 @@ class LightArrays:
 
 
 def pack_lights(lights) -> LightArrays:
-    """Pack a sequence of PointLight / DirectionalLight into :class:`LightArrays`."""
+    """Pack ``lights``, a sequence of L PointLight / DirectionalLight, into :class:`LightArrays`
+    ((L, 3) positions and colours, (L,) bool flags)."""
     lights = list(lights)
     pos, col, dirl = [], [], []
     for i, light in enumerate(lights):

@@ -28,7 +28,8 @@ def from_srgb(encoded) -> np.ndarray:
 
 
 def read_texture(path) -> np.ndarray:
-    """A texture file as (H, W, 3) float32 *linear* values (8-bit files are sRGB-decoded)."""
+    """The texture file ``path`` as (H, W, 3) float32 *linear* values (8-bit files are
+    sRGB-decoded)."""
     from jaxrtg.image import read
 
     path = Path(path)
@@ -76,7 +77,15 @@ def _parse_mtl(path: Path) -> dict[str, Material]:
 def lights_from_emitters(vertices, faces, face_material, materials) -> tuple[PointLight, ...]:
     """One point light per emissive material, at the area-weighted centroid of its faces pushed
     1e-3 of the scene size along their mean normal, with radiant intensity ``Le · A`` (a
-    Lambertian emitter of radiance Le and area A has intensity Le·A·cosθ)."""
+    Lambertian emitter of radiance Le and area A has intensity Le·A·cosθ).
+
+    Args:
+        vertices, faces: (V, 3) float and (F, 3) int triangles.
+        face_material: (F,) int index into ``materials`` (a sequence of :class:`Material`).
+
+    Returns:
+        tuple of :class:`PointLight`, one per material with emission and faces of area > 0.
+    """
     lights = []
     v = np.asarray(vertices, np.float64)
     tri = v[faces]
@@ -98,7 +107,9 @@ def lights_from_emitters(vertices, faces, face_material, materials) -> tuple[Poi
 
 
 def default_camera(vertices, *, width: int = 256, height: int = 256, fov_y_deg: float = 40.0) -> Camera:
-    """A camera on the +z side of the bounding box looking at its centre, framing it whole."""
+    """A camera on the +z side of the bounding box of ``vertices`` ((V, 3) float) looking at its
+    centre, framing it whole with a ``fov_y_deg`` vertical field of view, ``width`` × ``height``
+    pixels."""
     v = np.asarray(vertices, np.float64)
     lo, hi = v.min(0), v.max(0)
     centre, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 1e-6)
