@@ -19,7 +19,6 @@ and aa_shading.png (shading time vs lights).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -72,8 +71,6 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="small sizes and few lights (smoke run)")
     ap.add_argument("--repeat", type=int, default=3, help="timed calls per configuration (medians)")
     args = ap.parse_args(argv)
-
-    import numpy as np
 
     from jaxrtg.aa import render
     from jaxrtg.aa.figures import comparison_strip

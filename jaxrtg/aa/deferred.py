@@ -108,23 +108,39 @@ def shade_every_sample(g, tables: SceneTables, lights, eye, *, model: str) -> ja
 @functools.partial(jax.jit, static_argnames=("model",))
 def shade_list(g, plan: ClusterPlan, lst: ShadeList, tables: SceneTables, lights, eye, *,
                model: str) -> jax.Array:
-    """(C, 3) radiance of the list's representatives (0 in unused slots)."""
+    """(C, 3) radiance of the list's representatives (0 in unused slots).
+
+    Each slot is shaded at the mean position and with the summed (then normalised) normal of
+    its cluster's samples, with the material and uv of its representative, its texture filtered
+    over the footprint the cluster covers. Sums run over the pixel's samples in sample order, so
+    a one-sample cluster holds exactly its G-buffer sample.
+    """
     h, w, s = g.tri_id.shape
     idx = lst.sample
     pixel = idx // s
-    members = plan.cluster.reshape(h * w, s)[pixel] == lst.cluster[:, None]
+    members = plan.cluster.reshape(h * w, s)[pixel] == lst.cluster[:, None]  # (C, S)
     offsets = jnp.broadcast_to(jnp.asarray(g.sample_offsets, jnp.float32), (idx.shape[0], s, 2))
     centroid, spread = represented_footprint(offsets, members, idx % s)
     take = lambda name, c: _flat(g, name, c)[idx]  # noqa: E731
-    at = pixel * s + lst.cluster  # the slot's cluster in the plan's per-cluster arrays
     sw = float(1.0 / np.sqrt(s))
 
     def one(mat, p, n, uv, dx, dy, c, sp):
         return shade_points(tables, lights, eye, mat, p, n, uv, dx, dy, c, sp, sw, model=model)
 
-    out = _chunked(one, _material(g)[idx], plan.position.reshape(-1, 3)[at], plan.normal.reshape(-1, 3)[at],
-                   take("uv", 2), take("duv_dx", 2), take("duv_dy", 2), centroid, spread)
+    psum, nsum = (_member_sum(jnp.asarray(getattr(g, name)).reshape(h * w, s, 3)[pixel], members)
+                  for name in ("position", "normal"))
+    k = jnp.maximum(jnp.sum(members, axis=1, dtype=jnp.int32), 1).astype(psum.dtype)[:, None]
+    out = _chunked(one, _material(g)[idx], psum / k, nsum, take("uv", 2), take("duv_dx", 2), take("duv_dy", 2),
+                   centroid, spread)
     return jnp.where(lst.valid[:, None], out, 0.0)
+
+
+def _member_sum(rows, members):
+    """(C, 3) sum over each row's members, in sample order: rows (C, S, 3), members (C, S)."""
+    acc = jnp.where(members[:, :1], rows[:, 0], 0.0)
+    for k in range(1, rows.shape[1]):
+        acc = acc + jnp.where(members[:, k:k + 1], rows[:, k], 0.0)
+    return acc
 
 
 @jax.jit

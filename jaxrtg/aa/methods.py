@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.aa.clustering import DEFAULTS, ClusterPlan, classify, resolve_thresholds
+from jaxrtg.aa.clustering import classify, resolve_thresholds
 from jaxrtg.aa.deferred import light_arrays, resolve, resolve_samples, shade_every_sample, shade_list
 from jaxrtg.aa.postfx import fxaa
 from jaxrtg.aa.shadelist import schedule, shaded_per_pixel

@@ -2,7 +2,8 @@
 
 The overflow contract used across jaxrtg (JAX-MD's neighbour-list pattern):
 
-- the host picks a capacity (:func:`allocate`, a multiplier times the expected count);
+- the host picks a capacity: the plan's own count of clusters to shade rounded up to a bucket
+  (:func:`schedule` by default), or :func:`allocate` (a multiplier times an expected count);
 - the jitted :func:`compact` fills the list with prefix sums and returns the true count and an
   overflow flag; it never writes past the capacity;
 - the host retries with the true count times the multiplier (:func:`schedule`), or, with
@@ -59,9 +60,13 @@ def allocate(num_pixels: int, spp: int, *, expected: float = 1.2, capacity_multi
     frame-to-frame changes reuse the compiled kernels."""
     if not (capacity_multiplier >= 1.0):
         raise InputError(f"capacity_multiplier must be >= 1, got {capacity_multiplier}")
-    want = max(num_pixels, int(math.ceil(expected * capacity_multiplier * num_pixels)))
+    return _buckets(num_pixels, spp, int(math.ceil(expected * capacity_multiplier * num_pixels)))
+
+
+def _buckets(num_pixels: int, spp: int, want: int) -> int:
+    """``want`` slots rounded up to a multiple of max(256, pixels / 8), within [pixels, pixels * spp]."""
     bucket = max(256, num_pixels // 8)
-    return int(min(num_pixels * spp, bucket * math.ceil(want / bucket)))
+    return int(min(num_pixels * spp, bucket * math.ceil(max(want, num_pixels) / bucket)))
 
 
 @jax.jit
@@ -104,7 +109,8 @@ def schedule(plan: ClusterPlan, *, capacity: int | None = None, capacity_multipl
 
     Args:
         plan: from :func:`jaxrtg.aa.classify`.
-        capacity: first capacity to try (default :func:`allocate`); raised to one slot per pixel.
+        capacity: first capacity to try (default: ``plan.shaded`` rounded up to a bucket of
+            pixels / 8, which fits); raised to one slot per pixel.
         capacity_multiplier: head-room factor for the first guess and for a retry.
         strict: on overflow, retry (``retry=True``) or raise :class:`jaxrtg.CapacityError`
             (``retry=False``). With ``strict=False`` the overflowed list is returned as is
@@ -119,8 +125,10 @@ def schedule(plan: ClusterPlan, *, capacity: int | None = None, capacity_multipl
         True
     """
     h, w, s = (int(d) for d in plan.rep.shape)
+    if not (capacity_multiplier >= 1.0):
+        raise InputError(f"capacity_multiplier must be >= 1, got {capacity_multiplier}")
     if capacity is None:
-        capacity = allocate(h * w, s, capacity_multiplier=capacity_multiplier)
+        capacity = _buckets(h * w, s, int(plan.shaded))
     capacity = int(min(max(int(capacity), h * w), h * w * s))
     tries = 0
     while True:
@@ -131,9 +139,7 @@ def schedule(plan: ClusterPlan, *, capacity: int | None = None, capacity_multipl
         if not retry:
             raise CapacityError(f"shade list overflowed: {int(lst.count)} clusters need slots, "
                                 f"capacity {capacity}")
-        bucket = max(256, (h * w) // 8)
-        want = int(math.ceil(int(lst.count) * capacity_multiplier))
-        capacity = int(min(h * w * s, bucket * math.ceil(want / bucket)))
+        capacity = _buckets(h * w, s, int(math.ceil(int(lst.count) * capacity_multiplier)))
 
 
 def shaded_per_pixel(plan: ClusterPlan) -> np.ndarray:

@@ -88,36 +88,27 @@ def scene_tables(scene, *, mode: str = "aniso") -> SceneTables:
     return tables
 
 
-def texture_flags(g, tables: SceneTables, *, tol: float) -> jax.Array:
-    """(H, W) bool: pixels whose texture has content between the sample and the pixel scale.
+def texture_flags_of(tables: SceneTables, material_id, uv, duv_dx, duv_dy, offsets, sample, tol) -> jax.Array:
+    """(P,) bool texture flags of P pixels, each given by its first textured sample (traceable).
 
-    For each pixel, the texture of its first textured sample is looked up twice: over one sample's
-    footprint and over the whole pixel's (re-centred and widened with :func:`jaxrtg.aa.widen_footprint`). Where the
-    albedos differ by more than ``tol`` (max over channels), the texture varies inside the pixel
-    at a frequency that one filtered lookup reproduces only approximately, so the classifier
+    For each pixel, the texture of that sample is looked up twice: over one sample's footprint and
+    over the whole pixel's (re-centred and widened with :func:`jaxrtg.aa.widen_footprint`). Where
+    the albedos differ by more than ``tol`` (max over channels), the texture varies inside the
+    pixel at a frequency that one filtered lookup reproduces only approximately, so the classifier
     shades those textured samples one by one.
+
+    Args:
+        tables: the scene's tables (with at least one mip pyramid).
+        material_id: (P,) int32 material of the sample, -1 for a pixel without one (never flagged).
+        uv, duv_dx, duv_dy: (P, 2) the sample's uv and its derivatives per pixel.
+        offsets: (S, 2) sample offsets in the pixel; sample: (P,) int32 the sample's index.
+        tol: threshold on the albedo difference.
     """
-    return _texture_flags(jnp.asarray(g.material_id), jnp.asarray(g.uv, jnp.float32),
-                          jnp.asarray(g.duv_dx, jnp.float32), jnp.asarray(g.duv_dy, jnp.float32),
-                          jnp.asarray(g.sample_offsets, jnp.float32), jnp.asarray(g.tri_id),
-                          tables, jnp.float32(tol))
-
-
-@jax.jit
-def _texture_flags(material_id, uv, duv_dx, duv_dy, offsets, tri_id, tables, tol):
-    h, w, s = material_id.shape
-    if not tables.mips:
-        return jnp.zeros((h, w), bool)
+    s = offsets.shape[0]
     sw = 1.0 / np.sqrt(s)
-    tex_of = jnp.asarray(np.asarray(tables.materials["texture_id"], np.int32))
-    has_tex = (tri_id >= 0) & (tex_of[jnp.clip(material_id, 0, tex_of.shape[0] - 1)] >= 0)
-    k = jnp.argmax(has_tex, axis=-1).astype(jnp.int32)  # first textured sample of the pixel
-    pick = lambda a: jnp.take_along_axis(a, k[:, :, None, None], axis=2)[:, :, 0]  # noqa: E731
-    m = jnp.where(jnp.any(has_tex, axis=-1), jnp.take_along_axis(material_id, k[:, :, None], axis=2)[:, :, 0], -1)
-    uv0, dx0, dy0 = pick(uv), pick(duv_dx), pick(duv_dy)
-    fine = tables.lookup(m, uv0, dx0 * sw, dy0 * sw).albedo
-    centroid, spread = represented_footprint(jnp.broadcast_to(offsets, (h, w, s, 2)), jnp.ones((h, w, s), bool), k)
-    puv, pdx, pdy = widen_footprint(uv0, dx0, dy0, centroid=centroid, spread=spread, sample_width=sw)
-    coarse = tables.lookup(m, puv, pdx, pdy).albedo
-    textured = m >= 0
-    return textured & (jnp.max(jnp.abs(fine - coarse), axis=-1) > tol)
+    fine = tables.lookup(material_id, uv, duv_dx * sw, duv_dy * sw).albedo
+    p = material_id.shape[0]
+    centroid, spread = represented_footprint(jnp.broadcast_to(offsets, (p, s, 2)), jnp.ones((p, s), bool), sample)
+    puv, pdx, pdy = widen_footprint(uv, duv_dx, duv_dy, centroid=centroid, spread=spread, sample_width=sw)
+    coarse = tables.lookup(material_id, puv, pdx, pdy).albedo
+    return (material_id >= 0) & (jnp.max(jnp.abs(fine - coarse), axis=-1) > tol)

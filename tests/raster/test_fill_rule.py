@@ -14,7 +14,7 @@ from hypothesis import given, settings
 
 import reference.raster as ref
 from jaxrtg.raster import rasterize
-from tests.raster.conftest import PAD, H, W, builtin_in_view, camera
+from tests.raster.conftest import PAD, builtin_in_view, camera
 from tests.raster.coverage import jax_coverage, reference_coverage
 from tests.strategies import cameras_looking_at, closed_triangle_meshes, convex_hulls
 

@@ -9,7 +9,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import qmc
 
-import jaxrtg
 import reference.raster as ref
 from jaxrtg import InputError
 from jaxrtg.raster import (PATTERNS, attribute_derivatives, gbuffer, interpolate, plan_raster, rasterize,
