@@ -1,9 +1,10 @@
 """NumPy reference of adaptive supersampling (``jaxrtg.aa.classify`` / ``render`` / ``fxaa``).
 
 Written to be read: one pixel at a time, one cluster at a time, float64 shading through
-``reference.aa_shade``. It renders from a given G-buffer (any object with SceneGBuffer's fields
-as arrays), since the NumPy rasterizer stops at triangle ids; tests feed it the same G-buffer as
-the JAX path.
+``reference.aa_shade``. :func:`render` has the signature of ``jaxrtg.aa.render``: it rasterizes
+with ``reference.raster.gbuffer`` unless given a G-buffer ``g=`` (any object with SceneGBuffer's
+fields as arrays); tests feed it the same G-buffer as the JAX path to compare shading and
+clustering alone.
 """
 
 from __future__ import annotations
@@ -13,7 +14,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from jaxrtg.errors import InputError
 from reference import aa_shade
+from reference import raster as raster_ref
+
+METHODS = ("ssaa", "single", "msaa", "fxaa", "adaptive")
 
 DEFAULTS = dict(depth_tol=0.02, normal_tol_deg=25.0, specular_tol=0.25, texture_tol=0.002, light_tol=0.01)
 MAX_SAMPLES = 256
@@ -206,33 +211,58 @@ def pack(lights) -> SimpleNamespace:
                            directional=np.asarray(dirl, bool))
 
 
-def render(scene, g, lights=None, *, eye=None, method="adaptive", model="blinn_phong", texture_mode="aniso",
-           specular=True, texture=True, background=(0.0, 0.0, 0.0), **thresholds):
-    """Image (H, W, 3) float64 from a G-buffer, per pixel, as ``jaxrtg.aa.render(..., g=g)``.
+def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "adaptive", pattern: str = "rotated",
+           model: str = "blinn_phong", texture_mode: str = "aniso", specular: bool = True, texture: bool = True,
+           capacity=None, capacity_multiplier: float = 1.25, strict: bool = True, retry: bool = True,
+           background=(0.0, 0.0, 0.0), g=None, **thresholds):
+    """(image (H, W, 3) float64, stats) per pixel: the twin of ``jaxrtg.aa.render``, same arguments.
 
-    Methods: ``ssaa``/``single`` shade every sample of ``g`` over its own footprint (``single``
-    expects a 1-spp G-buffer); ``msaa`` clusters by primitive only; ``adaptive`` uses
-    :func:`classify`; ``fxaa`` is :func:`fxaa` of the ``single`` result.
+    Methods: ``ssaa``/``single`` shade every sample of the G-buffer over its own footprint
+    (``single`` rasterizes 1 sample per pixel on the ``grid`` pattern); ``msaa`` clusters by
+    primitive only; ``adaptive`` uses :func:`classify`; ``fxaa`` is :func:`fxaa` of the
+    ``single`` result. Without ``g`` the scene is rasterized by ``reference.raster.gbuffer``.
+    ``capacity``, ``capacity_multiplier``, ``strict`` and ``retry`` are accepted so that a call
+    works on either twin; the reference has no fixed-capacity list (nothing can overflow).
+
+    ``stats`` holds ``method``, ``spp``, ``shaded_samples``, ``total_samples``,
+    ``shaded_fraction``, ``shaded_per_pixel`` (H, W) and ``cluster_histogram`` (spp + 1,), as
+    ``jaxrtg.aa.RenderStats``.
     """
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; choose one of {METHODS}")
+    unknown = sorted(set(thresholds) - set(DEFAULTS))
+    if unknown:
+        raise InputError(f"unknown thresholds {unknown}; known: {sorted(DEFAULTS)}")
+    camera = scene.camera if camera is None else camera
+    if camera is None:
+        raise InputError(f"scene {scene.name!r} has no camera; pass one")
+    one = method in ("single", "fxaa")
+    given = g is not None
+    if not given:
+        g = raster_ref.gbuffer(scene, camera, spp=1 if one else spp, pattern="grid" if one else pattern)
     table = scene.material_table()
     mipmaps = [aa_shade.build_mipmap(t) for t in scene.textures()]
     if lights is None:
         lights = scene.lights
     if not hasattr(lights, "directional"):
         lights = pack(lights)
-    eye = np.asarray(scene.camera.eye if eye is None else eye, np.float64)
+    eye = np.asarray(camera.eye, np.float64)
     tri = _np(g, "tri_id")
     h, w, s = tri.shape
     bg = np.broadcast_to(np.asarray(background, np.float64), (3,))
     if method in ("ssaa", "single", "fxaa"):
-        plan = dict(cluster=np.broadcast_to(np.arange(s), (h, w, s)), rep=np.broadcast_to(np.arange(s), (h, w, s)))
+        plan = dict(cluster=np.broadcast_to(np.arange(s), (h, w, s)), rep=np.broadcast_to(np.arange(s), (h, w, s)),
+                    num_clusters=np.full((h, w), s))
         plan["shade"] = tri >= 0
+        per_pixel = np.full((h, w), s)
     elif method == "msaa":
         plan = classify(g, materials=table, depth_tol=math.inf, normal_tol_deg=math.inf, specular=False,
                         texture=False)
     else:
         plan = classify(g, materials=table, specular=specular, texture=texture, mipmaps=mipmaps,
                         texture_mode=texture_mode, lights=lights, **thresholds)
+    if method in ("msaa", "adaptive"):
+        per_pixel = plan["shade"].sum(axis=-1)
     img = np.zeros((h, w, 3))
     for y in range(h):
         for x in range(w):
@@ -247,7 +277,13 @@ def render(scene, g, lights=None, *, eye=None, method="adaptive", model="blinn_p
             for k in range(1, s):
                 acc = acc + colours[cluster[k]]
             img[y, x] = acc / s
-    return fxaa(img) if method == "fxaa" else img
+    nominal = s if given else spp
+    shaded = int(per_pixel.sum())
+    stats = SimpleNamespace(method=method, spp=nominal, shaded_samples=shaded, total_samples=h * w * nominal,
+                            shaded_fraction=shaded / (h * w * nominal), shaded_per_pixel=per_pixel.astype(np.int32),
+                            cluster_histogram=np.bincount(np.asarray(plan["num_clusters"]).ravel(),
+                                                          minlength=nominal + 1))
+    return (fxaa(img) if method == "fxaa" else img), stats
 
 
 # ----------------------------------------------------------------------------- FXAA

@@ -16,7 +16,8 @@ Same conventions as :mod:`jaxrtg.raster` (and the same signature for :func:`rast
 - the nearest triangle wins; exact depth ties go to the smaller triangle index (triangles are
   drawn in index order and replace a sample only when strictly nearer).
 
-Never imports jit code: cameras are read through their array fields.
+Never imports jit code: cameras and scenes are read through their array fields (the one
+exception class, ``jaxrtg.InputError``, is plain Python).
 """
 
 from __future__ import annotations
@@ -26,12 +27,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from jaxrtg.errors import InputError
+
 PATTERNS = ("grid", "rotated", "halton")
 EDGE_ULPS = 8.0  # see jaxrtg.raster.setup: edge values within rounding of 0 count as 0
-
-
-class InputError(ValueError):
-    """Raised for bad input (jaxrtg.InputError is the same idea; not imported to stay jit-free)."""
 
 
 def _radical_inverse(i: int, base: int) -> float:
@@ -172,6 +171,59 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid", c
             bary[region + (slice(None), i)] = np.where(nearer, e[i] / np.where(nearer, total, 1.0),
                                                         bary[region + (slice(None), i)])
     return SimpleNamespace(tri_id=tri_id, depth=depth, bary=bary, sample_offsets=offsets)
+
+
+def gbuffer(scene, camera=None, *, spp: int = 16, pattern: str = "rotated", cull_backfaces: bool = False):
+    """Reference deferred G-buffer: same signature and fields as ``jaxrtg.raster.gbuffer``, float64.
+
+    Per sample: tri_id, material_id (-1 background), depth, world position, normal (the scene's
+    normals interpolated and renormalised, else the face normal normalize((v1 - v0) x (v2 - v0))),
+    uv and its exact screen derivatives duv_dx, duv_dy (d/dpx of sum a_i E_i / sum E_i, per
+    pixel), sample_offsets and pattern, as a namespace of NumPy arrays; zeros on background.
+    """
+    camera = scene.camera if camera is None else camera
+    if camera is None:
+        raise InputError(f"scene {scene.name!r} has no default camera; pass camera=")
+    g = rasterize(scene.vertices, scene.faces, camera, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces)
+    cam = _camera(camera)
+    v = np.asarray(scene.vertices, np.float64)
+    f = np.asarray(scene.faces)
+    hit = g.tri_id >= 0
+    t = np.maximum(g.tri_id, 0)
+    corners = f[t]  # (H, W, S, 3) vertex indices of each sample's triangle
+
+    def interpolate(attr):
+        a = np.asarray(attr, np.float64)[corners]  # (H, W, S, 3 corners, C)
+        return np.where(hit[..., None], np.einsum("hwsi,hwsic->hwsc", g.bary, a), 0.0)
+
+    position = interpolate(v)
+    if scene.normals is not None:
+        n = interpolate(scene.normals)
+    else:
+        tri = v[f]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[t]
+    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    normal = np.where(hit[..., None] & (length > 0), n / np.where(length > 0, length, 1.0), 0.0)
+    zeros = np.zeros(g.tri_id.shape + (2,))
+    uv, duv_dx, duv_dy = zeros, zeros, zeros
+    if scene.uv is not None:
+        uv = interpolate(scene.uv)
+        view = (v - cam.eye) @ cam.basis.T
+        coef = np.stack([_edge_coefficients(view[face], cam)[0] for face in f])[t]  # (H, W, S, 3, 3)
+        h, w, _ = g.tri_id.shape
+        px = np.arange(w)[None, :, None] + g.sample_offsets[:, 0]
+        py = np.arange(h)[:, None, None] + g.sample_offsets[:, 1]
+        e = coef[..., 0] * px[..., None] + coef[..., 1] * py[..., None] + coef[..., 2]  # (H, W, S, 3)
+        total = np.where(hit, e.sum(axis=-1), 1.0)[..., None]
+        a = np.asarray(scene.uv, np.float64)[corners]  # (H, W, S, 3, 2)
+        for k, out in ((0, "dx"), (1, "dy")):  # d(sum a_i E_i / sum E_i) = (sum a_i c_i - a sum c_i) / sum E
+            c = coef[..., k]
+            d = (np.einsum("hwsi,hwsic->hwsc", c, a) - uv * c.sum(axis=-1, keepdims=True)) / total
+            d = np.where(hit[..., None], d, 0.0)
+            duv_dx, duv_dy = (d, duv_dy) if out == "dx" else (duv_dx, d)
+    material = np.where(hit, np.asarray(scene.face_material)[t], -1).astype(np.int32)
+    return SimpleNamespace(tri_id=g.tri_id, material_id=material, depth=g.depth, position=position, normal=normal,
+                           uv=uv, duv_dx=duv_dx, duv_dy=duv_dy, sample_offsets=g.sample_offsets, pattern=pattern)
 
 
 def splat_points(points, depth, map_index, num_maps: int, resolution: int, *, return_ids: bool = False):

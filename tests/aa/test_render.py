@@ -62,18 +62,40 @@ def test_resolve_of_constant_colour_is_that_colour(g, value):
 
 @pytest.mark.parametrize("method", ["ssaa", "adaptive", "msaa", "single", "fxaa"])
 def test_matches_reference(tiny, method):
+    """The same G-buffer through both twins: clustering and shading agree (float32 vs float64)."""
     scene, cam, lights, g16, g1 = tiny
     g = g1 if method in ("single", "fxaa") else g16
-    img, _ = render(scene, cam, lights, g=g, method=method)
-    expected = ref.render(scene, g, lights, eye=np.asarray(cam.eye), method=method)
+    img, stats = render(scene, cam, lights, g=g, method=method)
+    expected, want = ref.render(scene, cam, lights, g=g, method=method)
     assert_close(img, expected, atol=2e-6, rtol=1e-4, name=f"{method} vs reference")
+    assert stats.shaded_samples == want.shaded_samples and stats.total_samples == want.total_samples
+    np.testing.assert_array_equal(stats.shaded_per_pixel, want.shaded_per_pixel)
+    if method in ("adaptive", "msaa"):
+        np.testing.assert_array_equal(stats.cluster_histogram, want.cluster_histogram)
 
 
 def test_ggx_matches_reference(tiny):
     scene, cam, lights, g16, _ = tiny
     img, _ = render(scene, cam, lights, g=g16, method="adaptive", model="ggx")
-    expected = ref.render(scene, g16, lights, eye=np.asarray(cam.eye), method="adaptive", model="ggx")
+    expected, _ = ref.render(scene, cam, lights, g=g16, method="adaptive", model="ggx")
     assert_close(img, expected, atol=2e-6, rtol=1e-4, name="ggx adaptive vs reference")
+
+
+@pytest.mark.parametrize("method", ["adaptive", "single"])
+def test_reference_twin_rasterizes_the_scene_itself(tiny, method):
+    """``reference.aa.render(scene, camera, lights, ...)`` without a G-buffer (NumPy rasterizer and
+    G-buffer in float64) == ``jaxrtg.aa.render`` with the same arguments, on every pixel whose
+    samples hit the same triangles in both (the rest are float32/float64 depth ties)."""
+    from reference.raster import gbuffer as ref_gbuffer
+
+    scene, cam, lights, g16, g1 = tiny
+    g = g1 if method == "single" else g16
+    r = ref_gbuffer(scene, cam, spp=g.spp, pattern=g.pattern)
+    same = np.all(r.tri_id == np.asarray(g.tri_id), axis=-1)
+    assert same.mean() > 0.95, f"only {same.mean():.1%} of the pixels agree on their triangles"
+    img, _ = render(scene, cam, lights, spp=16, method=method)
+    expected, _ = ref.render(scene, cam, lights, spp=16, method=method)
+    assert_close(img[same], expected[same], atol=1e-5, rtol=1e-3, name=f"{method}: twins from the scene")
 
 
 def test_stats_are_consistent(tiny):
@@ -133,5 +155,5 @@ def test_matches_reference_on_synthetic_gbuffers(synthetic_scene, g, method):
     g.material_id = np.where(g.tri_id >= 0, g.tri_id % 3, -1).astype(np.int32)
     cam = Camera.look_at([0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 40.0, 3, 3)
     img, _ = render(synthetic_scene, cam, g=g, method=method, normal_tol_deg=20.0)
-    expected = ref.render(synthetic_scene, g, eye=np.asarray(cam.eye), method=method, normal_tol_deg=20.0)
+    expected, _ = ref.render(synthetic_scene, cam, g=g, method=method, normal_tol_deg=20.0)
     assert_close(img, expected, atol=2e-6, rtol=1e-4, name=f"{method} vs reference")

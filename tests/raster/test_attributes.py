@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import jaxrtg
+import reference.raster as ref
 from jaxrtg.raster import SceneGBuffer, attribute_derivatives, gbuffer, interpolate, rasterize, sample_offsets
 from jaxrtg.scene import Material, Scene, cornell_box
 from tests.helpers import assert_close
@@ -114,6 +115,7 @@ def test_cornell_box_gbuffer():
     for field in ("position", "normal", "uv", "duv_dx", "duv_dy"):
         assert (np.asarray(getattr(g, field))[~hit] == 0).all(), field
     assert np.isinf(np.asarray(g.depth)[~hit]).all()
+    check_against_reference_twin(g, ref.gbuffer(scene, spp=4))
     # A pytree: passes through jit with its static pattern.
     g2 = jax.jit(lambda x: x)(g)
     assert g2.pattern == "rotated" and len(jax.tree.leaves(g)) == 9
@@ -139,3 +141,20 @@ def test_gbuffer_interpolates_scene_normals_and_has_no_uv(torus_view):
     assert_close(n[hit], expected[hit], atol=1e-5, name="interpolated normal")
     assert (np.asarray(g.uv) == 0).all() and (np.asarray(g.duv_dx) == 0).all()
     assert (np.asarray(g.material_id)[hit] == 0).all()
+    check_against_reference_twin(g, ref.gbuffer(scene, spp=4, pattern="grid"))
+
+
+def check_against_reference_twin(g, r):
+    """jaxrtg.raster.gbuffer (float32) == reference.raster.gbuffer (float64, same signature) on the
+    samples where both hit the same triangle (the rest are float32/float64 depth ties)."""
+    tri = np.asarray(g.tri_id)
+    same = r.tri_id == tri
+    assert same.mean() > 0.99, f"only {same.mean():.2%} of the sample ids agree with the reference"
+    np.testing.assert_array_equal(np.asarray(g.material_id)[same], r.material_id[same])
+    np.testing.assert_array_equal(np.isinf(np.asarray(g.depth)), np.isinf(r.depth))
+    hit = same & (tri >= 0)
+    scale = float(np.abs(r.position[hit]).max())
+    for field, atol in (("depth", 1e-5 * scale), ("position", 1e-5 * scale), ("normal", 1e-5), ("uv", 1e-5),
+                        ("duv_dx", 1e-6), ("duv_dy", 1e-6)):
+        assert_close(np.asarray(getattr(g, field))[hit], getattr(r, field)[hit], atol=atol, rtol=1e-4,
+                     name=f"{field} vs reference twin")
