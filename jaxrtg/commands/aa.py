@@ -3,30 +3,50 @@ against an SSAA reference and a heat map of shaded samples per pixel."""
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
+
+
+def _count(minimum: int):
+    """argparse type: an integer >= ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+    return parse
 
 
 def register(sub) -> None:
     p = sub.add_parser("aa", help="render with an anti-aliasing method (ssaa, single, msaa, fxaa, adaptive)",
                        description="Render a scene file (OBJ+MTL) or the built-in Cornell box with one "
-                                   "anti-aliasing method. Writes <out>/<name>_<method>.exr/.png, an error "
-                                   "map against an SSAA reference and a heat map of shaded samples.")
+                                   "anti-aliasing method. Writes <out>/<name>_<method>.exr and .png (the "
+                                   "image), <name>_<method>_heat.png (shaded samples per pixel, 0..spp), "
+                                   "<name>_<method>_error.png (error against an SSAA reference, 0..0.1) and "
+                                   "<name>_<method>.json (shaded fraction, per-stage seconds, cluster "
+                                   "histogram, PSNR/SSIM/FLIP against the reference).")
     p.add_argument("scene", nargs="?", default="cornell",
                    help="an .obj file, or 'cornell' (built-in box with a checker floor; default)")
     p.add_argument("--texture", default=None, help="texture bound to untextured materials (e.g. Spot's PNG)")
-    p.add_argument("--method", default="adaptive", choices=["ssaa", "single", "msaa", "fxaa", "adaptive"])
-    p.add_argument("--spp", type=int, default=16, help="samples per pixel (default 16)")
-    p.add_argument("--pattern", default="rotated", choices=["rotated", "grid", "halton"])
-    p.add_argument("--model", default="blinn_phong", choices=["blinn_phong", "ggx"])
-    p.add_argument("--lights", type=int, default=0,
-                   help="use a grid of N point lights (jaxrtg.aa.light_grid) instead of the scene's own")
-    p.add_argument("--width", type=int, default=320)
-    p.add_argument("--height", type=int, default=240)
-    p.add_argument("--reference-spp", type=int, default=64,
+    p.add_argument("--method", default="adaptive", choices=["ssaa", "single", "msaa", "fxaa", "adaptive"],
+                   help="anti-aliasing method (see docs/antialiasing.md)")
+    p.add_argument("--spp", type=_count(1), default=16, help="samples per pixel")
+    p.add_argument("--pattern", default="rotated", choices=["rotated", "grid", "halton"],
+                   help="sample pattern of the supersampled G-buffer")
+    p.add_argument("--model", default="blinn_phong", choices=["blinn_phong", "ggx"], help="shading model")
+    p.add_argument("--lights", type=_count(0), default=0,
+                   help="use a grid of N point lights (jaxrtg.aa.light_grid) instead of the scene's own "
+                        "(0: the scene's own, 16 for a scene without lights; default 0)")
+    p.add_argument("--width", type=_count(1), default=320, help="image width in pixels")
+    p.add_argument("--height", type=_count(1), default=240, help="image height in pixels")
+    p.add_argument("--reference-spp", type=_count(0), default=64,
                    help="spp of the SSAA reference for the error map (0: no reference)")
     p.add_argument("--exposure", type=float, default=1.0, help="display exposure for the PNG")
-    p.add_argument("--out", default="out/aa", help="output folder (default out/aa)")
+    p.add_argument("--out", default="out/aa", help="output folder (created if missing)")
     for name in ("depth_tol", "normal_tol_deg", "specular_tol", "texture_tol", "light_tol"):
         p.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, default=None,
                        help=f"classifier threshold {name} (default: jaxrtg.aa.DEFAULTS)")
@@ -56,18 +76,32 @@ def scene_lights(scene, count: int):
                       spread=0.6 if inside else 1.5)
 
 
+def _output_folder(path: str) -> Path:
+    """The output folder, created; InputError naming it when it cannot be made or written to."""
+    from jaxrtg.errors import InputError
+
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".jaxrtg_write_test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise InputError(f"cannot write to the output folder {str(out)!r}: {e.strerror or e}") from None
+    return out
+
+
 def run(args) -> int:
     from jaxrtg.aa import render
     from jaxrtg.image import colormap, error_map, flip, psnr, ssim, to_display, write
 
+    out = _output_folder(args.out)  # before any work: a bad folder fails in a second, not after the render
     scene = load_scene(args.scene, texture=args.texture, width=args.width, height=args.height)
     lights = scene_lights(scene, args.lights)
     thresholds = {k: getattr(args, k) for k in ("depth_tol", "normal_tol_deg", "specular_tol", "texture_tol",
                                                 "light_tol") if getattr(args, k) is not None}
     img, stats = render(scene, lights=lights, spp=args.spp, method=args.method, pattern=args.pattern,
                         model=args.model, **thresholds)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     base = out / f"{Path(args.scene).stem}_{args.method}"
     write(base.with_suffix(".exr"), img)
     write(base.with_suffix(".png"), to_display(img, exposure=args.exposure))

@@ -28,3 +28,32 @@ def test_cli_bad_scene(tmp_path, capsys):
     rc = main(["aa", str(tmp_path / "scene.ply"), "--out", str(tmp_path)])
     assert rc == 2
     assert "scene must be 'cornell' or an .obj file" in capsys.readouterr().err
+
+
+def test_cli_help_shows_defaults_and_the_json(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as e:
+        main(["aa", "--help"])
+    assert e.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default: adaptive)" in text and "(default: 16)" in text and "(default: out/aa)" in text
+    assert "<name>_<method>.json" in text
+
+
+def test_cli_negative_lights_is_a_usage_error(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as e:
+        main(["aa", "--lights", "-3"])
+    assert e.value.code == 2
+    assert "argument --lights: must be >= 0, got -3" in capsys.readouterr().err
+
+
+def test_cli_unwritable_output_folder_is_one_line_before_any_work(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    rc = main(["aa", "--out", str(blocker / "sub"), "--width", "8", "--height", "6"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "cannot write to the output folder" in err and "Traceback" not in err
+    assert not list(tmp_path.glob("**/*.png"))
