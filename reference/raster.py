@@ -31,6 +31,7 @@ from jaxrtg.errors import InputError
 
 PATTERNS = ("grid", "rotated", "halton")
 EDGE_ULPS = 8.0  # see jaxrtg.raster.setup: edge values within rounding of 0 count as 0
+DET_ULPS = 16.0  # and a det within DET_ULPS * eps * |v| |e1| |e2| of 0 is an edge-on triangle
 
 
 def _radical_inverse(i: int, base: int) -> float:
@@ -80,10 +81,15 @@ def _edge_coefficients(tri, cam):
     v0, v1, v2 = tri
     edges = [_cross_canonical(v1, v2), _cross_canonical(v2, v0), _cross_canonical(v0, v1)]
     n = np.stack([e[0] for e in edges])
-    area = np.cross(v1 - v0, v2 - v0)
-    det = float(np.dot(v0, area))
-    # Degenerate (zero-area) and edge-on triangles (plane through the eye) cover nothing.
-    if abs(det) <= 1e-12 * np.linalg.norm(area) * max(np.linalg.norm(v) for v in tri):
+    e1, e2 = v1 - v0, v2 - v0
+    area = np.cross(e1, e2)
+    near = min(tri, key=lambda v: float(np.dot(v, v)))  # det from the vertex nearest the eye
+    det = float(np.dot(near, area))
+    # Collinear (zero-area) and edge-on triangles (plane through the eye, to within the rounding
+    # bound of det) cover nothing.
+    eps = np.finfo(np.float64).eps
+    bound = DET_ULPS * eps * np.linalg.norm(e1) * np.linalg.norm(e2)
+    if np.linalg.norm(area) <= bound or abs(det) <= bound * np.linalg.norm(near):
         det = 0.0
     m = n * np.sign(det)
     sy = cam.tan

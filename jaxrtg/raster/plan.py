@@ -110,10 +110,12 @@ def classify(vertices, faces, camera, cull_backfaces):
         dict with coef (F,3,3), absdet (F,), noise (F,3), x0, x1, y0, y1 (F,) int32 inclusive
         pixel box; area (F,) int32 box area in pixels for triangles drawn per pixel, else 0;
         nblocks (F,) int32 number of BLOCK x BLOCK blocks covering the box for triangles drawn
-        per block, else 0; nbx (F,) blocks per box row. Culled triangles have area = nblocks = 0.
+        per block, else 0; nbx (F,) blocks per box row; unresolved (F,) bool, triangles in view
+        whose orientation the working precision cannot resolve (see
+        :func:`~jaxrtg.raster.setup.triangle_setup`). Culled triangles have area = nblocks = 0.
     """
     view = camera.to_view(vertices)
-    coef, absdet, front, tri, noise = triangle_setup(view, faces, camera)
+    coef, absdet, front, tri, noise, unresolved = triangle_setup(view, faces, camera)
     x0, x1, y0, y1, visible = clipped_bbox(tri, camera)
     valid = visible & (absdet > 0) & (front | ~jnp.asarray(cull_backfaces, bool))
     w, h = x1 - x0 + 1, y1 - y0 + 1
@@ -127,14 +129,14 @@ def classify(vertices, faces, camera, cull_backfaces):
     ftab = jnp.concatenate([coef.reshape(-1, 9), noise, absdet[:, None]], axis=1)
     itab = jnp.stack([x0, x1, y0, y1, nbx], axis=1)
     return dict(coef=coef, absdet=absdet, noise=noise, x0=x0, x1=x1, y0=y0, y1=y1, area=area,
-                nblocks=nblocks, nbx=nbx, ftab=ftab, itab=itab)
+                nblocks=nblocks, nbx=nbx, ftab=ftab, itab=itab, unresolved=unresolved & visible)
 
 
 @functools.partial(jax.jit, static_argnames=("batched",))
 def _box_areas(vertices, faces, camera, cull_backfaces, batched: bool):
     def one(cam):
         c = classify(vertices, faces, cam, cull_backfaces)
-        return c["area"], c["nblocks"]
+        return c["area"], c["nblocks"], c["unresolved"]
 
     return jax.vmap(one)(camera) if batched else one(camera)
 
@@ -175,6 +177,23 @@ def check_inputs(vertices, faces, camera, spp, pattern, cull_backfaces):
     return v, f.astype(np.int32), spp, batched
 
 
+def _unresolved_error(v, f, camera, where, dtype) -> InputError:
+    """The InputError for a face in view whose plane passes too near the eye for ``dtype``."""
+    k, face = (int(where[0]), int(where[1])) if len(where) == 2 else (None, int(where[0]))
+    eye = np.asarray(camera.eye, np.float64)
+    eye = eye[k] if k is not None else eye
+    tri = np.asarray(v, np.float64)[f[face]] - eye
+    n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+    d = abs(float(np.dot(tri[0], n))) / max(float(np.linalg.norm(n)), 1e-300)
+    r = float(np.linalg.norm(tri, axis=1).max())
+    view = f" (camera {k})" if k is not None else ""
+    return InputError(
+        f"face {face} {f[face].tolist()}: its plane passes {d:.3g} from the eye{view} while its vertices are up "
+        f"to {r:.3g} away (ratio {d / max(r, 1e-300):.2g}); {np.dtype(dtype).name} cannot tell which side of "
+        f"the plane the eye is on (the rasterizer's valid range, docs/raster.md). Split the face into smaller "
+        f"triangles, move the camera off its plane, or rasterize float64 vertices with jax_enable_x64")
+
+
 def pad_mesh(vertices: np.ndarray, faces: np.ndarray, num_vertices: int, num_faces: int):
     """Pad with zero vertices and degenerate faces [0, 0, 0] (culled: zero area)."""
     v = np.zeros((num_vertices, 3), vertices.dtype)
@@ -209,8 +228,11 @@ def plan_raster(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
     nv = round_capacity(max(len(v), min_faces), 64)
     vp, fp = pad_mesh(v, f, nv, nf)
     dtype = compute_dtype(v)
-    areas, nblocks = (np.asarray(a, np.int64) for a in _box_areas(
+    areas, nblocks, unresolved = (np.asarray(a) for a in _box_areas(
         jnp.asarray(vp, dtype), jnp.asarray(fp), camera, cull_backfaces=bool(cull_backfaces), batched=batched))
+    areas, nblocks = areas.astype(np.int64), nblocks.astype(np.int64)
+    if unresolved.any():
+        raise _unresolved_error(v, f, camera, np.argwhere(unresolved)[0], dtype)
     pairs = int(areas.sum(axis=-1).max())
     blocks = int(nblocks.sum(axis=-1).max())
     if max(pairs, blocks * BLOCK * BLOCK) > MAX_PAIRS:

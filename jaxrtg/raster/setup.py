@@ -60,9 +60,8 @@ def _canonical_cross(p, q):
     return tuple(sign * c for c in n), scale
 
 
-def degenerate_tolerance(dtype) -> float:
-    """Relative |det| below which a triangle counts as degenerate or edge-on (about 1e-5 rad)."""
-    return 1e-5 if jnp.dtype(dtype) == jnp.float32 else 1e-12
+#: Rounding bound of det(v0, v1, v2) in ulps of |v| |e1| |e2| (see :func:`triangle_setup`).
+DET_ULPS = 16.0
 
 
 def triangle_setup(view_vertices, faces, camera):
@@ -75,12 +74,20 @@ def triangle_setup(view_vertices, faces, camera):
 
     Returns:
         coef: (F, 3, 3) ``[edge i, (A, B, C)]``, oriented so that the inside is E > 0.
-        absdet: (F,) |det(v0, v1, v2)| (0 for degenerate or edge-on triangles, see
-            :func:`degenerate_tolerance`).
+        absdet: (F,) |det(v0, v1, v2)|, 0 for triangles that cover nothing: collinear or repeated
+            vertices, and planes through the eye (edge-on) to within rounding.
         front: (F,) bool, True where the triangle is counter-clockwise on screen (front facing).
         tri: (F, 3, 3) the view-space triangle vertices.
         noise: (F, 3) per edge, the rounding bound of E_i per unit |d(p)| (see
             :func:`edge_inside`).
+        unresolved: (F,) bool, the triangle is not collinear but its det (the eye's distance from
+            its plane times twice its area) lies within rounding of 0 without being exactly 0:
+            the working precision cannot tell an edge-on triangle from a large one whose plane
+            passes very near the eye (see docs/raster.md, "Valid range").
+
+    The det is computed as ``v . ((v1 - v0) x (v2 - v0))`` with v the vertex nearest the eye
+    (equal to ``v0 . (...)`` in exact arithmetic): its rounding error is at most about
+    ``DET_ULPS * eps * |v| |e1| |e2|``, which is what decides "within rounding of 0".
     """
     dtype = view_vertices.dtype
     tri = view_vertices[faces]  # (F, 3, 3)
@@ -90,23 +97,30 @@ def triangle_setup(view_vertices, faces, camera):
     r1 = lambda a: jnp.roll(a, -1, axis=1)  # noqa: E731
     r2 = lambda a: jnp.roll(a, -2, axis=1)  # noqa: E731
     (nx, ny, nz), cross_scale = _canonical_cross((r1(x), r1(y), r1(z)), (r2(x), r2(y), r2(z)))  # (F, 3)
-    # det(v0, v1, v2) = v0 . ((v1 - v0) x (v2 - v0)): exactly 0 for repeated vertices even when
+    # det(v0, v1, v2) = v . ((v1 - v0) x (v2 - v0)): exactly 0 for repeated vertices even when
     # the compiler fuses multiply-adds (v x v need not round to 0 then).
     ex, ey, ez = x - x[:, :1], y - y[:, :1], z - z[:, :1]  # corner - v0; column 0 is zero
     ax_ = ey[:, 1] * ez[:, 2] - ez[:, 1] * ey[:, 2]
     ay_ = ez[:, 1] * ex[:, 2] - ex[:, 1] * ez[:, 2]
     az_ = ex[:, 1] * ey[:, 2] - ey[:, 1] * ex[:, 2]
-    det = x[:, 0] * ax_ + y[:, 0] * ay_ + z[:, 0] * az_
-    # Degenerate (zero-area) and edge-on triangles (plane through the eye) cover nothing.
-    scale = jnp.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_) * jnp.sqrt(jnp.max(x * x + y * y + z * z, axis=1))
-    det = jnp.where(jnp.abs(det) > degenerate_tolerance(dtype) * scale, det, 0.0)
+    r2v = x * x + y * y + z * z  # (F, 3) squared distances of the corners from the eye
+    near = jnp.argmin(r2v, axis=1)[:, None]
+    pick = lambda a: jnp.take_along_axis(a, near, axis=1)[:, 0]  # noqa: E731
+    det = pick(x) * ax_ + pick(y) * ay_ + pick(z) * az_
+    eps = jnp.finfo(dtype).eps
+    edges = jnp.sqrt(ex[:, 1] ** 2 + ey[:, 1] ** 2 + ez[:, 1] ** 2) * jnp.sqrt(ex[:, 2] ** 2 + ey[:, 2] ** 2 + ez[:, 2] ** 2)
+    collinear = jnp.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_) <= DET_ULPS * eps * edges
+    within = jnp.abs(det) <= DET_ULPS * eps * jnp.sqrt(pick(r2v)) * edges
+    unresolved = ~collinear & within & (det != 0)
+    # Collinear (zero-area) and edge-on triangles (plane through the eye) cover nothing.
+    det = jnp.where(collinear | within, 0.0, det)
     # det > 0 <=> counter-clockwise on screen (view space is left-handed: x right, y up, z forward).
     sign = jnp.sign(det).astype(dtype)[:, None]
     mx, my, mz = nx * sign, ny * sign, nz * sign
     ax, ay, cx, cy = view_constants(camera, dtype)
     coef = jnp.stack([mx * ax, my * ay, mx * cx + my * cy + mz], axis=-1)
-    noise = EDGE_ULPS * jnp.finfo(dtype).eps * cross_scale
-    return coef, jnp.abs(det), det > 0, tri, noise
+    noise = EDGE_ULPS * eps * cross_scale
+    return coef, jnp.abs(det), det > 0, tri, noise, unresolved
 
 
 def ray_norm(px, py, camera, dtype):

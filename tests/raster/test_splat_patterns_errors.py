@@ -14,6 +14,7 @@ from jaxrtg import InputError
 from jaxrtg.raster import (PATTERNS, attribute_derivatives, gbuffer, interpolate, plan_raster, rasterize,
                            sample_offsets, splat_points)
 from jaxrtg.scene import cornell_box, stack_cameras
+from tests.helpers import assert_close
 from tests.raster.conftest import PAD, camera
 
 # ---------------------------------------------------------------------------------------- splat
@@ -203,3 +204,30 @@ def test_sample_offsets_reject_bad_input():
         sample_offsets(4, "stratified")
     with pytest.raises(InputError, match="perfect square"):
         sample_offsets(2, "grid")
+
+
+def test_huge_triangle_near_the_eye_is_drawn_or_refused_never_dropped():
+    """A screen-filling triangle 3 units in front of the eye, scaled up (far scaled too): inside
+    the float32 valid range it covers every sample at depth 3; beyond it rasterize refuses it,
+    naming the face; no scale silently drops it (it vanished from 3e5 on before)."""
+    drawn, refused = [], []
+    for scale in (1e3, 1e5, 3e5, 1e6, 3e6, 1e7, 1e9):
+        v = np.array([[-1.0, -1, 0], [1, -1, 0], [0, 1, 0]]) * scale
+        cam = camera([0.0, 0.0, 3.0], near=0.1, far=10 * scale)
+        try:
+            g = rasterize(v, [[0, 1, 2]], cam, **PAD)
+        except InputError as e:
+            assert "face 0 [0, 1, 2]: its plane passes 3 from the eye" in str(e)
+            refused.append(scale)
+            continue
+        assert (np.asarray(g.tri_id) == 0).all(), f"scale {scale:g}: visible triangle dropped"
+        assert_close(np.asarray(g.depth), np.full(g.depth.shape, 3.0), rtol=1e-5, atol=0, name=f"depth at {scale:g}")
+        drawn.append(scale)
+    assert drawn == [1e3, 1e5, 3e5, 1e6] and refused == [3e6, 1e7, 1e9], (drawn, refused)
+
+
+def test_edge_on_triangle_covers_nothing_without_error():
+    """The eye exactly in the triangle's plane: a line on screen, no samples (as in exact arithmetic)."""
+    v = np.array([[0.0, -1, -1], [0, 1, -1], [0, 0, 1]])
+    g = rasterize(v, [[0, 1, 2]], camera([0.0, 0.0, 3.0]), **PAD)
+    assert (np.asarray(g.tri_id) == -1).all()
