@@ -50,7 +50,7 @@ def run_jaxrtg(vertices, faces, cam, spp, pattern, cull):
     plan = plan_raster(vertices, faces, cam, spp=spp, pattern=pattern, cull_backfaces=cull)
     vp, fp = pad_mesh(vertices, faces, plan.num_vertices, plan.num_faces)
     args = (jnp.asarray(vp, jnp.float32), jnp.asarray(fp), cam,
-            jnp.asarray(sample_offsets(spp, pattern), jnp.float32), jnp.asarray(cull))
+            jnp.asarray(sample_offsets(spp, pattern=pattern), jnp.float32), jnp.asarray(cull))
     kernel = jax.jit(functools.partial(_raster_one, plan))  # the plan is static
     host_s = time.perf_counter() - t0
     # steady-state host plan: the first call above also compiled the box-area count

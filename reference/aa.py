@@ -309,7 +309,7 @@ def _tap(img, x, y):
     return top * (1 - ay) + bot * ay
 
 
-def fxaa(rgb, edge_threshold=0.166, edge_threshold_min=0.0833, subpix=0.75):
+def fxaa(rgb, *, edge_threshold=0.166, edge_threshold_min=0.0833, subpix=0.75):
     """FXAA 3.11 quality, one pixel at a time (same constants and steps as jaxrtg.aa.fxaa)."""
     rgb = np.asarray(rgb, np.float64)
     h, w = rgb.shape[:2]

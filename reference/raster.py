@@ -43,7 +43,7 @@ def _radical_inverse(i: int, base: int) -> float:
     return r
 
 
-def sample_offsets(spp: int, pattern: str = "grid") -> np.ndarray:
+def sample_offsets(spp: int, *, pattern: str = "grid") -> np.ndarray:
     """(spp, 2) float64 offsets in [0, 1)^2 (see jaxrtg.raster.patterns for the definitions)."""
     if pattern not in PATTERNS:
         raise InputError(f"unknown sample pattern {pattern!r}")
@@ -138,7 +138,7 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid", c
         raise InputError("vertices must be finite (V, 3)")
     if f.ndim != 2 or f.shape[1] != 3:
         raise InputError("faces must be (F, 3)")
-    offsets = sample_offsets(spp, pattern)
+    offsets = sample_offsets(spp, pattern=pattern)
     w, h, s = cam.width, cam.height, len(offsets)
     view = (v - cam.eye) @ cam.basis.T
     tri_id = np.full((h, w, s), -1, np.int32)

@@ -15,7 +15,7 @@ __all__ += ["MipMap", "build_mipmap", "sample", "widen_footprint", "represented_
 __all__ += ["shade", "material_lookup", "Surface"]
 
 from jaxrtg.aa.clustering import DEFAULTS, ClusterPlan, classify
-from jaxrtg.aa.deferred import box_filter, resolve, resolve_samples, shade_every_sample, shade_list
+from jaxrtg.aa.deferred import resolve, resolve_samples, shade_every_sample, shade_list
 from jaxrtg.aa.postfx import fxaa
 from jaxrtg.aa.gbuffer_io import read_gbuffer, write_gbuffer
 from jaxrtg.aa.lights import light_grid
@@ -25,6 +25,6 @@ from jaxrtg.aa.tables import SceneTables, scene_tables
 from jaxrtg.aa.validate import check_gbuffer
 
 __all__ += ["classify", "ClusterPlan", "DEFAULTS", "schedule", "allocate", "compact", "ShadeList",
-            "shade_list", "shade_every_sample", "resolve", "resolve_samples", "box_filter", "fxaa",
+            "shade_list", "shade_every_sample", "resolve", "resolve_samples", "fxaa",
             "render", "RenderStats", "METHODS", "read_gbuffer", "write_gbuffer", "scene_tables",
             "SceneTables", "check_gbuffer", "light_grid"]

@@ -144,7 +144,7 @@ def _member_sum(rows, members):
 
 
 @jax.jit
-def resolve(plan: ClusterPlan, lst: ShadeList, colors, background=jnp.zeros(3, jnp.float32)) -> jax.Array:
+def resolve(plan: ClusterPlan, lst: ShadeList, colors, *, background=jnp.zeros(3, jnp.float32)) -> jax.Array:
     """Scatter the list's colours back to every sample of each cluster and box-filter: (H, W, 3).
 
     Clusters that did not fit an overflowed list take the colour of their pixel's first cluster
@@ -158,16 +158,16 @@ def resolve(plan: ClusterPlan, lst: ShadeList, colors, background=jnp.zeros(3, j
     use = jnp.where(fits, slot, jnp.where(plan.shade & fallback, first, -1))
     cluster_rgb = jnp.where((use >= 0)[..., None], colors[jnp.maximum(use, 0)], background)
     sample_rgb = jnp.take_along_axis(cluster_rgb, plan.cluster[..., None], axis=2)
-    return box_filter(sample_rgb)
+    return _box_filter(sample_rgb)
 
 
 @jax.jit
-def resolve_samples(colors, tri_id, background=jnp.zeros(3, jnp.float32)) -> jax.Array:
+def resolve_samples(colors, tri_id, *, background=jnp.zeros(3, jnp.float32)) -> jax.Array:
     """Box filter of per-sample colours (H, W, S, 3) -> (H, W, 3); background samples take ``background``."""
-    return box_filter(jnp.where((tri_id >= 0)[..., None], colors, background))
+    return _box_filter(jnp.where((tri_id >= 0)[..., None], colors, background))
 
 
-def box_filter(samples) -> jax.Array:
+def _box_filter(samples) -> jax.Array:
     """(H, W, S, C) -> (H, W, C) mean over the samples, summed in sample order.
 
     An explicit left-to-right sum (XLA does not reassociate float additions) makes the result

@@ -153,7 +153,7 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
 
     if method in ("ssaa", "single", "fxaa"):
         colors = _timed(timings, "shade", shade_every_sample, ga, tables, light, eye, model=model)
-        img = _timed(timings, "resolve", resolve_samples, colors, ga.tri_id, bg)
+        img = _timed(timings, "resolve", resolve_samples, colors, ga.tri_id, background=bg)
         if method == "fxaa":
             img = _timed(timings, "post", fxaa, img)
         per_pixel = np.full((h, w), s, np.int32)
@@ -170,7 +170,7 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
     lst, tries = _timed(timings, "schedule", schedule, plan, capacity=capacity,
                         capacity_multiplier=capacity_multiplier, strict=strict, retry=retry)
     colors = _timed(timings, "shade", shade_list, ga, plan, lst, tables, light, eye, model=model)
-    img = _timed(timings, "resolve", resolve, plan, lst, colors, bg)
+    img = _timed(timings, "resolve", resolve, plan, lst, colors, background=bg)
     per_pixel = shaded_per_pixel(plan)
     shaded = int(min(int(lst.count), lst.capacity))
     stats = RenderStats(method, nominal, shaded, total, shaded / total, per_pixel, plan.histogram(),

@@ -48,7 +48,7 @@ def _bilinear(img, x, y):
 
 
 @jax.jit
-def fxaa(rgb, edge_threshold=0.166, edge_threshold_min=0.0833, subpix=0.75):
+def fxaa(rgb, *, edge_threshold=0.166, edge_threshold_min=0.0833, subpix=0.75):
     """Apply FXAA to a (H, W, 3) float image; returns (H, W, 3) in the input's dtype.
 
     Args:

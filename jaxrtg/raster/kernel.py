@@ -294,7 +294,7 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
     dtype = compute_dtype(v)
     batched = np.ndim(camera.eye) == 2
     vj, fj = jnp.asarray(vp, dtype), jnp.asarray(fp)
-    offsets = jnp.asarray(sample_offsets(plan.spp, pattern), dtype)
+    offsets = jnp.asarray(sample_offsets(plan.spp, pattern=pattern), dtype)
     for _ in range(4):
         g, overflow = _raster_jit(plan, vj, fj, camera, offsets, jnp.asarray(bool(cull_backfaces)),
                                   batched=batched)

@@ -55,11 +55,11 @@ def check_pattern(spp, pattern) -> int:
     return spp
 
 
-def sample_offsets(spp: int, pattern: str = "grid") -> np.ndarray:
+def sample_offsets(spp: int, *, pattern: str = "grid") -> np.ndarray:
     """(spp, 2) float64 sample offsets in [0, 1)^2 for ``pattern``.
 
     Example:
-        >>> sample_offsets(4, "rotated").tolist()
+        >>> sample_offsets(4, pattern="rotated").tolist()
         [[0.375, 0.125], [0.875, 0.375], [0.125, 0.625], [0.625, 0.875]]
     """
     spp = check_pattern(spp, pattern)

@@ -53,10 +53,10 @@ def test_resolve_of_constant_colour_is_that_colour(g, value):
     lst, _ = schedule(plan)
     colors = np.full((lst.capacity, 3), value, np.float32)
     # Background takes the same colour, so the whole image must be exactly that colour.
-    img = np.asarray(resolve(plan, lst, colors, np.full(3, value, np.float32)))
+    img = np.asarray(resolve(plan, lst, colors, background=np.full(3, value, np.float32)))
     np.testing.assert_allclose(img, value, rtol=2e-7, atol=0)
     samples = np.full(np.shape(g.tri_id) + (3,), value, np.float32)
-    img = np.asarray(resolve_samples(samples, np.asarray(g.tri_id), np.full(3, value, np.float32)))
+    img = np.asarray(resolve_samples(samples, np.asarray(g.tri_id), background=np.full(3, value, np.float32)))
     np.testing.assert_allclose(img, value, rtol=2e-7, atol=0)
 
 

@@ -35,7 +35,7 @@ def jax_coverage(vertices, faces, camera, spp, pattern):
     each = np.zeros((-(-len(faces) // 128) * 128, plan.num_faces, 3), np.int32)
     each[: len(faces), 0] = faces
     covered, overflow = _each(plan, jnp.asarray(vp, jnp.float32), jnp.asarray(each), camera,
-                              jnp.asarray(sample_offsets(spp, pattern), jnp.float32))
+                              jnp.asarray(sample_offsets(spp, pattern=pattern), jnp.float32))
     assert not bool(overflow)
     return np.asarray(covered)[: len(faces)]
 

@@ -26,7 +26,7 @@ SPP_PATTERNS = [(4, "grid"), (4, "rotated"), (4, "halton")]
 
 def check_against_oracle(vertices, faces, cam, spp, pattern, *, cull_backfaces=False, max_ambiguous=0.1):
     """Assert jaxrtg (float32 and float64) and the reference agree with ray casting."""
-    oracle = raycast(vertices, faces, cam, sample_offsets(spp, pattern), cull_backfaces=cull_backfaces,
+    oracle = raycast(vertices, faces, cam, sample_offsets(spp, pattern=pattern), cull_backfaces=cull_backfaces,
                      depth_rtol=1e-4)
     ok = ~oracle.ambiguous
     assert ok.mean() >= 1 - max_ambiguous, f"too many ambiguous samples ({1 - ok.mean():.1%}): test is weak"

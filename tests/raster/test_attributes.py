@@ -41,11 +41,11 @@ def torus_view():
 def test_interpolate_linear_attribute_is_exact(torus_view):
     v, f, cam = torus_view
     g = rasterize(v, f, cam, spp=4, pattern="rotated", **PAD)
-    oracle = raycast(v, f, cam, sample_offsets(4, "rotated"))
+    oracle = raycast(v, f, cam, sample_offsets(4, pattern="rotated"))
     hit = (np.asarray(g.tri_id) >= 0) & ~oracle.ambiguous
     # World positions interpolate to the ray hit point eye + depth * (view ray with d_z = 1).
     pos = np.asarray(interpolate(g, f, v))
-    xy = sample_grid(cam, sample_offsets(4, "rotated"))
+    xy = sample_grid(cam, sample_offsets(4, pattern="rotated"))
     with jax.enable_x64(True):
         o, d = cam.generate_rays(xy.reshape(-1, 2))
     d = np.asarray(d).reshape(xy.shape[:-1] + (3,))
@@ -72,7 +72,7 @@ def test_derivatives_match_finite_differences(torus_view, precision):
         ddx, ddy = (np.asarray(a) for a in attribute_derivatives(g, v.astype(dtype), f, cam, uv.astype(dtype)))
         tri_id = np.asarray(g.tri_id)
     hit = tri_id >= 0
-    xy = sample_grid(cam, sample_offsets(4, "halton"))[hit]
+    xy = sample_grid(cam, sample_offsets(4, pattern="halton"))[hit]
     tri = v[f[tri_id[hit]]]
     vals = uv[f[tri_id[hit]]]  # (N, 3, 2)
     h = 1e-3

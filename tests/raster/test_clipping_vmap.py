@@ -21,7 +21,7 @@ DEPTH_ULP = 4
 
 
 def check_clipped(v, f, cam, spp=4, pattern="rotated"):
-    oracle = raycast(v, f, cam, sample_offsets(spp, pattern))
+    oracle = raycast(v, f, cam, sample_offsets(spp, pattern=pattern))
     ok = ~oracle.ambiguous
     g = rasterize(v, f, cam, spp=spp, pattern=pattern, **PAD)
     r = ref.rasterize(v, f, cam, spp=spp, pattern=pattern)
@@ -87,7 +87,7 @@ def test_vmap_over_cameras_equals_a_loop(torus_tri):
 def test_back_face_culling_matches_ray_casting(torus_tri):
     v, f = torus_tri
     cam = camera([0.4, 1.8, 1.5])
-    oracle = raycast(v, f, cam, sample_offsets(4, "grid"), cull_backfaces=True)
+    oracle = raycast(v, f, cam, sample_offsets(4, pattern="grid"), cull_backfaces=True)
     g = rasterize(v, f, cam, spp=4, cull_backfaces=True, **PAD)
     ok = ~oracle.ambiguous
     assert not (ok & (np.asarray(g.tri_id) != oracle.tri_id)).any()
@@ -102,7 +102,7 @@ def test_backfaces_seen_from_inside_are_culled(torus_tri):
     g = rasterize(v, f, cam, spp=1, cull_backfaces=True, **PAD)
     full = rasterize(v, f, cam, spp=1, **PAD)
     assert (np.asarray(full.tri_id) >= 0).all()  # inside a closed surface every ray hits it
-    oracle = raycast(v, f, cam, sample_offsets(1, "grid"), cull_backfaces=True)
+    oracle = raycast(v, f, cam, sample_offsets(1, pattern="grid"), cull_backfaces=True)
     ok = ~oracle.ambiguous
     assert not (ok & (np.asarray(g.tri_id) != oracle.tri_id)).any()
     # The tube's inside is culled: rays escape it and see the torus' far side or nothing.
@@ -122,7 +122,7 @@ def test_image_sizes_smaller_than_or_not_multiple_of_a_block(size):
     block must give the same ids as the reference and as ray casting."""
     scene = jaxrtg.scene.cornell_box(width=size[0], height=size[1])
     cam = scene.camera
-    oracle = raycast(scene.vertices, scene.faces, cam, sample_offsets(4, "rotated"))
+    oracle = raycast(scene.vertices, scene.faces, cam, sample_offsets(4, pattern="rotated"))
     ok = ~oracle.ambiguous
     g = np.asarray(rasterize(scene.vertices, scene.faces, cam, spp=4, pattern="rotated").tri_id)
     r = ref.rasterize(scene.vertices, scene.faces, cam, spp=4, pattern="rotated").tri_id
@@ -142,7 +142,7 @@ def test_overflow_is_reported_and_a_grown_plan_recovers(torus_tri):
     far, near = camera([0.0, 2.2, 2.2]), camera([0.0, 1.5, 1.5])
     plan = plan_raster(v, f, far, spp=4)
     vp, fp = pad_mesh(v, f, plan.num_vertices, plan.num_faces)
-    args = (jnp.asarray(vp, jnp.float32), jnp.asarray(fp), near, jnp.asarray(sample_offsets(4, "grid"), jnp.float32))
+    args = (jnp.asarray(vp, jnp.float32), jnp.asarray(fp), near, jnp.asarray(sample_offsets(4, pattern="grid"), jnp.float32))
     run = jax.jit(rasterize_planned, static_argnums=0)
     g, overflow = run(plan, *args)
     assert bool(overflow)

@@ -68,17 +68,17 @@ def test_splat_is_jittable_and_vmappable():
 @pytest.mark.parametrize("pattern,spp", [("grid", 1), ("grid", 4), ("grid", 16), ("rotated", 4), ("rotated", 9),
                                          ("rotated", 16), ("halton", 1), ("halton", 5), ("halton", 16)])
 def test_patterns_in_unit_square_and_match_reference(pattern, spp):
-    off = sample_offsets(spp, pattern)
+    off = sample_offsets(spp, pattern=pattern)
     assert off.shape == (spp, 2) and (off >= 0).all() and (off < 1).all()
     assert len(np.unique(off, axis=0)) == spp
-    np.testing.assert_array_equal(off, ref.sample_offsets(spp, pattern))
+    np.testing.assert_array_equal(off, ref.sample_offsets(spp, pattern=pattern))
 
 
 def test_rotated_grid_is_rgss_and_n_rooks():
-    np.testing.assert_array_equal(sample_offsets(4, "rotated"),
+    np.testing.assert_array_equal(sample_offsets(4, pattern="rotated"),
                                   [[0.375, 0.125], [0.875, 0.375], [0.125, 0.625], [0.625, 0.875]])
     for spp in (4, 9, 16, 25):
-        off = sample_offsets(spp, "rotated")
+        off = sample_offsets(spp, pattern="rotated")
         for axis in (0, 1):  # one sample in each of the spp rows and columns
             np.testing.assert_array_equal(np.sort(np.floor(off[:, axis] * spp)), np.arange(spp))
         # a rotated square lattice: all nearest-neighbour distances are equal
@@ -88,11 +88,11 @@ def test_rotated_grid_is_rgss_and_n_rooks():
 
 def test_halton_matches_scipy():
     want = qmc.Halton(d=2, scramble=False).random(17)[1:]
-    np.testing.assert_allclose(sample_offsets(16, "halton"), want, atol=1e-15)
+    np.testing.assert_allclose(sample_offsets(16, pattern="halton"), want, atol=1e-15)
 
 
 def test_grid_pattern_is_regular():
-    np.testing.assert_array_equal(sample_offsets(4, "grid"), [[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75]])
+    np.testing.assert_array_equal(sample_offsets(4, pattern="grid"), [[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75]])
 
 
 # --------------------------------------------------------------------------------------- errors
@@ -201,9 +201,9 @@ def test_splat_rejects_bad_input(args, kwargs, match):
 def test_sample_offsets_reject_bad_input():
     assert PATTERNS == ("grid", "rotated", "halton")
     with pytest.raises(InputError, match="unknown sample pattern 'stratified'"):
-        sample_offsets(4, "stratified")
+        sample_offsets(4, pattern="stratified")
     with pytest.raises(InputError, match="perfect square"):
-        sample_offsets(2, "grid")
+        sample_offsets(2, pattern="grid")
 
 
 def test_huge_triangle_near_the_eye_is_drawn_or_refused_never_dropped():
