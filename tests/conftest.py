@@ -67,13 +67,43 @@ def strict_promotion():
         yield
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _fresh_jax_caches():
-    """Compiled programs are dropped after each test module. XLA:CPU maps every compiled kernel
-    on its own (a lod update executable holds ~1900 memory mappings), and a process that
-    reaches vm.max_map_count (65530) aborts in its next compile ("LLVM compilation error:
-    Cannot allocate memory"): an xdist worker's share of the suite compiles far more than that.
-    The lod cut and update also drop their own executables when the process nears the cap
-    (jaxrtg/compile_room.py); the cost here is a few recompilations."""
+def _map_limit() -> int | None:
+    try:
+        return int(Path("/proc/sys/vm/max_map_count").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _map_count() -> int:
+    try:
+        with open("/proc/self/maps", "rb") as f:
+            return f.read().count(b"\n")
+    except OSError:
+        return 0
+
+
+def _resident_bytes() -> int:
+    try:
+        return int(Path("/proc/self/statm").read_text().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+MAP_LIMIT = _map_limit()
+#: A worker whose resident memory passes this drops its compiled programs too (they hold code
+#: and constants; two workers share the CI machine).
+MEMORY_LIMIT = 3 << 30
+
+
+@pytest.fixture(autouse=True)
+def _room_for_compiled_code():
+    """Compiled programs are dropped when the worker's memory mappings near the cap. XLA:CPU
+    maps every compiled kernel on its own (a lod update executable holds ~1900 mappings), and
+    a process that reaches vm.max_map_count (65530 by default) aborts in its next compile
+    ("LLVM compilation error: Cannot allocate memory"); an xdist worker's share of the suite
+    compiles far more than that. Below half the cap, and below :data:`MEMORY_LIMIT` of resident
+    memory, the caches stay, so tests of one module and the next share compiled programs
+    (reading the mappings costs ~1 ms a test)."""
     yield
-    jax.clear_caches()
+    if (MAP_LIMIT and _map_count() > MAP_LIMIT // 2) or _resident_bytes() > MEMORY_LIMIT:
+        jax.clear_caches()
