@@ -60,7 +60,8 @@ def checker_texture(size: int = 256, checks: int = 16, *, lines: bool = True) ->
 
 
 def cornell_box(*, floor_texture: str | np.ndarray | None = None, light_intensity: float = 3.0e5,
-                width: int = 256, height: int = 256, specular_blocks: bool = False) -> Scene:
+                width: int = 256, height: int = 256, specular_blocks: bool = False,
+                light_position=None, lamp: bool = True) -> Scene:
     """The Cornell box with its published camera and a point light just under the lamp.
 
     Args:
@@ -69,6 +70,12 @@ def cornell_box(*, floor_texture: str | np.ndarray | None = None, light_intensit
         light_intensity: radiant intensity of the point light (W/sr; the box is in millimetres).
         width, height: size of the default camera's image.
         specular_blocks: give the two blocks a Blinn–Phong highlight (shininess 64).
+        light_position: (3,) position of the point light (mm); default (278, 540, 279.5), just
+            under the lamp. The default sits 8.8 mm under the ceiling, so the ceiling near it is
+            lit almost singularly and one-bounce references are heavy-tailed; the GI tests use
+            (278, 400, 279.5) (see docs/gi.md).
+        lamp: include the emissive lamp quad (an area emitter: GI, which is lit by point lights
+            only, wants ``lamp=False``).
 
     Quads are split into two triangles each; every quad owns its four vertices (flat normals,
     per-vertex uv). Faces are oriented so that their normals point into the room (walls) or out
@@ -80,10 +87,14 @@ def cornell_box(*, floor_texture: str | np.ndarray | None = None, light_intensit
     if floor_texture is not None:
         tex = checker_texture() if isinstance(floor_texture, str) and floor_texture == "checker" else floor_texture
         materials["floor"] = Material(diffuse=(1.0, 1.0, 1.0), texture=tex, name="floor")
+    if not lamp:
+        materials.pop("light")
     names = list(materials)
     room_centre = np.array([278.0, 274.4, 279.6])
     verts, faces, fmat, uvs = [], [], [], []
     for surface, quads in _CORNELL_QUADS.items():
+        if surface == "light" and not lamp:
+            continue
         mat = _SURFACE_MATERIAL.get(surface, "white")
         if surface.endswith("block") and specular_blocks:
             mat = "block"
@@ -110,7 +121,8 @@ def cornell_box(*, floor_texture: str | np.ndarray | None = None, light_intensit
     camera = Camera.look_at([278.0, 273.0, -800.0], [278.0, 273.0, 0.0], [0.0, 1.0, 0.0],
                             fov_y_deg=float(np.degrees(2 * np.arctan(0.0125 / 0.035))),
                             width=width, height=height, near=1.0, far=5000.0)
-    light = PointLight(position=(278.0, 540.0, 279.5), color=(1.0, 0.9, 0.75), intensity=light_intensity)
+    position = (278.0, 540.0, 279.5) if light_position is None else light_position
+    light = PointLight(position=position, color=(1.0, 0.9, 0.75), intensity=light_intensity)
     return Scene(vertices=np.concatenate(verts), faces=np.asarray(faces, np.int32),
                  face_material=np.asarray(fmat, np.int32), materials=tuple(materials[n] for n in names),
                  lights=(light,), uv=np.concatenate(uvs), camera=camera, name="cornell_box")

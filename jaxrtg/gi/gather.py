@@ -1,0 +1,200 @@
+"""The instant-radiosity gather: indirect light at receivers from VPLs, chunked over VPLs.
+
+For a receiver x (normal n_x, albedo rho) and a VPL at y (normal n_y, flux Phi), d = |y - x|:
+
+    L(x) = rho / pi · sum_VPL Phi · max(0, cos_x) · max(0, cos_y) / (pi · max(d^2, d_min^2)) · V
+
+(W / (m^2 sr) in scene units: radiance when Phi is in W and lengths in the scene's unit). The
+clamp d_min bounds the 1/d^2 singularity of nearby VPLs (the usual bias bound; default 2 % of
+the scene's bounding-box diagonal, see :func:`default_clamp`). The gather runs over fixed
+chunks of VPLs in a loop, so memory stays (receivers x chunk); the VPL axis shards over
+devices (``devices=``), each device summing its share and the partial sums added by ``psum``.
+
+Visibility V per (VPL, receiver) pair:
+
+- ``"ism"``: the receiver's distance against the VPL's ISM with percentage-closer filtering
+  (the 2 x 2 texels around its projection, bilinear weights; each lit when
+  ``d <= stored + bias``), bias = ``d · delta · (1 + min(tan theta_x, 16)) · ISM_BIAS`` with delta
+  the map's pixel angle at that texel and theta_x the receiver's angle to the VPL: a texel's
+  points lie anywhere in the texel's cone, and a surface tilted by theta_x moves in depth by
+  about d · delta · tan theta_x across it;
+- ``"exact"``: a (N, M) 0/1 mask (Embree shadow rays, :func:`exact_visibility`);
+- ``"none"``: no occlusion (furnace checks).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrtg.gi.paraboloid import frame, pixel_angle, project
+
+__all__ = ["gather", "default_clamp", "pair_mask", "ism_pair_visibility", "ISM_BIAS", "CHUNK"]
+
+#: scale of the ISM depth bias, in texel footprints: the best common value of a sweep over
+#: 0.25-2 for both point sets at R = 16, 32, 64 (docs/gi.md)
+ISM_BIAS = 0.7
+#: VPLs per gather step
+CHUNK = 32
+_MAX_TAN = 16.0
+
+
+def default_clamp(scene) -> float:
+    """d_min: 2 % of the scene's bounding-box diagonal (scene units)."""
+    lo, hi = scene.bounds()
+    return 0.02 * float(np.linalg.norm(hi - lo))
+
+
+def _geometry(x, nx, p, n, t, b, resolution: int):
+    """Pairs (M receivers x C VPLs): (cos_x, cos_y, d, xy (M, C, 2) continuous texel
+    coordinates, m2)."""
+    xy, d, lz, m2 = project(x[:, None], p[None], n[None], t[None], b[None], resolution)
+    inv = 1.0 / jnp.maximum(d, 1e-30)
+    cos_x = -jnp.sum(nx[:, None] * (x[:, None] - p[None]), axis=-1) * inv
+    return cos_x, lz, d, xy, m2
+
+
+def _ism_test(depth_maps, vpl_index, xy, d, cos_x, m2, resolution: int):
+    """Fraction (M, C) of the 2 x 2 texels around ``xy`` (bilinear weights: percentage-closer
+    filtering) whose depth plus bias reaches the receiver."""
+    c = jnp.clip(cos_x, 1e-6, 1.0)
+    tan = jnp.minimum(jnp.sqrt(jnp.maximum(1.0 - c * c, 0.0)) / c, _MAX_TAN)
+    reach = d - d * pixel_angle(m2, resolution) * (1.0 + tan) * ISM_BIAS
+    g = xy - 0.5
+    g0 = jnp.floor(g)
+    f = g - g0
+    i0 = g0.astype(jnp.int32)
+    out = 0.0
+    for dy in (0, 1):
+        for dx in (0, 1):
+            tx = jnp.clip(i0[..., 0] + dx, 0, resolution - 1)
+            ty = jnp.clip(i0[..., 1] + dy, 0, resolution - 1)
+            w = (f[..., 0] if dx else 1.0 - f[..., 0]) * (f[..., 1] if dy else 1.0 - f[..., 1])
+            out = out + w * (reach <= depth_maps[vpl_index[None], ty, tx])
+    return out
+
+
+def _local(x, nx, rho, vp, vn, vflux, vis, clamp, mode: str, chunk: int, resolution: int):
+    """One device's share: the gather over its VPLs (a multiple of ``chunk``)."""
+    num = vp.shape[0]
+    t_all, b_all = frame(vn)
+    c2 = clamp * clamp
+
+    def step(i, acc):
+        s = i * chunk
+        sl = lambda a: jax.lax.dynamic_slice_in_dim(a, s, chunk)  # noqa: E731
+        p, n, t, b, f = sl(vp), sl(vn), sl(t_all), sl(b_all), sl(vflux)
+        cos_x, cos_y, d, xy, m2 = _geometry(x, nx, p, n, t, b, resolution)
+        g = jnp.maximum(cos_x, 0.0) * jnp.maximum(cos_y, 0.0) / (math.pi * jnp.maximum(d * d, c2))
+        if mode == "ism":
+            idx = jnp.arange(chunk) + s
+            g = g * _ism_test(vis, idx, xy, d, cos_x, m2, resolution)
+        elif mode == "exact":
+            g = g * jax.lax.dynamic_slice_in_dim(vis, s, chunk).T.astype(g.dtype)
+        return acc + g @ f
+
+    acc = jax.lax.fori_loop(0, num // chunk, step, jnp.zeros(x.shape[:1] + (3,), x.dtype))
+    return rho / math.pi * acc
+
+
+@functools.partial(jax.jit, static_argnames=("mode", "chunk", "resolution"))
+def _gather_one(x, nx, rho, vp, vn, vflux, vis, clamp, mode, chunk, resolution):
+    return _local(x, nx, rho, vp, vn, vflux, vis, clamp, mode, chunk, resolution)
+
+
+@functools.lru_cache(maxsize=8)
+def _sharded(devices: tuple, mode: str, chunk: int, resolution: int):
+    from jax.sharding import Mesh, PartitionSpec as P
+
+    mesh = Mesh(np.asarray(devices), ("vpl",))
+
+    def body(x, nx, rho, vp, vn, vflux, vis, clamp):
+        part = _local(x, nx, rho, vp, vn, vflux, vis, clamp, mode, chunk, resolution)
+        return jax.lax.psum(part, "vpl")
+
+    vis_spec = P("vpl") if mode in ("ism", "exact") else P()
+    f = jax.shard_map(body, mesh=mesh,
+                      in_specs=(P(), P(), P(), P("vpl"), P("vpl"), P("vpl"), vis_spec, P()),
+                      out_specs=P(), check_vma=False)
+    return jax.jit(f), mesh
+
+
+def gather(points, normals, albedo, vpls, *, visibility: str = "ism", data=None,
+           clamp: float, resolution: int = 1, chunk: int = CHUNK, devices=None):
+    """Indirect radiance (M, 3) float32 at receivers from VPLs (formula in the module
+    docstring).
+
+    Args:
+        points, normals, albedo: (M, 3) receivers: positions, unit normals, diffuse albedo.
+        vpls: :class:`~jaxrtg.gi.VPLs` (N).
+        visibility: ``"ism"`` (``data`` = (N, R, R) ISM depth maps), ``"exact"`` (``data`` =
+            (N, M) 0/1 mask) or ``"none"``.
+        clamp: d_min (scene units, >= 0).
+        resolution: R of the ISMs (``"ism"``).
+        chunk: VPLs per loop step.
+        devices: a sequence of devices to shard the VPL axis over (``jax.sharding``); the
+            result equals one device's up to float summation order.
+    """
+    num = len(vpls)
+    ndev = 1 if devices is None else len(devices)
+    per = chunk * ndev
+    pad = (-num) % per
+    vp, vn, vf = vpls.position, vpls.normal, vpls.flux
+    vis = jnp.zeros((num, 1, 1), jnp.float32) if data is None else jnp.asarray(data)
+    if pad:
+        z = lambda a, v=0.0: jnp.concatenate([a, jnp.full((pad,) + a.shape[1:], v, a.dtype)])  # noqa
+        vp, vf = z(vp), z(vf)
+        vn = jnp.concatenate([vn, jnp.broadcast_to(jnp.asarray([0.0, 0.0, 1.0], vn.dtype), (pad, 3))])
+        vis = z(vis, 0) if visibility != "none" else vis
+    if visibility == "none":
+        vis = jnp.zeros((vp.shape[0], 1, 1), jnp.float32)
+    args = (jnp.asarray(points, jnp.float32), jnp.asarray(normals, jnp.float32),
+            jnp.asarray(albedo, jnp.float32), vp, vn, vf, vis, jnp.float32(clamp))
+    if devices is None:
+        return _gather_one(*args, mode=visibility, chunk=int(chunk), resolution=int(resolution))
+    f, mesh = _sharded(tuple(devices), visibility, int(chunk), int(resolution))
+    from jax.sharding import NamedSharding, PartitionSpec as P
+
+    shard = NamedSharding(mesh, P("vpl"))
+    rep = NamedSharding(mesh, P())
+    placed = [jax.device_put(a, rep) for a in args[:3]]
+    placed += [jax.device_put(a, shard) for a in args[3:6]]
+    placed.append(jax.device_put(vis, shard if visibility != "none" else rep))
+    placed.append(jax.device_put(args[7], rep))
+    return f(*placed)
+
+
+@functools.partial(jax.jit, static_argnames=("resolution",))
+def pair_mask(points, normals, vpl_position, vpl_normal, resolution: int = 1):
+    """(N, M) bool: pairs where both cosines are > 0 (the only pairs that carry light)."""
+    t, b = frame(vpl_normal)
+    cos_x, cos_y, *_ = _geometry(points, normals, vpl_position, vpl_normal, t, b, resolution)
+    return ((cos_x > 0) & (cos_y > 0)).T
+
+
+@functools.partial(jax.jit, static_argnames=("resolution",))
+def ism_pair_visibility(depth_maps, vpl_position, vpl_normal, points, normals, resolution: int):
+    """(N, M) float32 in [0, 1]: the ISM shadow test of every (VPL, receiver) pair, as the
+    gather weighs it (lit when >= 0.5 for agreement counts)."""
+    t, b = frame(vpl_normal)
+    cos_x, _, d, xy, m2 = _geometry(points, normals, vpl_position, vpl_normal, t, b, resolution)
+    idx = jnp.arange(vpl_position.shape[0])
+    return _ism_test(depth_maps, idx, xy, d, cos_x, m2, resolution).T
+
+
+def exact_visibility(caster, vpls, points, normals) -> np.ndarray:
+    """(N, M) uint8 exact visibility of every (VPL, receiver) pair that carries light (both
+    cosines > 0; the other pairs are 0): one Embree shadow ray each
+    (:class:`~jaxrtg.gi.RayCaster`, host)."""
+    mask = np.asarray(pair_mask(jnp.asarray(points, jnp.float32), jnp.asarray(normals, jnp.float32),
+                                vpls.position, vpls.normal))
+    j, i = np.nonzero(mask)
+    out = np.zeros(mask.shape, np.uint8)
+    p = np.asarray(points, np.float64)
+    y = np.asarray(vpls.position, np.float64)
+    out[j, i] = caster.visible(p[i], y[j])
+    return out

@@ -1,0 +1,302 @@
+"""Imperfect shadow maps (ISMs): one small paraboloid depth map per VPL, splatted from points.
+
+Two point sets (see docs/gi.md):
+
+- ``points="cut"`` (ManyLoDs): the VPLs' level-of-detail cuts through the surfel tree
+  (``lod.Views`` of kind ``"hemisphere"`` at the VPLs, resolution R, one ``lod.cut`` for all
+  VPLs), one splat per cut node at its **representative surfel** (the middle surfel of the
+  node's Morton range: a point on the surface, where the bounding-sphere centre of a node that
+  spans a corner floats in front of both walls and shadows what it should not). A node whose
+  projected radius
+  ``asin(r / d) / pixel_angle`` exceeds one texel splats a **footprint**: every texel whose
+  ray hits the node's disc (its representative point, its mean normal, its radius; at most
+  :data:`MAX_FOOTPRINT` texels from the projected centre), at the hit's distance. Footprints are compacted into a list of ``footprint_capacity`` nodes: the JAX-MD
+  contract, as in ``lod.cut`` (overflow is flagged, the host retries with 4x the capacity;
+  ``strict=False`` returns the maps without the footprints that did not fit, flagged
+  ``overflow=True``; ``retry=False`` raises :class:`~jaxrtg.CapacityError`).
+- ``points="uniform"`` (the original ISM): a fixed random subset of ``budget`` surfels per VPL
+  (default: the cut's mean points per map, the same total budget), each splatted as one texel.
+
+Depth is the distance from the VPL (``rtg.raster.splat_points``: the nearest wins). Pull-push
+(:func:`pull_push`) then fills the holes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrtg import lod
+from jaxrtg.errors import CapacityError, InputError
+from jaxrtg.gi.paraboloid import frame, pixel_angle, project, unproject
+from jaxrtg.gi.rsm import VPLs
+from jaxrtg.raster import splat_points
+
+__all__ = ["ISM", "ism", "pull_push", "MAX_FOOTPRINT", "POINT_SETS", "hemisphere_views"]
+
+MAX_FOOTPRINT = 4
+POINT_SETS = ("cut", "uniform")
+_QUAD = np.array([[0, 0], [1, 0], [0, 1], [1, 1]])
+#: leaves' disc radius over their sphere's (sqrt(a / pi)): discs of a surfel's own area leave
+#: about 1/e of a surface uncovered (Poisson overlap), of twice its area e^-2
+LEAF_INFLATION = math.sqrt(2.0)
+_STAMP = np.stack(np.meshgrid(np.arange(-MAX_FOOTPRINT, MAX_FOOTPRINT + 1),
+                              np.arange(-MAX_FOOTPRINT, MAX_FOOTPRINT + 1)), -1).reshape(-1, 2)
+
+
+@dataclasses.dataclass(frozen=True)
+class ISM:
+    """Imperfect shadow maps of N VPLs.
+
+    Attributes:
+        depth: (N, R, R) float32 distance from each VPL (scene units) after pull-push (when
+            asked), +inf where still empty.
+        raw: (N, R, R) float32 the splats alone (before pull-push).
+        points: ``"cut"`` or ``"uniform"``.
+        cut: the ``lod.Cut`` used (``points="cut"``), else None; hand it to ``lod.update`` next
+            frame (it is consumed there).
+        stats: host values: ``points_per_map`` (N,) int64 texels written per map (splats and
+            footprint texels that landed on the map), ``splats`` (points splatted),
+            ``footprints`` (nodes splatted as discs), ``footprint_capacity``, ``overflow``,
+            ``retries``, ``budget`` (uniform points per map), ``empty_before`` /
+            ``empty_after`` (fraction of empty texels before / after pull-push), ``ms`` (cut,
+            splat, pull_push milliseconds).
+    """
+
+    depth: jax.Array
+    raw: jax.Array
+    points: str
+    cut: object
+    stats: dict
+
+    @property
+    def resolution(self) -> int:
+        return int(self.depth.shape[-1])
+
+
+def hemisphere_views(vpls: VPLs, resolution: int) -> lod.Views:
+    """The ``lod.Views`` of VPLs: hemispheres about their normals, R x R maps."""
+    return lod.Views(np.asarray(vpls.position, np.float64), np.asarray(vpls.normal, np.float64),
+                     int(resolution), kind="hemisphere")
+
+
+def representatives(tree) -> np.ndarray:
+    """(N,) int32: for every node of ``tree``, the leaf node of its middle surfel in Morton
+    order (``order[first + count // 2]``), whose centre is that surfel's position (host
+    topology, the same for every ``lod.refit`` of the tree)."""
+    leaf_of = np.empty(tree.num_surfels, np.int32)
+    leaves = np.flatnonzero(tree.left < 0)
+    leaf_of[np.asarray(tree.order)[np.asarray(tree.first)[leaves]]] = leaves
+    mid = np.asarray(tree.order)[np.asarray(tree.first) + np.asarray(tree.count) // 2]
+    return leaf_of[mid]
+
+
+def _bucket(n: int) -> int:
+    """n rounded up to {1, 1.25, 1.5, 1.75} x 2^k (at most 25 % padding), so similar sizes
+    share one compiled splat."""
+    n = max(int(n), 1024)
+    k = 1 << (n.bit_length() - 1)
+    for f in (1.0, 1.25, 1.5, 1.75, 2.0):
+        if n <= int(f * k):
+            return int(f * k)
+    return 2 * k
+
+
+def _disc_hits(texel, p, n, t, b, centre, disc_normal, radius, resolution: int):
+    """Which texel-centre rays (K, S) of VPLs (p, n, t, b) (K, 1, 3) hit discs (centre,
+    disc_normal (K, 1, 3) unit, radius (K, 1)), and the hit distances (+inf on a miss)."""
+    ray, on_map = unproject(texel, n, t, b, resolution)
+    denom = jnp.sum(ray * disc_normal, axis=-1)
+    hit = jnp.sum((centre - p) * disc_normal, axis=-1) / jnp.where(denom == 0, 1e-30, denom)
+    off = p + hit[..., None] * ray - centre
+    inside = on_map & (hit > 0) & (jnp.sum(off * off, axis=-1) <= radius * radius)
+    return inside, jnp.where(inside, hit, jnp.inf)
+
+
+@functools.partial(jax.jit, static_argnames=("resolution", "capacity"))
+def _splat_nodes(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, resolution: int,
+                 capacity: int):
+    num, rows = vpl_p.shape[0], view.shape[0]
+    ok = view >= 0
+    v = jnp.maximum(view, 0)
+    c = center[rep[node]]
+    r = jnp.where(leaf[node], LEAF_INFLATION, 1.0) * radius[node]
+    dn = normal[node]
+    dn = dn / jnp.maximum(jnp.linalg.norm(dn, axis=-1, keepdims=True), 1e-30)
+    p, n = vpl_p[v], vpl_n[v]
+    t, b = frame(n)
+    xy, d, lz, m2 = project(c, p, n, t, b, resolution)
+    rp = jnp.arcsin(jnp.minimum(r / jnp.maximum(d, 1e-30), 1.0)) / pixel_angle(m2, resolution)
+    big = ok & (rp > 1.0)
+    # every node: the 2 x 2 texel centres around its projection
+    near = jnp.floor(xy - 0.5)[:, None, :] + jnp.asarray(_QUAD, xy.dtype)[None] + 0.5
+    col = lambda a: a[:, None]  # noqa: E731
+    hit, depth = _disc_hits(near, col(p), col(n), col(t), col(b), col(c), col(dn), col(r),
+                            resolution)
+    small_map = jnp.where(col(ok & ~big) & hit, col(view), -1)
+    # footprints: the few large nodes, compacted (capacity-bounded), the (2K+1)^2 texel
+    # centres around their projection
+    count = jnp.sum(big)
+    sel = jnp.nonzero(big, size=capacity, fill_value=rows)[0]
+    live = sel < rows
+    sel = jnp.minimum(sel, rows - 1)
+    far = jnp.floor(xy[sel])[:, None, :] + jnp.asarray(_STAMP, xy.dtype)[None] + 0.5
+    pick = lambda a: a[sel][:, None]  # noqa: E731
+    fhit, fdepth = _disc_hits(far, pick(p), pick(n), pick(t), pick(b), pick(c), pick(dn),
+                              pick(r), resolution)
+    stamp_map = jnp.where(live[:, None] & fhit, view[sel][:, None], -1)
+    pts = jnp.concatenate([near.reshape(-1, 2), far.reshape(-1, 2)])
+    dep = jnp.concatenate([depth.reshape(-1), fdepth.reshape(-1)])
+    maps = jnp.concatenate([small_map.reshape(-1), stamp_map.reshape(-1)])
+    on = (maps >= 0) & jnp.all((pts >= 0) & (pts < resolution), axis=-1)
+    raw = splat_points(pts, dep, jnp.where(on, maps, -1), num, resolution)
+    per_map = jax.ops.segment_sum(on.astype(jnp.int32), jnp.where(on, maps, num), num + 1)[:num]
+    return raw, per_map, count, count > capacity
+
+
+@functools.partial(jax.jit, static_argnames=("budget", "resolution"))
+def _splat_uniform(points, vpl_p, vpl_n, key, budget: int, resolution: int):
+    num = vpl_p.shape[0]
+    idx = jax.random.randint(key, (num, budget), 0, points.shape[0])
+    t, b = frame(vpl_n)
+    xy, d, lz, _ = project(points[idx], vpl_p[:, None], vpl_n[:, None], t[:, None], b[:, None],
+                           resolution)
+    maps = jnp.where(lz > 0, jnp.arange(num)[:, None], -1).reshape(-1)
+    pts = xy.reshape(-1, 2)
+    on = (maps >= 0) & jnp.all((pts >= 0) & (pts < resolution), axis=-1)
+    raw = splat_points(pts, d.reshape(-1), jnp.where(on, maps, -1), num, resolution)
+    return raw, jnp.sum(on.reshape(num, budget), axis=1)
+
+
+@jax.jit
+def pull_push(depth):
+    """Fill the empty (+inf) texels of depth maps (N, R, R), R a power of two.
+
+    Pull: each coarser level (R/2, ..., 1) holds the mean of its valid children (a texel is
+    valid when any child is). Push: from the coarsest level down, every empty texel takes its
+    parent's value. Texels that held a splat keep it; a map stays empty only where it is
+    wholly empty.
+    """
+    levels = [depth]
+    while levels[-1].shape[-1] > 1:
+        d = levels[-1]
+        n, r = d.shape[0], d.shape[-1] // 2
+        blocks = d.reshape(n, r, 2, r, 2)
+        valid = jnp.isfinite(blocks)
+        total = jnp.sum(jnp.where(valid, blocks, 0.0), axis=(2, 4))
+        count = jnp.sum(valid, axis=(2, 4))
+        levels.append(jnp.where(count > 0, total / jnp.maximum(count, 1), jnp.inf))
+    filled = levels[-1]
+    for d in levels[-2::-1]:
+        up = jnp.repeat(jnp.repeat(filled, 2, axis=1), 2, axis=2)
+        filled = jnp.where(jnp.isfinite(d), d, up)
+    return filled
+
+
+_fill = pull_push  # (``ism``'s keyword ``pull_push`` shadows the function's name there)
+
+
+def _check(vpls, resolution, points, tau, budget):
+    if not isinstance(vpls, VPLs):
+        raise InputError(f"ism needs jaxrtg.gi.VPLs, got {type(vpls).__name__}")
+    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) \
+            or resolution < 2 or resolution & (resolution - 1):
+        raise InputError(f"ISM resolution must be a power of two >= 2 (pull-push halves it), "
+                         f"got {resolution!r}")
+    if points not in POINT_SETS:
+        raise InputError(f"points must be one of {POINT_SETS}, got {points!r}")
+    if not (isinstance(tau, (int, float, np.floating)) and math.isfinite(tau) and tau > 0):
+        raise InputError(f"tau must be a finite number > 0, got {tau!r}")
+    if budget is not None and (isinstance(budget, bool) or not isinstance(budget, (int, np.integer))
+                               or budget < 1):
+        raise InputError(f"budget must be None or an integer >= 1, got {budget!r}")
+
+
+def _ms(t0: float) -> float:
+    return round((time.perf_counter() - t0) * 1e3, 3)
+
+
+def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 1.0,
+        budget: int | None = None, pull_push: bool = True, seed: int = 0, cut=None,
+        capacity: int | None = None, footprint_capacity: int | None = None,
+        strict: bool = True, retry: bool = True) -> ISM:
+    """Imperfect shadow maps of ``vpls`` from the surfel ``tree`` (see the module docstring).
+
+    Args:
+        tree: ``jaxrtg.lod.Tree`` over the scene's surfels (:func:`~jaxrtg.gi.surfel_tree`).
+        vpls: :class:`~jaxrtg.gi.VPLs` (N).
+        resolution: R, texels per side, a power of two (16, 32, 64 in the tests).
+        points: ``"cut"`` or ``"uniform"``.
+        tau: the cut threshold (nodes of at most tau pixels are emitted).
+        budget: uniform points per map; default the cut's mean (the cut is then computed to
+            size it).
+        pull_push: fill holes (:func:`pull_push`).
+        seed: the uniform subsets' random seed.
+        cut: a ``lod.Cut`` of these VPLs' :func:`hemisphere_views` (e.g. from ``lod.update``),
+            instead of a fresh ``lod.cut``.
+        capacity: the cut's capacity (``lod.cut``).
+        footprint_capacity, strict, retry: the footprint list's capacity contract.
+
+    Returns:
+        :class:`ISM`.
+    """
+    _check(vpls, resolution, points, tau, budget)
+    num = len(vpls)
+    ms = {}
+    stats = dict(overflow=False, retries=0, footprints=0, footprint_capacity=0, budget=None)
+    the_cut = cut
+    if points == "cut" or budget is None:
+        t0 = time.perf_counter()
+        if the_cut is None:
+            the_cut = lod.cut(tree, hemisphere_views(vpls, resolution), tau, capacity=capacity)
+        if the_cut.overflow:
+            stats["overflow"] = True
+        ms["cut"] = _ms(t0)
+    t0 = time.perf_counter()
+    if points == "cut":
+        pairs = len(the_cut)
+        size = _bucket(pairs)
+        view = np.full(size, -1, np.int32)
+        node = np.zeros(size, np.int32)
+        view[:pairs] = np.asarray(the_cut.view)
+        node[:pairs] = np.asarray(the_cut.node)
+        cap = footprint_capacity or _bucket(max(pairs // 16, 1024))
+        while True:
+            raw, per_map, count, over = _splat_nodes(
+                tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
+                jnp.asarray(tree.left < 0), jnp.asarray(view), jnp.asarray(node), vpls.position,
+                vpls.normal, resolution=int(resolution), capacity=int(cap))
+            count, over = int(count), bool(over)
+            if not over or not strict:
+                break
+            if not retry:
+                raise CapacityError(f"ISM footprints need {count} > footprint_capacity={cap}; "
+                                    "pass a larger footprint_capacity or retry=True")
+            cap = _bucket(max(4 * cap, count))
+            stats["retries"] += 1
+        stats.update(splats=pairs, footprints=count, footprint_capacity=cap,
+                     overflow=stats["overflow"] or over)
+    else:
+        b = int(budget) if budget is not None else max(1, round(len(the_cut) / num))
+        leaves = jnp.asarray(np.flatnonzero(tree.left < 0), jnp.int32)
+        raw, per_map = _splat_uniform(tree.center[leaves], vpls.position, vpls.normal,
+                                      jax.random.key(int(seed)), budget=b,
+                                      resolution=int(resolution))
+        stats.update(splats=num * b, budget=b)
+        if cut is None:
+            the_cut = None
+    raw = jax.block_until_ready(raw)
+    ms["splat"] = _ms(t0)
+    t0 = time.perf_counter()
+    depth = jax.block_until_ready(_fill(raw)) if pull_push else raw
+    ms["pull_push"] = _ms(t0) if pull_push else 0.0
+    empty = jax.device_get([jnp.mean(jnp.isinf(raw)), jnp.mean(jnp.isinf(depth)), per_map])
+    stats.update(empty_before=float(empty[0]), empty_after=float(empty[1]),
+                 points_per_map=np.asarray(empty[2], np.int64), ms=ms)
+    return ISM(depth, raw, points, the_cut, stats)

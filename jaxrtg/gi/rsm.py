@@ -1,0 +1,145 @@
+"""Reflective shadow maps (cube RSMs) and VPLs drawn from them.
+
+A cube RSM is a cube shadow map (see :mod:`jaxrtg.gi.cubemap`) whose texels also store what the
+light reaches there: world position, unit normal and the **flux** the surface sends back,
+``I c · omega_texel · albedo`` (W: the light's power into the texel's solid angle, times the
+diffuse reflectance). A texel whose surface faces away from the light stores zero flux. The
+sum of all texels' flux is the power the scene reflects once.
+
+:func:`sample_vpls` draws VPLs from the texels by stratified importance sampling of flux, so
+the set of VPLs is an unbiased estimate of that one-bounce emission.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrtg.errors import InputError
+from jaxrtg.gi.cubemap import _check_resolution, light_arrays, rasterize_cubes, texel_solid_angles
+from jaxrtg.gi.materials import albedo_at, albedo_table
+
+__all__ = ["RSM", "VPLs", "reflective_shadow_maps", "sample_vpls"]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class RSM:
+    """Cube reflective shadow maps of L point lights, S^2 texels per face.
+
+    Attributes:
+        position: (L, 6, S, S, 3) float32 world position of the texel-centre hit (zeros where
+            nothing was hit).
+        normal: (L, 6, S, S, 3) float32 unit geometric normal there.
+        flux: (L, 6, S, S, 3) float32 reflected flux (W), zero where nothing was hit or the
+            surface faces away.
+    """
+
+    position: jax.Array
+    normal: jax.Array
+    flux: jax.Array
+
+    @property
+    def resolution(self) -> int:
+        return int(self.position.shape[2])
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class VPLs:
+    """N virtual point lights: ``position``, unit ``normal``, ``flux`` (N, 3) float32 (W).
+
+    A VPL at y with normal n_y and flux Phi emits like a small diffuse patch: radiant intensity
+    ``Phi / pi · max(0, cos)`` about n_y.
+    """
+
+    position: jax.Array
+    normal: jax.Array
+    flux: jax.Array
+
+    def __len__(self) -> int:
+        return int(self.position.shape[0])
+
+
+@jax.jit
+def _rsm_fields(tri, bary, v, f, face_material, uv, table, light_pos, light_power, omega):
+    hit = tri >= 0
+    t = jnp.maximum(tri, 0)
+    corners = v[f[t]]                                       # (B, S, S, 3, 3)
+    pos = jnp.einsum("...k,...kc->...c", bary, corners)
+    n = jnp.cross(corners[..., 1, :] - corners[..., 0, :], corners[..., 2, :] - corners[..., 0, :])
+    n = n / jnp.maximum(jnp.linalg.norm(n, axis=-1, keepdims=True), 1e-30)
+    tex_uv = jnp.einsum("...k,...kc->...c", bary, uv[f[t]])
+    rho = albedo_at(table, jnp.where(hit, face_material[t], -1), tex_uv)
+    num = light_pos.shape[0]
+    s = tri.shape[-1]
+    shape = (num, 6, s, s)
+    pos, n, rho, hit = (a.reshape(shape + a.shape[3:]) for a in (pos, n, rho, hit))
+    facing = jnp.sum(n * (light_pos[:, None, None, None] - pos), axis=-1) > 0
+    w = jnp.where(hit & facing, omega, 0.0)[..., None]
+    flux = light_power[:, None, None, None] * w * rho
+    zero = jnp.zeros_like(pos)
+    return RSM(jnp.where(hit[..., None], pos, zero), jnp.where(hit[..., None], n, zero), flux)
+
+
+def reflective_shadow_maps(scene, *, resolution: int = 128) -> RSM:
+    """Cube reflective shadow maps of every point light of ``scene`` (``resolution``^2 texels
+    per face), through the one rasterizer.
+
+    Example:
+        >>> r = reflective_shadow_maps(jaxrtg.gi.gi_cornell_box(), resolution=64)  # doctest: +SKIP
+        >>> r.flux.shape                                                            # doctest: +SKIP
+        (1, 6, 64, 64, 3)
+    """
+    s = _check_resolution(resolution)
+    g = rasterize_cubes(scene, s)
+    pos, power = light_arrays(scene)
+    uv = scene.uv if scene.uv is not None else np.zeros((len(scene.vertices), 2))
+    return _rsm_fields(g.tri_id[..., 0], g.bary[..., 0, :], jnp.asarray(scene.vertices, jnp.float32),
+                       jnp.asarray(scene.faces), jnp.asarray(scene.face_material),
+                       jnp.asarray(uv, jnp.float32), albedo_table(scene),
+                       jnp.asarray(pos, jnp.float32), jnp.asarray(power, jnp.float32),
+                       jnp.asarray(texel_solid_angles(s), jnp.float32))
+
+
+@functools.partial(jax.jit, static_argnames=("n",))
+def _sample(position, normal, flux, key, n: int):
+    weight = jnp.mean(flux, axis=-1)
+    cdf = jnp.cumsum(weight)
+    total = cdf[-1]
+    u = (jnp.arange(n) + jax.random.uniform(key, (n,), flux.dtype)) / n * total
+    idx = jnp.clip(jnp.searchsorted(cdf, u, side="right"), 0, weight.shape[0] - 1)
+    p = weight[idx] / jnp.maximum(total, 1e-30)
+    f = flux[idx] / (n * jnp.maximum(p, 1e-30))[:, None]
+    return VPLs(position[idx], normal[idx], jnp.where((p > 0)[:, None], f, 0.0)), idx
+
+
+def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, return_texels: bool = False):
+    """Draw ``n`` VPLs from the texels of ``rsm`` by stratified importance sampling of flux.
+
+    Texel t is chosen with probability p_t = w_t / sum(w), w_t its mean flux over RGB; the
+    n draws are stratified (u_i = (i + xi_i) / n on the flux CDF, one uniform xi_i per
+    stratum), and each VPL carries ``flux_t / (n p_t)``, so the VPL set is an unbiased estimate
+    of the reflected flux (for grey albedo every VPL carries exactly sum(w) / n). With the
+    same seed, a slightly changed RSM gives nearby VPLs (temporal coherence for
+    :class:`~jaxrtg.gi.Renderer`).
+
+    Args:
+        rsm: :class:`RSM`.
+        n: number of VPLs (>= 1).
+        seed: random seed (``jax.random.key``).
+        return_texels: also return the (n,) int32 flat texel index of each VPL.
+
+    Returns:
+        :class:`VPLs` (and texel indices).
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise InputError(f"sample_vpls: n must be an integer >= 1, got {n!r}")
+    flat = lambda a: a.reshape(-1, 3)  # noqa: E731
+    vpls, idx = _sample(flat(rsm.position), flat(rsm.normal), flat(rsm.flux),
+                        jax.random.key(int(seed)), int(n))
+    return (vpls, idx) if return_texels else vpls
