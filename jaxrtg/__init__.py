@@ -9,10 +9,11 @@ Rooms (subpackages), each with a NumPy twin in ``reference/``:
 - ``jaxrtg.subdiv``: subdivision surfaces with basis function tables.
 - ``jaxrtg.lod``: ManyLoDs, many-view level-of-detail cuts.
 - ``jaxrtg.aa``: adaptive supersampling for deferred shading.
+- ``jaxrtg.gi``: global illumination from ManyLoDs cuts (instant radiosity with ISMs).
 """
 
 from jaxrtg.errors import CapacityError, InputError
-from jaxrtg import mesh, scene, raster, image, subdiv, lod, aa
+from jaxrtg import mesh, scene, raster, image, subdiv, lod, aa, gi
 
 __version__ = "0.1.0"
 
@@ -26,5 +27,6 @@ __all__ = [
     "subdiv",
     "lod",
     "aa",
+    "gi",
     "__version__",
 ]

@@ -6,7 +6,7 @@ import pytest
 
 import jaxrtg
 
-ROOMS = ["mesh", "scene", "raster", "image", "subdiv", "lod", "aa"]
+ROOMS = ["mesh", "scene", "raster", "image", "subdiv", "lod", "aa", "gi"]
 
 
 @pytest.mark.parametrize("room", ROOMS)

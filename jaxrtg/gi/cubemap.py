@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
+from jaxrtg.gi.paraboloid import dot
 from jaxrtg.raster import rasterize
 from jaxrtg.scene.camera import Camera, stack_cameras
 
@@ -121,9 +122,9 @@ def cube_lookup(v, resolution: int):
     """Face (...,) int32, texel (..., 2) int32 (x, y) and depth along the face axis (...,) of
     directions ``v`` (..., 3) from a light (same texel convention as the rasterizer)."""
     face = jnp.argmax(v @ _FWD.T, axis=-1)
-    z = jnp.sum(v * _FWD[face], axis=-1)
-    x = jnp.sum(v * _RIGHT[face], axis=-1) / z
-    y = jnp.sum(v * _UP[face], axis=-1) / z
+    z = dot(v, _FWD[face])
+    x = dot(v, _RIGHT[face]) / z
+    y = dot(v, _UP[face]) / z
     px = jnp.clip(jnp.floor((x + 1.0) * 0.5 * resolution), 0, resolution - 1).astype(jnp.int32)
     py = jnp.clip(jnp.floor((1.0 - y) * 0.5 * resolution), 0, resolution - 1).astype(jnp.int32)
     return face.astype(jnp.int32), jnp.stack([px, py], axis=-1), z
@@ -139,8 +140,8 @@ def cube_visibility(maps: CubeShadowMaps, points, normals):
         v = points - light
         face, texel, z = cube_lookup(v, s)
         stored = depth[face, texel[..., 1], texel[..., 0]]
-        dist = jnp.linalg.norm(v, axis=-1)
-        cos = jnp.clip(-jnp.sum(normals * v, axis=-1) / jnp.maximum(dist, 1e-30), 1e-6, 1.0)
+        dist = jnp.sqrt(dot(v, v))
+        cos = jnp.clip(-dot(normals, v) / jnp.maximum(dist, 1e-30), 1e-6, 1.0)
         tan = jnp.minimum(jnp.sqrt(jnp.maximum(1.0 - cos * cos, 0.0)) / cos, MAX_SLOPE)
         bias = z * (math.sqrt(2.0) / s) * tan + 1e-4 * z
         return (z <= stored + bias).astype(jnp.float32)

@@ -7,6 +7,8 @@ import math
 import jax
 import jax.numpy as jnp
 
+from jaxrtg.gi.paraboloid import dot
+
 __all__ = ["direct_radiance"]
 
 
@@ -22,8 +24,8 @@ def direct_radiance(light_position, light_power, points, normals, albedo, visibi
         visibility: (L, N) in [0, 1] (:func:`~jaxrtg.gi.cube_visibility`, or exact).
     """
     v = light_position[:, None, :] - points[None]
-    d2 = jnp.sum(v * v, axis=-1)
-    cos = jnp.maximum(jnp.sum(normals[None] * v, axis=-1), 0.0) * jax.lax.rsqrt(
+    d2 = dot(v, v)
+    cos = jnp.maximum(dot(normals[None], v), 0.0) * jax.lax.rsqrt(
         jnp.maximum(d2, 1e-30))
     e = jnp.einsum("ln,lc->nc", cos / jnp.maximum(d2, 1e-30) * visibility, light_power)
     return albedo / math.pi * e

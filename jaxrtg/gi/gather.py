@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.gi.paraboloid import frame, pixel_angle, project
+from jaxrtg.gi.paraboloid import dot, frame, pixel_angle, project
 
 __all__ = ["gather", "default_clamp", "pair_mask", "ism_pair_visibility", "ISM_BIAS", "CHUNK"]
 
@@ -54,7 +54,7 @@ def _geometry(x, nx, p, n, t, b, resolution: int):
     coordinates, m2)."""
     xy, d, lz, m2 = project(x[:, None], p[None], n[None], t[None], b[None], resolution)
     inv = 1.0 / jnp.maximum(d, 1e-30)
-    cos_x = -jnp.sum(nx[:, None] * (x[:, None] - p[None]), axis=-1) * inv
+    cos_x = -dot(nx[:, None], x[:, None] - p[None]) * inv
     return cos_x, lz, d, xy, m2
 
 

@@ -11,7 +11,7 @@ Two point sets (see docs/gi.md):
   ``asin(r / d) / pixel_angle`` exceeds one texel splats a **footprint**: every texel whose
   ray hits the node's disc (its representative point, its mean normal, its radius; at most
   :data:`MAX_FOOTPRINT` texels from the projected centre), at the hit's distance. Footprints are compacted into a list of ``footprint_capacity`` nodes: the JAX-MD
-  contract, as in ``lod.cut`` (overflow is flagged, the host retries with 4x the capacity;
+  contract, as in ``lod.cut`` (overflow is flagged, the host retries with a larger capacity;
   ``strict=False`` returns the maps without the footprints that did not fit, flagged
   ``overflow=True``; ``retry=False`` raises :class:`~jaxrtg.CapacityError`).
 - ``points="uniform"`` (the original ISM): a fixed random subset of ``budget`` surfels per VPL
@@ -34,7 +34,7 @@ import numpy as np
 
 from jaxrtg import lod
 from jaxrtg.errors import CapacityError, InputError
-from jaxrtg.gi.paraboloid import frame, pixel_angle, project, unproject
+from jaxrtg.gi.paraboloid import dot, frame, pixel_angle, project, unproject
 from jaxrtg.gi.rsm import VPLs
 from jaxrtg.raster import splat_points
 
@@ -65,7 +65,8 @@ class ISM:
             footprint texels that landed on the map), ``splats`` (points splatted),
             ``footprints`` (nodes splatted as discs), ``footprint_capacity``, ``overflow``,
             ``retries``, ``budget`` (uniform points per map), ``empty_before`` /
-            ``empty_after`` (fraction of empty texels before / after pull-push), ``ms`` (cut,
+            ``empty_after`` (fraction of the texels on the hemisphere's disc that are empty
+            before / after pull-push), ``ms`` (cut,
             splat, pull_push milliseconds).
     """
 
@@ -112,10 +113,10 @@ def _disc_hits(texel, p, n, t, b, centre, disc_normal, radius, resolution: int):
     """Which texel-centre rays (K, S) of VPLs (p, n, t, b) (K, 1, 3) hit discs (centre,
     disc_normal (K, 1, 3) unit, radius (K, 1)), and the hit distances (+inf on a miss)."""
     ray, on_map = unproject(texel, n, t, b, resolution)
-    denom = jnp.sum(ray * disc_normal, axis=-1)
-    hit = jnp.sum((centre - p) * disc_normal, axis=-1) / jnp.where(denom == 0, 1e-30, denom)
+    denom = dot(ray, disc_normal)
+    hit = dot(centre - p, disc_normal) / jnp.where(denom == 0, 1e-30, denom)
     off = p + hit[..., None] * ray - centre
-    inside = on_map & (hit > 0) & (jnp.sum(off * off, axis=-1) <= radius * radius)
+    inside = on_map & (hit > 0) & (dot(off, off) <= radius * radius)
     return inside, jnp.where(inside, hit, jnp.inf)
 
 
@@ -128,7 +129,7 @@ def _splat_nodes(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, re
     c = center[rep[node]]
     r = jnp.where(leaf[node], LEAF_INFLATION, 1.0) * radius[node]
     dn = normal[node]
-    dn = dn / jnp.maximum(jnp.linalg.norm(dn, axis=-1, keepdims=True), 1e-30)
+    dn = dn / jnp.maximum(jnp.sqrt(dot(dn, dn)), 1e-30)[:, None]
     p, n = vpl_p[v], vpl_n[v]
     t, b = frame(n)
     xy, d, lz, m2 = project(c, p, n, t, b, resolution)
@@ -202,6 +203,24 @@ def pull_push(depth):
 _fill = pull_push  # (``ism``'s keyword ``pull_push`` shadows the function's name there)
 
 
+def _guess_capacity(tree, views, tau) -> int:
+    """A cut capacity for many views from a probe cut of 16 of them (1.5x their mean pairs
+    per view), so the first cut of a frame seldom retries (each retry recompiles and reruns a
+    cut whose buffers are sized for all views)."""
+    k = views.num_views
+    if k <= 64:
+        return None
+    probe = lod.cut(tree, views.take(np.linspace(0, k - 1, 16).astype(int)), tau)
+    return int(1.5 * max(probe.stats["required_capacity"], len(probe)) / 16 * k)
+
+
+def _disc(resolution: int) -> np.ndarray:
+    """(R, R) bool: texels whose centre lies on the paraboloid's unit disc (the others see
+    nothing: empty-texel fractions count the disc only)."""
+    c = (np.arange(resolution) + 0.5) / resolution * 2 - 1
+    return c[None, :] ** 2 + c[:, None] ** 2 <= 1
+
+
 def _check(vpls, resolution, points, tau, budget):
     if not isinstance(vpls, VPLs):
         raise InputError(f"ism needs jaxrtg.gi.VPLs, got {type(vpls).__name__}")
@@ -241,7 +260,8 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         cut: a ``lod.Cut`` of these VPLs' :func:`hemisphere_views` (e.g. from ``lod.update``),
             instead of a fresh ``lod.cut``.
         capacity: the cut's capacity (``lod.cut``).
-        footprint_capacity, strict, retry: the footprint list's capacity contract.
+        footprint_capacity, strict, retry: the footprint list's capacity contract (default
+            1/64 of the cut's pairs; a retry sizes it from the overflowed count, at least 2x).
 
     Returns:
         :class:`ISM`.
@@ -254,7 +274,8 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
     if points == "cut" or budget is None:
         t0 = time.perf_counter()
         if the_cut is None:
-            the_cut = lod.cut(tree, hemisphere_views(vpls, resolution), tau, capacity=capacity)
+            views = hemisphere_views(vpls, resolution)
+            the_cut = lod.cut(tree, views, tau, capacity=capacity or _guess_capacity(tree, views, tau))
         if the_cut.overflow:
             stats["overflow"] = True
         ms["cut"] = _ms(t0)
@@ -266,7 +287,7 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         node = np.zeros(size, np.int32)
         view[:pairs] = np.asarray(the_cut.view)
         node[:pairs] = np.asarray(the_cut.node)
-        cap = footprint_capacity or _bucket(max(pairs // 16, 1024))
+        cap = footprint_capacity or _bucket(max(pairs // 64, 1024))
         while True:
             raw, per_map, count, over = _splat_nodes(
                 tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
@@ -278,7 +299,7 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
             if not retry:
                 raise CapacityError(f"ISM footprints need {count} > footprint_capacity={cap}; "
                                     "pass a larger footprint_capacity or retry=True")
-            cap = _bucket(max(4 * cap, count))
+            cap = _bucket(max(2 * cap, count))
             stats["retries"] += 1
         stats.update(splats=pairs, footprints=count, footprint_capacity=cap,
                      overflow=stats["overflow"] or over)
@@ -296,7 +317,9 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
     t0 = time.perf_counter()
     depth = jax.block_until_ready(_fill(raw)) if pull_push else raw
     ms["pull_push"] = _ms(t0) if pull_push else 0.0
-    empty = jax.device_get([jnp.mean(jnp.isinf(raw)), jnp.mean(jnp.isinf(depth)), per_map])
+    disc = jnp.asarray(_disc(int(resolution)))
+    frac = lambda a: jnp.sum(jnp.isinf(a) & disc) / (disc.sum() * num)  # noqa: E731
+    empty = jax.device_get([frac(raw), frac(depth), per_map])
     stats.update(empty_before=float(empty[0]), empty_after=float(empty[1]),
                  points_per_map=np.asarray(empty[2], np.int64), ms=ms)
     return ISM(depth, raw, points, the_cut, stats)

@@ -12,7 +12,13 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-__all__ = ["frame", "project", "pixel_angle", "unproject"]
+__all__ = ["frame", "project", "pixel_angle", "unproject", "dot"]
+
+
+def dot(a, b):
+    """Dot product over the last axis of size 3, component by component: ``jnp.sum`` over a
+    minor axis of 3 makes XLA:CPU loops several times slower (docs/lod.md)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
 def frame(n):
@@ -32,11 +38,11 @@ def project(x, p, n, t, b, resolution: int):
     and |m|^2 (...,). Points behind the VPL (l_z < 0) map inside the disc (not meaningful:
     callers mask them)."""
     w = x - p
-    d = jnp.sqrt(jnp.sum(w * w, axis=-1))
+    d = jnp.sqrt(dot(w, w))
     inv = 1.0 / jnp.maximum(d, 1e-30)
-    lx = jnp.sum(w * t, axis=-1) * inv
-    ly = jnp.sum(w * b, axis=-1) * inv
-    lz = jnp.sum(w * n, axis=-1) * inv
+    lx = dot(w, t) * inv
+    ly = dot(w, b) * inv
+    lz = dot(w, n) * inv
     s = 1.0 / (1.0 + jnp.maximum(lz, 0.0))
     mx, my = lx * s, ly * s
     px = (mx + 1.0) * (0.5 * resolution)

@@ -22,6 +22,7 @@ import numpy as np
 from jaxrtg.errors import InputError
 from jaxrtg.gi.cubemap import _check_resolution, light_arrays, rasterize_cubes, texel_solid_angles
 from jaxrtg.gi.materials import albedo_at, albedo_table
+from jaxrtg.gi.paraboloid import dot
 
 __all__ = ["RSM", "VPLs", "reflective_shadow_maps", "sample_vpls"]
 
@@ -79,7 +80,7 @@ def _rsm_fields(tri, bary, v, f, face_material, uv, table, light_pos, light_powe
     s = tri.shape[-1]
     shape = (num, 6, s, s)
     pos, n, rho, hit = (a.reshape(shape + a.shape[3:]) for a in (pos, n, rho, hit))
-    facing = jnp.sum(n * (light_pos[:, None, None, None] - pos), axis=-1) > 0
+    facing = dot(n, light_pos[:, None, None, None] - pos) > 0
     w = jnp.where(hit & facing, omega, 0.0)[..., None]
     flux = light_power[:, None, None, None] * w * rho
     zero = jnp.zeros_like(pos)

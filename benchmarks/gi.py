@@ -1,0 +1,190 @@
+"""GI benchmark (``jaxrtg.gi``): quality against Mitsuba 3 and Embree, ISM agreement, speed.
+
+Sections, one run (peers side by side in one process; medians; compile apart):
+
+1. quality: shadow-map direct vs Mitsuba direct; IR with exact visibility (Embree) vs Mitsuba's
+   one bounce at ~900 and ~3500 VPLs; the clamp's cost; IR with ISMs vs IR exact (same VPLs);
+2. ISM agreement with exact visibility, ``points="cut"`` vs ``"uniform"`` at the same point
+   budget, R = 16, 32, 64 (pairs with both cosines > 0; false-lit / false-shadowed apart);
+3. speed: a full frame (GI Cornell box, ``--vpls`` VPLs, ``--size``^2, ``--surfels``) with ISMs
+   vs exact (Embree) visibility at the same VPLs and receivers, per stage (first call =
+   compile included, then the median of ``--repeat`` frames); dynamic frames (the light moves
+   2 mm per frame) with ``lod.update`` vs fresh cuts.
+
+    flock /work/locks/heavy -c '.venv/bin/python benchmarks/gi.py'
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.harness import Report  # noqa: E402
+
+REFS = Path(__file__).resolve().parent / "references" / "gi"
+
+
+def _mitsuba(size: int):
+    from jaxrtg.image import read
+
+    return {k: np.mean([read(REFS / f"cornell_{size}_{k}_seed{s}.exr") for s in (0, 1)], axis=0)
+            for k in ("direct", "bounce1")}
+
+
+def _fmt(st):
+    m = st["mean_rel"]
+    return f"{100 * np.max(np.abs(m)):.2f} % (max of R/G/B)", f"{100 * st['block_rms']:.2f} %"
+
+
+def quality(args, rep: Report):
+    import jaxrtg.gi as gi
+
+    for size in args.quality_sizes:
+        scene = gi.gi_cornell_box(width=size, height=size)
+        ref = _mitsuba(size)
+        ism = gi.render(scene, vpls=args.ism_vpls, spp=4, surfels=args.quality_surfels)
+        m, b = _fmt(gi.image_stats(ism.direct, ref["direct"]))
+        rep.add(case=f"{size}^2 direct, cube shadow maps 512^2, 4 spp", reference="Mitsuba direct",
+                mean=m, block_rms=b, target="0.5 % / 3 %")
+        for n in (900, 3500):
+            ex = gi.render(scene, vpls=n, visibility="exact", spp=4)
+            m, b = _fmt(gi.image_stats(ex.indirect, ref["bounce1"]))
+            rep.add(case=f"{size}^2 IR exact visibility, {n} VPLs", reference="Mitsuba one bounce",
+                    mean=m, block_rms=b, target="1 % / 8 %" if n == 900 else "1 % / 4 %")
+            if n == 900:
+                raw = gi.render(scene, vpls=n, visibility="exact", spp=4, clamp=0.0)
+                cost = 1 - ex.indirect.mean() / raw.indirect.mean()
+                rep.add(case=f"{size}^2 clamp d_min = {ex.stats['clamp']:.1f} mm, {n} VPLs",
+                        reference="same VPLs, no clamp", mean=f"{100 * cost:.2f} % lost",
+                        block_rms="", target="<= 2 %")
+        same = gi.render(scene, vpls=args.ism_vpls, visibility="exact", spp=4)
+        m, b = _fmt(gi.image_stats(ism.indirect, same.indirect))
+        rep.add(case=f"{size}^2 IR with ISMs (R=32, cut, {args.quality_surfels} surfels), "
+                     f"{args.ism_vpls} VPLs", reference="IR exact, same VPLs", mean=m,
+                block_rms=b, target="5 % / 10 %")
+
+
+def agreement(args, rep: Report):
+    import jax.numpy as jnp
+
+    import jaxrtg.gi as gi
+
+    scene = gi.gi_cornell_box()
+    tree = gi.surfel_tree(gi.surfels(scene, args.agree_surfels, seed=0))
+    vpls = gi.sample_vpls(gi.reflective_shadow_maps(scene, resolution=128), args.agree_vpls)
+    rec = gi.surfels(scene, 4096, seed=5)
+    caster = gi.RayCaster(scene.vertices, scene.faces)
+    exact = gi.exact_visibility(caster, vpls, rec.position, rec.normal)
+    mask = np.asarray(gi.pair_mask(rec.position, rec.normal, vpls.position, vpls.normal))
+    rows = []
+    for r in (16, 32, 64):
+        for points in ("cut", "uniform"):
+            m = gi.ism(tree, vpls, r, points=points)
+            vis = gi.ism_pair_visibility(m.depth, vpls.position, vpls.normal,
+                                         jnp.asarray(rec.position), jnp.asarray(rec.normal),
+                                         resolution=r)
+            a = gi.agreement(np.asarray(vis), exact, mask)
+            rows.append(dict(R=r, points=points, agree=f"{100 * a['agree']:.2f} %",
+                             false_lit=a["false_lit"], false_shadowed=a["false_shadowed"],
+                             pairs=a["pairs"], points_per_map=round(m.stats["splats"] / len(vpls)),
+                             empty_before=f"{100 * m.stats['empty_before']:.1f} %",
+                             empty_after=f"{100 * m.stats['empty_after']:.2f} %"))
+            rep.add(**rows[-1])
+    return rows
+
+
+def speed(args, rep: Report):
+    import jaxrtg.gi as gi
+
+    scene = gi.gi_cornell_box(width=args.size, height=args.size)
+    out = {}
+    for vis in ("ism", "exact"):
+        r = gi.Renderer(vpls=args.vpls, visibility=vis, surfels=args.surfels)
+        t0 = time.perf_counter()
+        first, state = r.frame(scene)
+        t_first = time.perf_counter() - t0
+        runs = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            res, _ = r.frame(scene, state=None if vis == "exact" else
+                             gi.FrameState(state.vertices, state.faces, state.surfels, state.tree,
+                                           None))
+            runs.append((time.perf_counter() - t0, res.stats["ms"]))
+        wall = statistics.median(t for t, _ in runs)
+        stages = {k: statistics.median(ms[k] for _, ms in runs) for k in runs[0][1]}
+        out[vis] = (wall, stages)
+        rep.add(case=f"{vis} frame, {args.vpls} VPLs, {args.size}^2, {args.surfels} surfels "
+                     "(tree kept)", first_call_s=round(t_first, 2), steady_s=round(wall, 3),
+                stages_ms=", ".join(f"{k} {v:.0f}" for k, v in stages.items()))
+    g_ism = out["ism"][1]
+    ism_vis = sum(g_ism.get(k, 0) for k in ("cut", "ism_splat", "pull_push", "gather"))
+    ex_vis = out["exact"][1]["visibility"] + out["exact"][1]["gather"]
+    rep.note(f"visibility + gather, same VPLs and receivers: ISM {ism_vis:.0f} ms vs Embree "
+             f"{ex_vis:.0f} ms = {ex_vis / ism_vis:.1f}x (target >= 10x)")
+    # dynamic frames: the light moves 2 mm per frame
+    r = gi.Renderer(vpls=args.vpls, surfels=args.surfels)
+    _, state = r.frame(scene)
+    light = scene.lights[0]
+    upd, fresh = [], []
+    for f in range(1, args.frames + 1):
+        moved = scene.replace(lights=(type(light)(light.position - [0, 2.0 * f, 0], light.color,
+                                                  light.intensity),))
+        a, state = r.frame(moved, state=state)
+        b, _ = r.frame(moved, state=gi.FrameState(state.vertices, state.faces, state.surfels,
+                                                  state.tree, None))
+        upd.append(a.stats["ms"]["cut"])
+        fresh.append(b.stats["ms"]["cut"])
+    u, fr = statistics.median(upd[1:] or upd), statistics.median(fresh[1:] or fresh)
+    rep.add(case=f"dynamic frames (light moves), {args.vpls} VPLs: cut stage", first_call_s="",
+            steady_s=round(u / 1e3, 3),
+            stages_ms=f"lod.update {u:.0f} ms vs fresh lod.cut {fr:.0f} ms = {fr / u:.2f}x")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--vpls", type=int, default=1024)
+    ap.add_argument("--surfels", type=int, default=1 << 18)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--frames", type=int, default=4)
+    ap.add_argument("--quality-sizes", type=int, nargs="*", default=[64])
+    ap.add_argument("--quality-surfels", type=int, default=1 << 15)
+    ap.add_argument("--ism-vpls", type=int, default=256)
+    ap.add_argument("--agree-vpls", type=int, default=256)
+    ap.add_argument("--agree-surfels", type=int, default=1 << 16)
+    ap.add_argument("--sections", nargs="*", default=["quality", "agreement", "speed"])
+    args = ap.parse_args(argv)
+    if "quality" in args.sections:
+        q = Report("gi_quality", "GI quality: jaxrtg.gi vs Mitsuba 3 and exact visibility",
+                   ["case", "reference", "mean", "block_rms", "target"])
+        quality(args, q)
+        q.note("mean: largest relative difference of the image means (R, G, B); block_rms: RMS "
+               "of 8x8-pixel block means relative to the reference mean. Mitsuba: 4096 spp x 2 "
+               "seeds (benchmarks/references/gi/references.json: one-bounce block noise 0.57 % "
+               "at 64^2).")
+        q.write()
+    if "agreement" in args.sections:
+        a = Report("gi_ism", "ISM shadow tests vs exact visibility (Embree), cut vs uniform points",
+                   ["R", "points", "agree", "false_lit", "false_shadowed", "pairs",
+                    "points_per_map", "empty_before", "empty_after"])
+        agreement(args, a)
+        a.note(f"GI Cornell box, {args.agree_vpls} VPLs from the RSM, {args.agree_surfels} "
+               "surfels in the tree, 4096 receiver surfels; pairs with both cosines > 0; tau = 1; "
+               "uniform points: the cut's mean points per map; empty: texels on the disc.")
+        a.write()
+    if "speed" in args.sections:
+        s = Report("gi_speed", "GI frame times (2-core CPU)",
+                   ["case", "first_call_s", "steady_s", "stages_ms"])
+        speed(args, s)
+        s.write()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,249 @@
+"""Instant radiosity frames: ``Renderer`` (explicit state between frames) and ``render``.
+
+One frame, stage by stage (each timed in ``stats["ms"]``, results blocked on):
+
+1. ``surfels``, ``tree`` (first frame) or ``refit`` (moved geometry): the surfels and their
+   ManyLoDs tree (``lod.build_tree`` / ``lod.refit``, same topology);
+2. ``gbuffer``: the camera's G-buffer (``raster.gbuffer``) and albedo: the receivers;
+3. ``shadow_maps``, ``direct``: cube shadow maps and direct light (or exact shadow rays);
+4. ``rsm``, ``vpls``: cube RSMs and VPLs drawn from them;
+5. ``cut``, ``ism_splat``, ``pull_push``: the VPLs' ISMs (the cut by ``lod.update`` of the
+   previous frame's cut when there is one) — or ``visibility``: Embree shadow rays (exact);
+6. ``gather``: the indirect light, chunked over VPLs (interleaved and blurred when asked).
+
+State is explicit: :meth:`Renderer.frame` takes the previous :class:`FrameState` (or None)
+and returns a new one; the previous state's cut is consumed (handed to ``lod.update``), so a
+state must not be used twice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrtg import lod
+from jaxrtg.errors import InputError
+from jaxrtg.gi.cubemap import cube_visibility, light_arrays, shadow_maps
+from jaxrtg.gi.direct import direct_radiance
+from jaxrtg.gi.exact import RayCaster
+from jaxrtg.gi.gather import default_clamp, exact_visibility, gather
+from jaxrtg.gi.interleave import interleaved_gather
+from jaxrtg.gi.ism import POINT_SETS, hemisphere_views, ism
+from jaxrtg.gi.materials import albedo_at, albedo_table
+from jaxrtg.gi.rsm import reflective_shadow_maps, sample_vpls
+from jaxrtg.gi.surfels import surfel_tree, surfels
+from jaxrtg.gi.validate import (check_camera, check_clamp, check_count, check_power_of_two,
+                                check_scene)
+from jaxrtg.raster import gbuffer
+
+__all__ = ["GIResult", "FrameState", "Renderer", "render", "VISIBILITY"]
+
+VISIBILITY = ("ism", "exact")
+
+
+@dataclasses.dataclass(frozen=True)
+class GIResult:
+    """One frame: ``direct``, ``indirect``, ``image = direct + indirect``, each (H, W, 3)
+    float32 NumPy linear radiance (box filter over the G-buffer's samples), and ``stats``:
+    ``ms`` (milliseconds per stage, see the module docstring), ``vpls``, ``receivers``,
+    ``surfels``, ``clamp``, and for ISMs ``cut_pairs``, ``points_per_map`` (mean),
+    ``footprints``, ``empty_before``, ``empty_after``, ``overflow``, ``cut_update`` (whether
+    the cut came from ``lod.update``)."""
+
+    direct: np.ndarray
+    indirect: np.ndarray
+    image: np.ndarray
+    stats: dict
+
+
+@dataclasses.dataclass(frozen=True)
+class FrameState:
+    """What a frame leaves for the next: ``vertices`` and ``faces`` it was rendered with, its
+    ``surfels`` and ``tree``, and the VPLs' ``cut`` (consumed by the next frame)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    surfels: object
+    tree: object
+    cut: object
+
+
+def _timed(ms: dict, name: str, fn, *args, **kwargs):
+    if "_progress" in ms:
+        ms["_progress"](name)
+    t0 = time.perf_counter()
+    out = jax.block_until_ready(fn(*args, **kwargs))
+    ms[name] = ms.get(name, 0.0) + (time.perf_counter() - t0) * 1e3
+    return out
+
+
+@jax.jit
+def _receivers(g, table):
+    rho = albedo_at(table, g.material_id, g.uv)
+    flat = lambda a: a.reshape(-1, a.shape[-1])  # noqa: E731
+    return flat(g.position), flat(g.normal), flat(rho)
+
+
+@dataclasses.dataclass(frozen=True)
+class Renderer:
+    """Instant radiosity with ISMs (or exact visibility), frame after frame.
+
+    Options (keyword-only, checked at construction):
+        vpls: VPLs per frame (>= 1).
+        visibility: ``"ism"`` (cube shadow maps for direct light, ISMs for VPLs) or
+            ``"exact"`` (Embree shadow rays for both).
+        ism_resolution: R of the ISMs, a power of two.
+        points: ``"cut"`` or ``"uniform"`` (see :func:`~jaxrtg.gi.ism`).
+        tau: the cut threshold.
+        surfels: surfels of the tree (ISMs).
+        clamp: d_min (scene units); None for :func:`~jaxrtg.gi.default_clamp` (2 % of the
+            scene diagonal).
+        spp: G-buffer samples per pixel (rotated pattern, box filter).
+        shadow_resolution, rsm_resolution: texels per cube face.
+        interleave: k: each pixel of a k x k tile gathers 1/k^2 of the VPLs (weighted k^2),
+            then a geometry-aware k x k blur (1 = off).
+        seed: seeds surfels, VPL strata and uniform subsets (fixed across frames, so VPLs
+            move coherently).
+        devices: devices to shard the gather's VPL axis over (None: the default device).
+    """
+
+    vpls: int = 1024
+    visibility: str = "ism"
+    ism_resolution: int = 32
+    points: str = "cut"
+    tau: float = 1.0
+    surfels: int = 1 << 18
+    clamp: float | None = None
+    spp: int = 1
+    shadow_resolution: int = 512
+    rsm_resolution: int = 128
+    interleave: int = 1
+    seed: int = 0
+    devices: tuple | None = None
+
+    def __post_init__(self):
+        check_count(self.vpls, "vpls")
+        check_count(self.surfels, "surfels")
+        check_count(self.spp, "spp")
+        check_count(self.shadow_resolution, "shadow_resolution")
+        check_count(self.rsm_resolution, "rsm_resolution")
+        check_count(self.interleave, "interleave")
+        check_power_of_two(self.ism_resolution, "ism_resolution")
+        if self.visibility not in VISIBILITY:
+            raise InputError(f"visibility must be one of {VISIBILITY}, got {self.visibility!r}")
+        if self.points not in POINT_SETS:
+            raise InputError(f"points must be one of {POINT_SETS}, got {self.points!r}")
+        if not (isinstance(self.tau, (int, float)) and np.isfinite(self.tau) and self.tau > 0):
+            raise InputError(f"tau must be a finite number > 0, got {self.tau!r}")
+        if self.clamp is not None:
+            check_clamp(self.clamp)
+        if self.devices is not None:
+            object.__setattr__(self, "devices", tuple(self.devices))
+
+    def _geometry(self, scene, state, ms):
+        if state is not None and state.faces.shape == scene.faces.shape \
+                and np.array_equal(state.faces, scene.faces):
+            if np.array_equal(state.vertices, scene.vertices):
+                return state.surfels, state.tree, state.cut
+            s = state.surfels.moved(scene.vertices, scene.faces)
+            tree = _timed(ms, "refit", lod.refit, state.tree, s.position, s.normal, s.area,
+                          albedo=s.albedo)
+            return s, tree, state.cut
+        if state is not None:
+            raise InputError("a FrameState can only follow frames of the same faces (topology); "
+                             "pass state=None for a new scene")
+        s = surfels(scene, self.surfels, seed=self.seed)
+        ms["surfels"] = 0.0
+        tree = _timed(ms, "tree", surfel_tree, s)
+        return s, tree, None
+
+    def frame(self, scene, camera=None, state: FrameState | None = None, *, progress=None):
+        """Render one frame of ``scene`` (moved vertices or lights since ``state``'s frame are
+        fine; faces must stay). Returns ``(GIResult, FrameState)``; ``state`` is consumed.
+        ``progress``: optional callable, called with each stage's name as it starts."""
+        check_scene(scene)
+        camera = check_camera(scene, camera)
+        ms: dict = {} if progress is None else {"_progress": progress}
+        stats: dict = {}
+        clamp = default_clamp(scene) if self.clamp is None else float(self.clamp)
+        exact = self.visibility == "exact"
+        caster = RayCaster(scene.vertices, scene.faces) if exact else None
+        if not exact:
+            s, tree, previous = self._geometry(scene, state, ms)
+        g = _timed(ms, "gbuffer", gbuffer, scene, camera, spp=self.spp)
+        x, nx, rho = _timed(ms, "gbuffer", _receivers, g, albedo_table(scene))
+        lp, lpow = (jnp.asarray(a, jnp.float32) for a in light_arrays(scene))
+        if exact:
+            vis_d = _timed(ms, "direct", lambda: jnp.asarray(np.stack([
+                caster.visible(np.asarray(x), np.broadcast_to(p, (x.shape[0], 3)))
+                for p in light_arrays(scene)[0]]), jnp.float32))
+        else:
+            maps = _timed(ms, "shadow_maps", shadow_maps, scene,
+                          resolution=self.shadow_resolution)
+            vis_d = _timed(ms, "direct", cube_visibility, maps, x, nx)
+        direct = _timed(ms, "direct", direct_radiance, lp, lpow, x, nx, rho, vis_d)
+        rsm = _timed(ms, "rsm", reflective_shadow_maps, scene, resolution=self.rsm_resolution)
+        vpls = _timed(ms, "vpls", sample_vpls, rsm, self.vpls, seed=self.seed)
+        if exact:
+            data = _timed(ms, "visibility", exact_visibility, caster, vpls, x, nx)
+            new_state = None
+        else:
+            cut = None
+            if self.points == "cut" and previous is not None:
+                cut = _timed(ms, "cut", lod.update, tree, previous,
+                             hemisphere_views(vpls, self.ism_resolution), self.tau)
+            if progress is not None:
+                progress("ism")
+            maps_i = ism(tree, vpls, self.ism_resolution, points=self.points, tau=self.tau,
+                         seed=self.seed, cut=cut)
+            for k, v in maps_i.stats["ms"].items():
+                name = {"splat": "ism_splat"}.get(k, k)
+                ms[name] = ms.get(name, 0.0) + v
+            data = maps_i.depth
+            st = maps_i.stats
+            stats.update(cut_pairs=st["splats"],
+                         points_per_map=float(np.mean(st["points_per_map"])),
+                         footprints=st["footprints"], empty_before=st["empty_before"],
+                         empty_after=st["empty_after"], overflow=st["overflow"],
+                         cut_update=cut is not None)
+            new_state = FrameState(scene.vertices, scene.faces, s, tree, maps_i.cut)
+        h, w, spp = g.tri_id.shape
+        kw = dict(visibility=self.visibility, data=data, clamp=clamp,
+                  resolution=self.ism_resolution, devices=self.devices)
+        if self.interleave > 1:
+            indirect = _timed(ms, "gather", interleaved_gather, x, nx, rho, vpls, g,
+                              self.interleave, **kw)
+        else:
+            indirect = _timed(ms, "gather", gather, x, nx, rho, vpls, **kw)
+        to_img = lambda a: np.asarray(a, np.float32).reshape(h, w, spp, 3).mean(axis=2)  # noqa
+        d, i = to_img(direct), to_img(indirect)
+        ms.pop("_progress", None)
+        stats.update(ms={k: round(v, 3) for k, v in ms.items()}, vpls=len(vpls),
+                     receivers=int(x.shape[0]), clamp=clamp,
+                     surfels=None if exact else len(s))
+        return GIResult(d, i, d + i, stats), new_state
+
+
+def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibility: str = "ism",
+           ism_resolution: int = 32, tau: float = 1.0, clamp: float | None = None, spp: int = 1,
+           seed: int = 0, **options) -> GIResult:
+    """Instant radiosity of ``scene`` through ``camera`` (default ``scene.camera``): one frame
+    of a fresh :class:`Renderer` (``options``: its other fields, e.g. ``points``,
+    ``surfels``, ``interleave``, ``devices``).
+
+    Returns:
+        :class:`GIResult`: direct, indirect, image (H, W, 3) float32 linear radiance, stats.
+
+    Example:
+        >>> r = jaxrtg.gi.render(jaxrtg.gi.gi_cornell_box(), vpls=256)     # doctest: +SKIP
+        >>> r.image.shape, sorted(r.stats["ms"])                           # doctest: +SKIP
+    """
+    if method != "ir":
+        raise InputError(f"method must be 'ir' (instant radiosity), got {method!r}")
+    renderer = Renderer(vpls=vpls, visibility=visibility, ism_resolution=ism_resolution, tau=tau,
+                        clamp=clamp, spp=spp, seed=seed, **options)
+    return renderer.frame(scene, camera)[0]

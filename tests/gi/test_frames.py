@@ -1,0 +1,55 @@
+"""Dynamic frames: the Renderer's updated cuts give the same ISMs as fresh cuts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import jaxrtg
+import jaxrtg.gi as gi
+
+
+SMALL = dict(vpls=48, surfels=1 << 12, ism_resolution=16, shadow_resolution=128,
+             rsm_resolution=32)
+
+
+@pytest.fixture(scope="module")
+def small():
+    return gi.gi_cornell_box(width=24, height=24)
+
+
+def _moved_light(scene, dy):
+    light = scene.lights[0]
+    return scene.replace(lights=(type(light)(light.position + [0.0, dy, 0.0], light.color,
+                                             light.intensity),))
+
+
+def test_frames_with_update_equal_fresh_frames(small):
+    r = gi.Renderer(**SMALL)
+    res0, state = r.frame(small)
+    assert not res0.stats["cut_update"]
+    # the light moves
+    s1 = _moved_light(small, -2.0)
+    res1, state = r.frame(s1, state=state)
+    assert res1.stats["cut_update"]
+    fresh1, _ = r.frame(s1)
+    np.testing.assert_allclose(res1.image, fresh1.image, rtol=1e-5, atol=1e-7)
+    # the short block moves (faces 20..29 in the GI box), the tree is refitted
+    v = s1.vertices.copy()
+    block = np.unique(s1.faces[20:30])
+    v[block] += [3.0, 0.0, 2.0]
+    s2 = s1.replace(vertices=v)
+    res2, state = r.frame(s2, state=state)
+    assert res2.stats["cut_update"] and "refit" in res2.stats["ms"]
+    fresh2, _ = r.frame(s2)
+    # surfels moved with their faces vs sampled anew: the same point set only up to rounding
+    np.testing.assert_allclose(res2.direct, fresh2.direct, rtol=1e-5, atol=1e-7)
+    assert gi.image_stats(res2.indirect, fresh2.indirect)["block_rms"] < 0.02
+
+
+def test_state_of_another_topology_is_refused(small, scene):
+    r = gi.Renderer(**SMALL)
+    _, state = r.frame(small)
+    other = small.replace(faces=small.faces[:-2], face_material=small.face_material[:-2])
+    with pytest.raises(jaxrtg.InputError, match="same faces"):
+        r.frame(other, state=state)

@@ -1,0 +1,43 @@
+"""Reflective shadow maps and VPLs: solid angles, flux balance, unbiasedness vs photons."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import jaxrtg.gi as gi
+import reference.gi as ref
+
+
+def test_cube_texel_solid_angles_sum_to_the_sphere():
+    for s in (1, 7, 64):
+        w = gi.texel_solid_angles(s)
+        assert abs(6 * w.sum() - 4 * math.pi) < 1e-9
+        assert np.allclose(w, w[::-1]) and np.allclose(w, w.T)
+
+
+def test_rsm_flux_and_vpls_agree_with_photon_shooting(scene):
+    rsm = gi.reflective_shadow_maps(scene, resolution=64)
+    total = np.asarray(rsm.flux).reshape(-1, 3).sum(0)
+    vpls = gi.sample_vpls(rsm, 256, seed=0)
+    flux = np.asarray(vpls.flux, np.float64)
+    # importance by the channel mean: every VPL carries exactly the mean total / n there
+    np.testing.assert_allclose(flux.mean(1), total.mean() / 256, rtol=1e-4)
+    np.testing.assert_allclose(flux.sum(0), total, rtol=0.03)
+    photons = ref.shoot_vpls(scene, 1 << 15, seed=0)
+    np.testing.assert_allclose(photons.flux.sum(0), total, rtol=0.01)
+    # the VPLs lie on surfaces lit by the light and face it
+    lp = scene.lights[0].position
+    assert (np.sum(np.asarray(vpls.normal) * (lp - np.asarray(vpls.position)), axis=1) > 0).all()
+
+
+def test_vpl_strata_and_seeds(scene):
+    rsm = gi.reflective_shadow_maps(scene, resolution=64)
+    a, ia = gi.sample_vpls(rsm, 128, seed=0, return_texels=True)
+    b, ib = gi.sample_vpls(rsm, 128, seed=0, return_texels=True)
+    c = gi.sample_vpls(rsm, 128, seed=1)
+    np.testing.assert_array_equal(np.asarray(ia), np.asarray(ib))
+    assert not np.array_equal(np.asarray(a.position), np.asarray(c.position))
+    # stratified on the flux CDF: texel indices are sorted (one draw per stratum)
+    assert (np.diff(np.asarray(ia)) >= 0).all()
