@@ -1,8 +1,8 @@
 """Deferred shading of G-buffer samples and the box-filter resolve.
 
 Two entry points shade through one per-point function (:func:`shade_points`), so that SSAA and
-the adaptive scheduler agree bit for bit where they shade the same sample with the same
-footprint:
+the adaptive scheduler compute the same thing where they shade the same sample with the same
+footprint (bit for bit when XLA compiles both alike; to a few ulp in any case):
 
 - :func:`shade_every_sample`: every sample with its own footprint (SSAA, single sample);
 - :func:`shade_list`: the compacted representatives of a :class:`ShadeList`, each shaded at its
@@ -108,27 +108,43 @@ def shade_every_sample(g, tables: SceneTables, lights, eye, *, model: str) -> ja
 @functools.partial(jax.jit, static_argnames=("model",))
 def shade_list(g, plan: ClusterPlan, lst: ShadeList, tables: SceneTables, lights, eye, *,
                model: str) -> jax.Array:
-    """(C, 3) radiance of the list's representatives (0 in unused slots)."""
+    """(C, 3) radiance of the list's representatives (0 in unused slots).
+
+    Each slot is shaded at the mean position and with the summed (then normalised) normal of
+    its cluster's samples, with the material and uv of its representative, its texture filtered
+    over the footprint the cluster covers. Sums run over the pixel's samples in sample order, so
+    a one-sample cluster holds exactly its G-buffer sample.
+    """
     h, w, s = g.tri_id.shape
     idx = lst.sample
     pixel = idx // s
-    members = plan.cluster.reshape(h * w, s)[pixel] == lst.cluster[:, None]
+    members = plan.cluster.reshape(h * w, s)[pixel] == lst.cluster[:, None]  # (C, S)
     offsets = jnp.broadcast_to(jnp.asarray(g.sample_offsets, jnp.float32), (idx.shape[0], s, 2))
     centroid, spread = represented_footprint(offsets, members, idx % s)
     take = lambda name, c: _flat(g, name, c)[idx]  # noqa: E731
-    at = pixel * s + lst.cluster  # the slot's cluster in the plan's per-cluster arrays
     sw = float(1.0 / np.sqrt(s))
 
     def one(mat, p, n, uv, dx, dy, c, sp):
         return shade_points(tables, lights, eye, mat, p, n, uv, dx, dy, c, sp, sw, model=model)
 
-    out = _chunked(one, _material(g)[idx], plan.position.reshape(-1, 3)[at], plan.normal.reshape(-1, 3)[at],
-                   take("uv", 2), take("duv_dx", 2), take("duv_dy", 2), centroid, spread)
+    psum, nsum = (_member_sum(jnp.asarray(getattr(g, name)).reshape(h * w, s, 3)[pixel], members)
+                  for name in ("position", "normal"))
+    k = jnp.maximum(jnp.sum(members, axis=1, dtype=jnp.int32), 1).astype(psum.dtype)[:, None]
+    out = _chunked(one, _material(g)[idx], psum / k, nsum, take("uv", 2), take("duv_dx", 2), take("duv_dy", 2),
+                   centroid, spread)
     return jnp.where(lst.valid[:, None], out, 0.0)
 
 
+def _member_sum(rows, members):
+    """(C, 3) sum over each row's members, in sample order: rows (C, S, 3), members (C, S)."""
+    acc = jnp.where(members[:, :1], rows[:, 0], 0.0)
+    for k in range(1, rows.shape[1]):
+        acc = acc + jnp.where(members[:, k:k + 1], rows[:, k], 0.0)
+    return acc
+
+
 @jax.jit
-def resolve(plan: ClusterPlan, lst: ShadeList, colors, background=jnp.zeros(3, jnp.float32)) -> jax.Array:
+def resolve(plan: ClusterPlan, lst: ShadeList, colors, *, background=jnp.zeros(3, jnp.float32)) -> jax.Array:
     """Scatter the list's colours back to every sample of each cluster and box-filter: (H, W, 3).
 
     Clusters that did not fit an overflowed list take the colour of their pixel's first cluster
@@ -142,16 +158,16 @@ def resolve(plan: ClusterPlan, lst: ShadeList, colors, background=jnp.zeros(3, j
     use = jnp.where(fits, slot, jnp.where(plan.shade & fallback, first, -1))
     cluster_rgb = jnp.where((use >= 0)[..., None], colors[jnp.maximum(use, 0)], background)
     sample_rgb = jnp.take_along_axis(cluster_rgb, plan.cluster[..., None], axis=2)
-    return box_filter(sample_rgb)
+    return _box_filter(sample_rgb)
 
 
 @jax.jit
-def resolve_samples(colors, tri_id, background=jnp.zeros(3, jnp.float32)) -> jax.Array:
+def resolve_samples(colors, tri_id, *, background=jnp.zeros(3, jnp.float32)) -> jax.Array:
     """Box filter of per-sample colours (H, W, S, 3) -> (H, W, 3); background samples take ``background``."""
-    return box_filter(jnp.where((tri_id >= 0)[..., None], colors, background))
+    return _box_filter(jnp.where((tri_id >= 0)[..., None], colors, background))
 
 
-def box_filter(samples) -> jax.Array:
+def _box_filter(samples) -> jax.Array:
     """(H, W, S, C) -> (H, W, C) mean over the samples, summed in sample order.
 
     An explicit left-to-right sum (XLA does not reassociate float additions) makes the result

@@ -15,8 +15,9 @@ SCHEMES = {"loop": (3,), "catmark": None, "bilinear": None}
 
 
 def polygon_areas(vertices: np.ndarray, faces: np.ndarray, face_sizes: np.ndarray) -> np.ndarray:
-    """(F,) float64 area of every (possibly non-planar) polygon: half the norm of its Newell
-    vector sum_i p_i x p_{i+1}."""
+    """(F,) float64 area of every (possibly non-planar) polygon of ``faces`` ((F, k) int, -1
+    padded, ``face_sizes`` (F,) corners each) over ``vertices`` ((V, 3) float): half the norm of
+    its Newell vector sum_i p_i x p_{i+1}."""
     c = _corners(faces, face_sizes)
     cross = np.cross(vertices[c.vertex], vertices[c.next])
     newell = np.zeros((len(faces), 3))
@@ -24,7 +25,7 @@ def polygon_areas(vertices: np.ndarray, faces: np.ndarray, face_sizes: np.ndarra
     return 0.5 * np.linalg.norm(newell, axis=1)
 
 
-def validate(mesh: Mesh, scheme: str | None = None, *, area_tol: float = 1e-12) -> Mesh:
+def validate(mesh: Mesh, *, scheme: str | None = None, area_tol: float = 1e-12) -> Mesh:
     """Check a mesh; raise :class:`jaxrtg.InputError` naming the first offending element.
 
     Checks, in order: finite coordinates (vertices, uv, normals); faces with at least 3
