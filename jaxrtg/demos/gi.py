@@ -44,7 +44,7 @@ def _frame_figure(res, ref, path):
     plt.close(fig)
 
 
-def _ism_figure(scene, tree, vpls, path, picks=(0, 60, 120, 200), r=32):
+def _ism_figure(scene, tree, vpls, path, r=32):
     import jax.numpy as jnp
     import matplotlib
 
@@ -55,6 +55,7 @@ def _ism_figure(scene, tree, vpls, path, picks=(0, 60, 120, 200), r=32):
     from jaxrtg.gi.paraboloid import frame, unproject
 
     m = gi.ism(tree, vpls, r)
+    picks = np.linspace(0, len(vpls) - 1, 4).astype(int)
     caster = gi.RayCaster(scene.vertices, scene.faces)
     fig, ax = plt.subplots(len(picks), 3, figsize=(9, 3 * len(picks)))
     yy, xx = np.mgrid[0:r, 0:r] + 0.5
