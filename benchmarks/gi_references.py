@@ -66,7 +66,8 @@ def mitsuba_scene(mi, scene, width: int, height: int, max_depth: int, folder: Pa
         if not len(faces):
             continue
         path = folder / f"material{m}.obj"
-        lines = [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in scene.vertices[faces.reshape(-1)]]
+        corners = scene.vertices[faces.reshape(-1)]
+        lines = [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in corners]
         lines += [f"f {3 * k + 1} {3 * k + 2} {3 * k + 3}" for k in range(len(faces))]
         path.write_text("\n".join(lines) + "\n")
         d[f"mesh{m}"] = {"type": "obj", "filename": str(path), "face_normals": True,

@@ -8,7 +8,8 @@ host code), and VPLs are photons shot from each light with exact ray casting
 estimates of one bounce, so the two renders agree in expectation.
 
 Radiometry (millimetres, W, sr; see docs/gi.md): a point light of radiant intensity I·c gives a
-diffuse point x of albedo rho the radiance ``rho/pi · I c · max(0, n·l) / d^2 · V``. A VPL of flux
+diffuse point x of albedo rho the radiance ``rho/pi · I c · max(0, n·l) / d^2 · V``. A VPL of
+flux
 Phi at y with normal n_y gives ``Phi · (rho/pi) · max(0, cos_x) · max(0, cos_y) / (pi ·
 max(d^2, d_min^2)) · V``.
 """

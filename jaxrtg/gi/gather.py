@@ -2,7 +2,7 @@
 
 For a receiver x (normal n_x, albedo rho) and a VPL at y (normal n_y, flux Phi), d = |y - x|:
 
-    L(x) = rho / pi · sum_VPL Phi · max(0, cos_x) · max(0, cos_y) / (pi · max(d^2, d_min^2)) · V
+    L(x) = rho/pi · sum_VPL Phi · max(0, cos_x) · max(0, cos_y) / (pi · max(d², d_min²)) · V
 
 (W / (m^2 sr) in scene units: radiance when Phi is in W and lengths in the scene's unit). The
 clamp d_min bounds the 1/d^2 singularity of nearby VPLs (the usual bias bound; default 2 % of
@@ -14,7 +14,7 @@ Visibility V per (VPL, receiver) pair:
 
 - ``"ism"``: the receiver's distance against the VPL's ISM with percentage-closer filtering
   (the 2 x 2 texels around its projection, bilinear weights; each lit when
-  ``d <= stored + bias``), bias = ``d · delta · (1 + min(tan theta_x, 16)) · ISM_BIAS`` with delta
+  ``d <= stored + bias``), bias = ``d · delta · (1 + min(tan theta_x, 16)) · ISM_BIAS``, delta
   the map's pixel angle at that texel and theta_x the receiver's angle to the VPL: a texel's
   points lie anywhere in the texel's cone, and a surface tilted by theta_x moves in depth by
   about d · delta · tan theta_x across it;
@@ -146,9 +146,11 @@ def gather(points, normals, albedo, vpls, *, visibility: str = "ism", data=None,
     vp, vn, vf = vpls.position, vpls.normal, vpls.flux
     vis = jnp.zeros((num, 1, 1), jnp.float32) if data is None else jnp.asarray(data)
     if pad:
-        z = lambda a, v=0.0: jnp.concatenate([a, jnp.full((pad,) + a.shape[1:], v, a.dtype)])  # noqa
+        def z(a, v=0.0):
+            return jnp.concatenate([a, jnp.full((pad,) + a.shape[1:], v, a.dtype)])
         vp, vf = z(vp), z(vf)
-        vn = jnp.concatenate([vn, jnp.broadcast_to(jnp.asarray([0.0, 0.0, 1.0], vn.dtype), (pad, 3))])
+        up = jnp.broadcast_to(jnp.asarray([0.0, 0.0, 1.0], vn.dtype), (pad, 3))
+        vn = jnp.concatenate([vn, up])
         vis = z(vis, 0) if visibility != "none" else vis
     if visibility == "none":
         vis = jnp.zeros((vp.shape[0], 1, 1), jnp.float32)

@@ -30,8 +30,10 @@ def geometry_blur(values, normal, depth, radius: int):
     h, w = values.shape[:2]
     acc = jnp.zeros_like(values)
     wsum = jnp.zeros(values.shape[:3], values.dtype)
-    pad = lambda a, fill: jnp.pad(a, [(radius, radius), (radius, radius)] + [(0, 0)] * (a.ndim - 2),  # noqa
-                                  constant_values=fill)
+    def pad(a, fill):
+        widths = [(radius, radius), (radius, radius)] + [(0, 0)] * (a.ndim - 2)
+        return jnp.pad(a, widths, constant_values=fill)
+
     pv, pn, pd = pad(values, 0.0), pad(normal, 0.0), pad(depth, jnp.inf)
     fin = jnp.isfinite(depth)
     for dy in range(-radius, radius + 1):

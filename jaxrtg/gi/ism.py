@@ -10,7 +10,8 @@ Two point sets (see docs/gi.md):
   projected radius
   ``asin(r / d) / pixel_angle`` exceeds one texel splats a **footprint**: every texel whose
   ray hits the node's disc (its representative point, its mean normal, its radius; at most
-  :data:`MAX_FOOTPRINT` texels from the projected centre), at the hit's distance. Footprints are compacted into a list of ``footprint_capacity`` nodes: the JAX-MD
+  :data:`MAX_FOOTPRINT` texels from the projected centre), at the hit's distance. Footprints
+  are compacted into a list of ``footprint_capacity`` nodes: the JAX-MD
   contract, as in ``lod.cut`` (overflow is flagged, the host retries with a larger capacity;
   ``strict=False`` returns the maps without the footprints that did not fit, flagged
   ``overflow=True``; ``retry=False`` raises :class:`~jaxrtg.CapacityError`).
@@ -275,7 +276,8 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         t0 = time.perf_counter()
         if the_cut is None:
             views = hemisphere_views(vpls, resolution)
-            the_cut = lod.cut(tree, views, tau, capacity=capacity or _guess_capacity(tree, views, tau))
+            cap = capacity or _guess_capacity(tree, views, tau)
+            the_cut = lod.cut(tree, views, tau, capacity=cap)
         if the_cut.overflow:
             stats["overflow"] = True
         ms["cut"] = _ms(t0)

@@ -3,7 +3,8 @@
 A VPL at p with unit normal n sees the hemisphere about n. A direction w (unit, in the VPL's
 frame (t, b, n) as (l_x, l_y, l_z), l_z >= 0) maps to the unit disc at
 ``m = (l_x, l_y) / (1 + l_z)`` and to continuous pixel coordinates of an R x R map at
-``((m_x + 1) / 2 · R, (1 - m_y) / 2 · R)`` (x right, y down, as every map in jaxrtg). A pixel spans
+``((m_x + 1) / 2 · R, (1 - m_y) / 2 · R)`` (x right, y down, as every map in jaxrtg). A pixel
+spans
 ``4 / (R (1 + |m|^2))`` radians: 4/R at the centre, 2/R at the rim (``lod.Views``'s pixel angle).
 Maps store the Euclidean distance |x - p|.
 """

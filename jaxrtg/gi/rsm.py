@@ -100,7 +100,8 @@ def reflective_shadow_maps(scene, *, resolution: int = 128) -> RSM:
     g = rasterize_cubes(scene, s)
     pos, power = light_arrays(scene)
     uv = scene.uv if scene.uv is not None else np.zeros((len(scene.vertices), 2))
-    return _rsm_fields(g.tri_id[..., 0], g.bary[..., 0, :], jnp.asarray(scene.vertices, jnp.float32),
+    return _rsm_fields(g.tri_id[..., 0], g.bary[..., 0, :],
+                       jnp.asarray(scene.vertices, jnp.float32),
                        jnp.asarray(scene.faces), jnp.asarray(scene.face_material),
                        jnp.asarray(uv, jnp.float32), albedo_table(scene),
                        jnp.asarray(pos, jnp.float32), jnp.asarray(power, jnp.float32),

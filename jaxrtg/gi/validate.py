@@ -51,7 +51,8 @@ def check_scene(scene) -> Scene:
                              "cornell_box(lamp=False))")
         if np.any(np.asarray(mat.diffuse) > 1):
             raise InputError(f"scene {scene.name!r}: material {m} ({mat.name!r}) has diffuse "
-                             f"albedo {np.asarray(mat.diffuse).tolist()} > 1 (not energy conserving)")
+                             f"albedo {np.asarray(mat.diffuse).tolist()} > 1 (not energy "
+                             "conserving)")
         if mat.texture is not None and float(np.max(mat.texture)) > 1:
             raise InputError(f"scene {scene.name!r}: material {m} ({mat.name!r}) has texels > 1 "
                              "(albedo must stay <= 1)")

@@ -53,3 +53,26 @@ def test_state_of_another_topology_is_refused(small, scene):
     other = small.replace(faces=small.faces[:-2], face_material=small.face_material[:-2])
     with pytest.raises(jaxrtg.InputError, match="same faces"):
         r.frame(other, state=state)
+
+
+def test_interleaved_sampling_keeps_the_mean(small):
+    """2 x 2 interleaving: each pixel gathers a quarter of the VPLs (weighted 4), then the
+    geometry-aware blur; the image mean stays (the estimate is unbiased), the work drops."""
+    full, _ = gi.Renderer(**SMALL).frame(small)
+    inter, _ = gi.Renderer(interleave=2, **SMALL).frame(small)
+    st = gi.image_stats(inter.indirect, full.indirect)
+    assert np.all(np.abs(st["mean_rel"]) <= 0.05), st
+    assert not np.allclose(inter.indirect, full.indirect)
+
+
+def test_geometry_blur_keeps_edges():
+    v = np.zeros((4, 4, 1, 1), np.float32)
+    v[:, 2:] = 1.0
+    n = np.zeros((4, 4, 1, 3), np.float32)
+    n[:, :2, :, 2] = 1.0              # two planes meeting at x = 2
+    n[:, 2:, :, 0] = 1.0
+    out = np.asarray(gi.geometry_blur(v, n, np.ones((4, 4, 1), np.float32), radius=1))
+    np.testing.assert_array_equal(out, v)      # no value crosses the crease
+    flat = np.asarray(gi.geometry_blur(v, np.broadcast_to([0, 0, 1.0], n.shape).astype(np.float32),
+                                       np.ones((4, 4, 1), np.float32), radius=1))
+    assert 0 < flat[0, 1, 0, 0] < 1            # on one plane it blurs

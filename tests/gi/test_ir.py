@@ -53,7 +53,8 @@ def test_furnace_power_after_one_and_two_bounces():
     caster = gi.RayCaster(scene.vertices, scene.faces)
     vis = gi.exact_visibility(caster, vpls, s.position, s.normal)
     # a convex room: every pair that carries light sees itself (up to float-coplanar pairs)
-    assert vis[np.asarray(gi.pair_mask(s.position, s.normal, vpls.position, vpls.normal))].mean() > 0.999
+    carries = np.asarray(gi.pair_mask(s.position, s.normal, vpls.position, vpls.normal))
+    assert vis[carries].mean() > 0.999
     radiance = np.asarray(gi.gather(s.position, s.normal, s.albedo, vpls, visibility="exact",
                                     data=vis, clamp=1.0))
     second = math.pi * (radiance * s.area[:, None]).sum(0)      # radiosity x area = flux
