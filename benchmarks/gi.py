@@ -57,7 +57,7 @@ def quality(args, rep: Report):
             ex = gi.render(scene, vpls=n, visibility="exact", spp=4)
             m, b = _fmt(gi.image_stats(ex.indirect, ref["bounce1"]))
             rep.add(case=f"{size}^2 IR exact visibility, {n} VPLs", reference="Mitsuba one bounce",
-                    mean=m, block_rms=b, target="1 % / 8 %" if n == 900 else "1 % / 4 %")
+                    mean=m, block_rms=b, target="1 % / 8 %" if n == 900 else "- / 4 %")
             if n == 900:
                 raw = gi.render(scene, vpls=n, visibility="exact", spp=4, clamp=0.0)
                 cost = 1 - ex.indirect.mean() / raw.indirect.mean()

@@ -89,7 +89,9 @@ def _local(x, nx, rho, vp, vn, vflux, vis, clamp, mode: str, chunk: int, resolut
         sl = lambda a: jax.lax.dynamic_slice_in_dim(a, s, chunk)  # noqa: E731
         p, n, t, b, f = sl(vp), sl(vn), sl(t_all), sl(b_all), sl(vflux)
         cos_x, cos_y, d, xy, m2 = _geometry(x, nx, p, n, t, b, resolution)
-        g = jnp.maximum(cos_x, 0.0) * jnp.maximum(cos_y, 0.0) / (math.pi * jnp.maximum(d * d, c2))
+        # (the 1e-30 floor: clamp=0 with a VPL on a receiver gives 0, not 0/0)
+        g = jnp.maximum(cos_x, 0.0) * jnp.maximum(cos_y, 0.0) / (
+            math.pi * jnp.maximum(jnp.maximum(d * d, c2), 1e-30))
         if mode == "ism":
             idx = jnp.arange(chunk) + s
             g = g * _ism_test(vis, idx, xy, d, cos_x, m2, resolution)
