@@ -8,20 +8,28 @@ import sys
 from pathlib import Path
 
 SCRIPT = r"""
-import numpy as np, jax
+import numpy as np, jax, jax.numpy as jnp
 import jaxrtg.gi as gi
 assert len(jax.devices()) == 4, jax.devices()
-scene = gi.gi_cornell_box(width=16, height=16)
-s = gi.surfels(scene, 512, seed=0)
-vpls = gi.sample_vpls(gi.reflective_shadow_maps(scene, resolution=16), 100, seed=0)
-tree = gi.surfel_tree(gi.surfels(scene, 2048, seed=1))
-m = gi.ism(tree, vpls, 16)
-one = np.asarray(gi.gather(s.position, s.normal, s.albedo, vpls, data=m.depth, clamp=10.0,
-                           resolution=16))
-four = gi.gather(s.position, s.normal, s.albedo, vpls, data=m.depth, clamp=10.0,
-                 resolution=16, devices=jax.devices())
-assert len(four.sharding.device_set) == 4
-np.testing.assert_allclose(np.asarray(four), one, rtol=1e-5, atol=1e-9)
+rng = np.random.default_rng(0)
+# synthetic receivers, VPLs and ISMs: the test is about the sharded sum, not their making
+m, n, r = 300, 100, 16
+x = rng.uniform(0, 100, (m, 3)).astype(np.float32)
+nx = rng.normal(size=(m, 3)).astype(np.float32)
+nx /= np.linalg.norm(nx, axis=1, keepdims=True)
+a = rng.uniform(0, 1, (m, 3)).astype(np.float32)
+vn = rng.normal(size=(n, 3))
+vn /= np.linalg.norm(vn, axis=1, keepdims=True)
+vpls = gi.VPLs(jnp.asarray(rng.uniform(0, 100, (n, 3)), jnp.float32), jnp.asarray(vn, jnp.float32),
+               jnp.asarray(rng.uniform(0, 10, (n, 3)), jnp.float32))
+maps = jnp.asarray(rng.uniform(20, 200, (n, r, r)), jnp.float32)
+for vis, data in (("ism", maps), ("none", None)):
+    one = np.asarray(gi.gather(x, nx, a, vpls, visibility=vis, data=data, clamp=5.0, resolution=r))
+    four = gi.gather(x, nx, a, vpls, visibility=vis, data=data, clamp=5.0, resolution=r,
+                     devices=jax.devices())
+    assert len(four.sharding.device_set) == 4
+    np.testing.assert_allclose(np.asarray(four), one, rtol=1e-5, atol=1e-9)
+    assert one.mean() > 0
 print("ok", float(one.mean()))
 """
 
