@@ -206,13 +206,15 @@ _fill = pull_push  # (``ism``'s keyword ``pull_push`` shadows the function's nam
 
 def _guess_capacity(tree, views, tau) -> int:
     """A cut capacity for many views from a probe cut of 16 of them (1.5x their mean pairs
-    per view), so the first cut of a frame seldom retries (each retry recompiles and reruns a
+    per view, rounded up to a power of two), so the first cut of a frame seldom retries (each retry recompiles and reruns a
     cut whose buffers are sized for all views)."""
     k = views.num_views
     if k <= 64:
         return None
     probe = lod.cut(tree, views.take(np.linspace(0, k - 1, 16).astype(int)), tau)
-    return int(1.5 * max(probe.stats["required_capacity"], len(probe)) / 16 * k)
+    need = 1.5 * max(probe.stats["required_capacity"], len(probe)) / 16 * k
+    # a power of two: capacities are static shapes, so frames of similar cuts share one compile
+    return 1 << int(math.ceil(math.log2(max(need, 1.0))))
 
 
 def _disc(resolution: int) -> np.ndarray:
