@@ -16,6 +16,8 @@ import jax
 import pytest
 from hypothesis import HealthCheck, settings
 
+from jaxrtg.compile_room import map_count, map_limit
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = (REPO / ".." / "shared" / "data").resolve()
 
@@ -67,21 +69,6 @@ def strict_promotion():
         yield
 
 
-def _map_limit() -> int | None:
-    try:
-        return int(Path("/proc/sys/vm/max_map_count").read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def _map_count() -> int:
-    try:
-        with open("/proc/self/maps", "rb") as f:
-            return f.read().count(b"\n")
-    except OSError:
-        return 0
-
-
 def _resident_bytes() -> int:
     try:
         return int(Path("/proc/self/statm").read_text().split()[1]) * os.sysconf("SC_PAGE_SIZE")
@@ -89,7 +76,7 @@ def _resident_bytes() -> int:
         return 0
 
 
-MAP_LIMIT = _map_limit()
+MAP_LIMIT = map_limit()
 #: A worker whose resident memory passes this drops its compiled programs too (they hold code
 #: and constants; two workers share the CI machine).
 MEMORY_LIMIT = 3 << 30
@@ -105,5 +92,5 @@ def _room_for_compiled_code():
     memory, the caches stay, so tests of one module and the next share compiled programs
     (reading the mappings costs ~1 ms a test)."""
     yield
-    if (MAP_LIMIT and _map_count() > MAP_LIMIT // 2) or _resident_bytes() > MEMORY_LIMIT:
+    if (MAP_LIMIT and map_count() > MAP_LIMIT // 2) or _resident_bytes() > MEMORY_LIMIT:
         jax.clear_caches()
