@@ -3,7 +3,7 @@
 from jaxrtg.scene.camera import Camera, stack_cameras
 from jaxrtg.scene.lights import DirectionalLight, LightArrays, PointLight, pack_lights
 from jaxrtg.scene.material import Material
-from jaxrtg.scene.scene import Scene
+from jaxrtg.scene.scene import Scene, UnlitSceneWarning, warn_if_unlit
 from jaxrtg.scene.builtin import checker_texture, cornell_box
 from jaxrtg.scene.from_mesh import from_mesh, key_light
 from jaxrtg.scene.load import default_camera, from_srgb, lights_from_emitters, load, read_texture
@@ -17,6 +17,8 @@ __all__ = [
     "pack_lights",
     "Material",
     "Scene",
+    "UnlitSceneWarning",
+    "warn_if_unlit",
     "cornell_box",
     "from_mesh",
     "key_light",

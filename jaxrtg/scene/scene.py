@@ -7,12 +7,13 @@ the rasterizer sees one mesh, shaders look materials up by ``face_material``.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 
 from jaxrtg.errors import InputError
 from jaxrtg.scene.camera import Camera
-from jaxrtg.scene.lights import DirectionalLight, PointLight
+from jaxrtg.scene.lights import DirectionalLight, LightArrays, PointLight
 from jaxrtg.scene.material import Material
 
 
@@ -111,3 +112,37 @@ class Scene:
     def textures(self) -> list[np.ndarray]:
         """The bound textures, in ``texture_id`` order."""
         return [m.texture for m in self.materials if m.texture is not None]
+
+
+class UnlitSceneWarning(UserWarning):
+    """A scene would render black: no light a renderer uses and no emissive material."""
+
+
+def warn_if_unlit(scene: Scene, lights=None, *, kinds=(PointLight, DirectionalLight),
+                  emission: bool = True, renderer: str = "the renderer") -> bool:
+    """Warn (:class:`UnlitSceneWarning`) when ``scene`` would render black, and say whether it is lit.
+
+    Args:
+        scene: a :class:`Scene`.
+        lights: the lights the renderer was given (a sequence, a ``LightArrays``, or ``None`` for
+            ``scene.lights``).
+        kinds: the light types ``renderer`` uses (instant radiosity uses point lights only).
+        emission: whether ``renderer`` shows emissive materials (then they count as light).
+        renderer: the renderer's name, for the message.
+
+    Returns:
+        True when some light of ``kinds`` (or, with ``emission``, an emissive material) exists.
+    """
+    lights = scene.lights if lights is None else lights
+    if isinstance(lights, LightArrays):
+        d = np.asarray(lights.directional, bool)
+        lit = bool((PointLight in kinds and np.any(~d)) or (DirectionalLight in kinds and np.any(d)))
+    else:
+        lit = any(isinstance(x, kinds) for x in lights)
+    if not lit and emission:
+        lit = any(np.any(np.asarray(m.emission) > 0) for m in scene.materials)
+    if not lit:
+        names = "/".join(k.__name__ for k in kinds)
+        warnings.warn(f"scene {scene.name!r} has no {names} and no emission: {renderer} renders "
+                      "it black", UnlitSceneWarning, stacklevel=3)
+    return lit

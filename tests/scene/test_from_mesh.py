@@ -1,5 +1,7 @@
 """scene.from_mesh: one mesh -> a renderable Scene (materials, a light, a camera, a floor)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -62,3 +64,24 @@ def test_the_scene_renders_lit(tmp_path):
     img, _ = rtg.aa.render(s, spp=1, method="single")
     img = np.asarray(img)
     assert img.shape == (32, 32, 3) and np.isfinite(img).all() and img.mean() > 0.02
+
+
+def test_unlit_scene_warns_and_lit_scene_does_not():
+    import warnings
+
+    from jaxrtg.scene import PointLight, UnlitSceneWarning, warn_if_unlit
+
+    dark = rtg.scene.from_mesh(rtg.mesh.cube(), lights=())
+    with pytest.warns(UnlitSceneWarning, match="renders it black"):
+        assert warn_if_unlit(dark, renderer="aa.render") is False
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert warn_if_unlit(rtg.scene.from_mesh(rtg.mesh.cube()))
+        assert warn_if_unlit(dark, [PointLight(position=(0, 2, 0))])
+        assert warn_if_unlit(dark, rtg.scene.pack_lights([PointLight(position=(0, 2, 0))]))
+    # instant radiosity uses point lights only; an emissive material lights aa's image only
+    lamp = dataclasses.replace(dark, materials=tuple(
+        dataclasses.replace(m, emission=np.ones(3)) for m in dark.materials))
+    assert warn_if_unlit(lamp)
+    with pytest.warns(UnlitSceneWarning):
+        warn_if_unlit(lamp, kinds=(PointLight,), emission=False)
