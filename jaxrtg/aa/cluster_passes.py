@@ -134,25 +134,26 @@ def grow(f: Samples, loner, offsets, tol: Tolerances):
     """
     r, s = f.tri.shape
     idx = jnp.arange(s, dtype=jnp.int32)
+    qx, qy = _quantized(offsets)
     first_bg = jnp.argmax(f.bg, axis=1).astype(jnp.int32)[:, None]
     lead_of = jnp.where(loner, idx, jnp.where(f.bg, first_bg, -1))
-    free = lead_of < 0
-    groups = [f.bg]
-    for _ in range(min(GROWN_CLUSTERS, s)):
+    # Size and representative of every sample's cluster; single samples are their own.
+    k, rep = _representative(f.bg, qx, qy)  # the background cluster
+    count_of = jnp.where(f.bg, k, 1).astype(jnp.int32)
+    rep_of = jnp.where(f.bg, rep, idx)
+
+    def round_(_, state):  # one loop body: compiled once, however many rounds
+        lead_of, count_of, rep_of = state
+        free = lead_of < 0
         active = jnp.any(free, axis=1, keepdims=True)
         k = jnp.argmax(free, axis=1).astype(jnp.int32)[:, None]
         join = free & (compatible(f, _pick(f, k), tol) | (idx == k)) & active
-        lead_of = jnp.where(join, k, lead_of)
-        free = free & ~join
-        groups.append(join)
-    lead_of = jnp.where(free, idx, lead_of)
+        size, rep = _representative(join, qx, qy)
+        return jnp.where(join, k, lead_of), jnp.where(join, size, count_of), jnp.where(join, rep, rep_of)
+
+    lead_of, count_of, rep_of = jax.lax.fori_loop(0, min(GROWN_CLUSTERS, s), round_, (lead_of, count_of, rep_of))
+    lead_of = jnp.where(lead_of < 0, idx, lead_of)
     leader = lead_of == idx
-    # Size and representative of every sample's cluster; single samples are their own.
-    qx, qy = _quantized(offsets)
-    count_of, rep_of = jnp.ones((r, s), jnp.int32), jnp.broadcast_to(idx, (r, s))
-    for members in groups:  # disjoint
-        k, rep = _representative(members, qx, qy)
-        count_of, rep_of = jnp.where(members, k, count_of), jnp.where(members, rep, rep_of)
     # Leaders are numbered in sample order: cluster id = rank of the leader among leaders.
     rank = jnp.cumsum(leader, axis=1, dtype=jnp.int32) - leader
     cluster = jnp.take_along_axis(rank, lead_of, axis=1)

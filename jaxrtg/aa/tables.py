@@ -106,9 +106,11 @@ def texture_flags_of(tables: SceneTables, material_id, uv, duv_dx, duv_dy, offse
     """
     s = offsets.shape[0]
     sw = 1.0 / np.sqrt(s)
-    fine = tables.lookup(material_id, uv, duv_dx * sw, duv_dy * sw).albedo
     p = material_id.shape[0]
     centroid, spread = represented_footprint(jnp.broadcast_to(offsets, (p, s, 2)), jnp.ones((p, s), bool), sample)
     puv, pdx, pdy = widen_footprint(uv, duv_dx, duv_dy, centroid=centroid, spread=spread, sample_width=sw)
-    coarse = tables.lookup(material_id, puv, pdx, pdy).albedo
+    # Both lookups in one call (one compiled filter loop instead of two).
+    both = tables.lookup(jnp.concatenate([material_id, material_id]), jnp.concatenate([uv, puv]),
+                         jnp.concatenate([duv_dx * sw, pdx]), jnp.concatenate([duv_dy * sw, pdy])).albedo
+    fine, coarse = both[:p], both[p:]
     return (material_id >= 0) & (jnp.max(jnp.abs(fine - coarse), axis=-1) > tol)
