@@ -1,35 +1,60 @@
-"""Adaptive supersampling vs SSAA, single sample, MSAA-style and FXAA: quality, shaded samples, stage times.
+"""Adaptive supersampling vs SSAA, single sample, MSAA-style and FXAA: end-to-end and per-stage
+times, shaded samples and quality, on the full grid (issue 16).
 
-One run (``python benchmarks/aa.py``; ``--quick`` for a small smoke run):
+One run (``python -m benchmarks.aa``; ``--quick`` for a 160x120 smoke run):
 
 - scenes: the built-in Cornell box (checker floor, glossy blocks) and the textured Spot
   (``../shared/data/scenes/textured/spot``), lights from ``jaxrtg.aa.light_grid``;
-- 16 spp (rotated grid) at 640x480 and 1280x720;
+- 16 spp (rotated grid) at 640x480 and 1280x720, 8, 64 and 256 lights, every method;
+- times per stage from ``RenderStats.timings``: medians of ``--repeat`` calls of ``render`` after a
+  first, compiling call, and the end-to-end wall time of ``render`` (median);
+- classification also by the classifier before issue 16 (``benchmarks/aa_classify_v1.py``) on the
+  same G-buffer in the same run (same-run ratio), whose clusters must equal today's;
 - quality (PSNR, SSIM, FLIP on display-encoded images) against a 64-spp SSAA ground truth of the
-  same size, with 64 lights (the ground truth depends on the lights);
-- light counts (the shading-cost knob): Cornell box 8, 64, 256 at 640x480; Spot 64 at 640x480;
-  both 64 at 1280x720 (a sparse grid so the run stays within minutes);
-- times per stage from ``RenderStats.timings``: medians of ``--repeat`` (default 3) calls after a
-  first, compiling call (its extra time is reported as "compile").
+  same size with 64 lights, beside the PSNR of the run before issue 16 (``PSNR_BEFORE``);
+- first calls of every public aa / raster function at the demo's size, each in a fresh process
+  (``benchmarks/aa_first_call.py``).
 
-Writes benchmarks/results/aa.md/.json, aa_strip_*.png (crops per method, error maps, heat maps)
-and aa_shading.png (shading time vs lights).
+Writes benchmarks/results/aa.md/.json (every row), aa_summary.md (the sections docs/antialiasing.md
+quotes: targets, end to end, stages, quality, first calls), aa_strip_*.png (labelled crops) and
+aa_lights.png (end-to-end time vs lights for every method).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import os
+import statistics
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.harness import RESULTS, SHARED_DATA, Report, progress  # noqa: E402
+from benchmarks.harness import RESULTS, SHARED_DATA, Report, machine_info, progress  # noqa: E402
 
 METHODS = ("ssaa", "adaptive", "msaa", "single", "fxaa")
+STAGES = ("raster", "classify", "schedule", "shade", "resolve", "post")
 COLUMNS = ["scene", "size", "lights", "method", "shaded %", "shaded/px", "PSNR dB", "SSIM", "FLIP",
-           "raster s", "classify s", "schedule s", "shade s", "resolve s", "post s", "total s", "compile s"]
+           "raster s", "classify s", "classify v1 s", "schedule s", "shade s", "resolve s", "post s", "total s",
+           "compile s"]
+#: PSNR (dB, vs the 64-spp ground truth, 64 lights) of the run before issue 16 (benchmarks/results/aa.json
+#: at commit 9007eb9): quality must stay within 0.05 dB of it.
+PSNR_BEFORE = {("cornell", "640x480", "ssaa"): 60.85, ("cornell", "640x480", "adaptive"): 60.54,
+               ("cornell", "640x480", "msaa"): 56.07, ("cornell", "640x480", "single"): 37.54,
+               ("cornell", "640x480", "fxaa"): 38.40, ("spot", "640x480", "ssaa"): 60.35,
+               ("spot", "640x480", "adaptive"): 60.29, ("spot", "640x480", "msaa"): 56.03,
+               ("spot", "640x480", "single"): 42.90, ("spot", "640x480", "fxaa"): 45.25,
+               ("cornell", "1280x720", "ssaa"): 63.99, ("cornell", "1280x720", "adaptive"): 63.75,
+               ("cornell", "1280x720", "msaa"): 60.83, ("cornell", "1280x720", "single"): 40.79,
+               ("cornell", "1280x720", "fxaa"): 41.36, ("spot", "1280x720", "ssaa"): 61.72,
+               ("spot", "1280x720", "adaptive"): 61.70, ("spot", "1280x720", "msaa"): 59.79,
+               ("spot", "1280x720", "single"): 45.52, ("spot", "1280x720", "fxaa"): 49.19}
+#: Targets of issue 16: end-to-end adaptive vs SSAA at (lights) and classification vs before.
+E2E_TARGET = {64: 4.0, 8: 2.5}
+CLASSIFY_TARGET = 5.0
+PSNR_TOLERANCE = 0.05
 
 
 def scenes(width, height):
@@ -44,12 +69,8 @@ def scenes(width, height):
 
 
 def run_method(scene, lights, method, repeat):
-    """(image, stats with per-stage medians, median total seconds, compile seconds).
-
-    The first call compiles; then ``repeat`` timed calls, each stage's time the median over them."""
-    import dataclasses
-    import statistics
-
+    """(image, stats with per-stage medians, median end-to-end seconds, compile seconds): the first
+    call compiles; then ``repeat`` timed calls."""
     from jaxrtg.aa import render
 
     t0 = time.perf_counter()
@@ -66,91 +87,185 @@ def run_method(scene, lights, method, repeat):
     return img, dataclasses.replace(stats, timings=medians), total, max(0.0, first - total)
 
 
+def classify_v1(scene, lights, repeat):
+    """Median seconds of the classifier before issue 16 on the scene's G-buffer, and whether its
+    clusters equal jaxrtg.aa.classify's."""
+    import jax
+    import numpy as np
+
+    from benchmarks import aa_classify_v1
+    from jaxrtg.aa import classify, scene_tables
+    from jaxrtg.raster import gbuffer
+    from jaxrtg.scene import pack_lights
+
+    g, tables, packed = gbuffer(scene, spp=16), scene_tables(scene), pack_lights(lights)
+    args = dict(materials=scene, textures=tables, lights=packed)
+    old = jax.block_until_ready(aa_classify_v1.classify(g, **args))
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        jax.block_until_ready(aa_classify_v1.classify(g, **args))
+        times.append(time.perf_counter() - t0)
+    new = classify(g, validate=False, **args)
+    same = all(np.array_equal(np.asarray(old[k]), np.asarray(getattr(new, k)))
+               for k in ("cluster", "rep", "count", "shade", "num_clusters"))
+    return statistics.median(times), same
+
+
+def crop_of(name, h, w):
+    """Cornell: floor checker, short block and wall edges; Spot: head and texture."""
+    if name == "cornell":
+        return h * 9 // 16, h * 13 // 16, w * 7 // 16, w * 12 // 16
+    return h // 4, h // 4 + h // 3, w // 3, w // 3 + w // 3
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="small sizes and few lights (smoke run)")
+    ap.add_argument("--quick", action="store_true", help="160x120, 8 and 64 lights (smoke run)")
     ap.add_argument("--repeat", type=int, default=3, help="timed calls per configuration (medians)")
+    ap.add_argument("--no-first-calls", action="store_true", help="skip the fresh-process first-call table")
     args = ap.parse_args(argv)
 
     from jaxrtg.aa import render
     from jaxrtg.aa.figures import comparison_strip
     from jaxrtg.image import flip, psnr, ssim, to_display, write
 
-    if args.quick:
-        plan = [((160, 120), "cornell", (8, 64), True), ((160, 120), "spot", (64,), True)]
-    else:
-        plan = [((640, 480), "cornell", (8, 64, 256), True), ((640, 480), "spot", (64,), True),
-                ((1280, 720), "cornell", (64,), True), ((1280, 720), "spot", (64,), True)]
-    report = Report("aa" if not args.quick else "aa_quick",
-                    "Adaptive supersampling vs SSAA / single / MSAA / FXAA (16 spp)", COLUMNS)
-    strips, shading = [], {}
-    for (w, h), name, light_counts, quality in progress(plan, "configs"):
-        scene, make_lights = scenes(w, h)[name]
+    sizes = [(160, 120)] if args.quick else [(640, 480), (1280, 720)]
+    light_counts = (8, 64) if args.quick else (8, 64, 256)
+    name = "aa_quick" if args.quick else "aa"
+    report = Report(name, "Adaptive supersampling vs SSAA / single / MSAA / FXAA (16 spp)", COLUMNS)
+    started = time.perf_counter()
+    plan = [(size, scene) for size in sizes for scene in ("cornell", "spot")]
+    for (w, h), scene_name in progress(plan, "configs"):
+        scene, make_lights = scenes(w, h)[scene_name]
         for n in light_counts:
             lights = make_lights(n)
             truth = None
-            if quality and n == 64:
+            if n == 64:
                 t0 = time.perf_counter()
                 truth, _ = render(scene, lights=lights, spp=64, method="ssaa")
-                report.note(f"{name} {w}x{h}: 64-spp SSAA ground truth with 64 lights took "
+                report.note(f"{scene_name} {w}x{h}: 64-spp SSAA ground truth with 64 lights took "
                             f"{time.perf_counter() - t0:.1f} s (compile included)")
                 ref = to_display(truth)
-            images, heat = {}, {}
+            v1_s, same = classify_v1(scene, lights, args.repeat)
+            if not same:
+                raise AssertionError(f"{scene_name} {w}x{h} {n} lights: clusters differ from the v1 classifier")
+            images, heat, notes = {}, {}, {}
             for method in METHODS:
                 img, stats, total, compile_s = run_method(scene, lights, method, args.repeat)
                 images[method], heat[method] = img, stats.shaded_per_pixel
-                row = {"scene": name, "size": f"{w}x{h}", "lights": n, "method": method,
+                row = {"scene": scene_name, "size": f"{w}x{h}", "lights": n, "method": method,
                        "shaded %": 100 * stats.shaded_fraction, "shaded/px": stats.shaded_samples / (w * h),
-                       "PSNR dB": "", "SSIM": "", "FLIP": "", "total s": total, "compile s": compile_s}
-                for stage in ("raster", "classify", "schedule", "shade", "resolve", "post"):
+                       "PSNR dB": "", "SSIM": "", "FLIP": "", "total s": total, "compile s": compile_s,
+                       "classify v1 s": v1_s if method == "adaptive" else ""}
+                for stage in STAGES:
                     row[f"{stage} s"] = stats.timings.get(stage, "")
                 if truth is not None:
                     test = to_display(img)
                     row.update({"PSNR dB": psnr(ref, test), "SSIM": ssim(ref, test), "FLIP": flip(ref, test)})
+                    notes[method] = f"{row['PSNR dB']:.1f} dB"
                 report.add(**row)
-                shading.setdefault((name, f"{w}x{h}"), {}).setdefault(method, {})[n] = stats.timings["shade"]
             if truth is not None:
-                hh, ww = truth.shape[:2]
-                # Cornell: floor checker, short block and wall edges; Spot: head and texture.
-                crop = (hh * 9 // 16, hh * 13 // 16, ww * 7 // 16, ww * 12 // 16) if name == "cornell" else \
-                       (hh // 4, hh // 4 + hh // 3, ww // 3, ww // 3 + ww // 3)
-                strip = comparison_strip(images, truth, heat, spp=16, crop=crop, scale=2)
-                path = RESULTS / f"{report.name}_strip_{name}.png"
-                RESULTS.mkdir(parents=True, exist_ok=True)
-                write(path, strip)
-                strips.append(path)
-    _targets(report)
-    report.note("Strips (aa_strip_*.png): columns " + ", ".join(METHODS) + "; rows: crop of the render, "
-                "error map vs the 64-spp ground truth (mean abs. display error, 0..0.1), shaded samples "
-                "per pixel (0..16).")
-    report.note("Quality is measured against 64-spp SSAA renders of the same size with 64 lights (the "
-                "8- and 256-light rows report shaded fractions and times only). Times: per-stage medians of "
-                f"{args.repeat} calls of render() after a compiling first call, on a 2-core CPU; 'compile' is "
-                "the first call's extra time over the median.")
-    report.note("Cut from the full 8..256 x scenes x sizes grid to keep the run within minutes: lights 8 and "
-                "256 only on the Cornell box at 640x480; Spot and 1280x720 at 64 lights.")
-    fig = _plot(shading)
-    report.write(plots=[("shading", fig)] if fig is not None else None)
+                strip = comparison_strip(images, truth, heat, spp=16, crop=crop_of(scene_name, h, w),
+                                         scale=2 if w <= 640 else 1, notes=notes,
+                                         title=f"{scene_name} {w}x{h}, 16 spp, 64 lights (crop; PSNR vs 64-spp SSAA)")
+                write(RESULTS / f"{name}_strip_{scene_name}_{w}x{h}.png", strip)
+    minutes = (time.perf_counter() - started) / 60
+    load = os.getloadavg()
+    report.note(f"Grid run: {minutes:.1f} min; load average at its end {load[0]:.1f} / {load[1]:.1f} / "
+                f"{load[2]:.1f} (1/5/15 min) on {os.cpu_count()} cores.")
+    report.note("Times: per-stage medians of %d calls of render() after a compiling first call; 'total' is the "
+                "median end-to-end wall time of render(); 'compile' the first call's extra time. 'classify v1' "
+                "is the classifier before issue 16 on the same G-buffer, same run (identical clusters checked)."
+                % args.repeat)
+    report.note("Quality: against 64-spp SSAA renders of the same size with 64 lights (the 8- and 256-light rows "
+                "report times and shaded fractions only).")
+    first = None if (args.no_first_calls or args.quick) else first_call_rows()
+    summary = summary_markdown(report.rows, first, light_counts)
+    fig = plot(report.rows)
+    report.write(plots=[("lights", fig)] if fig is not None else None)
+    (RESULTS / f"{name}_summary.md").write_text(summary)
+    print(summary)
     return 0
 
 
-def _targets(report):
-    """Notes checking the issue's targets on the rows just measured."""
-    rows = report.rows
-    for (scene, size, n) in sorted({(r["scene"], r["size"], r["lights"]) for r in rows}):
-        by = {r["method"]: r for r in rows if (r["scene"], r["size"], r["lights"]) == (scene, size, n)}
-        a, s = by["adaptive"], by["ssaa"]
-        ratio = s["shade s"] / max(a["shade s"], 1e-9)
-        text = f"{scene} {size}, {n} lights: adaptive shades {a['shaded %']:.1f} % of samples; shading time " \
-               f"{ratio:.1f}x lower than SSAA"
-        if a["PSNR dB"] != "":
-            text += (f"; PSNR {a['PSNR dB']:.2f} vs SSAA {s['PSNR dB']:.2f} dB (gap {s['PSNR dB'] - a['PSNR dB']:.2f}), "
-                     f"FLIP gap {a['FLIP'] - s['FLIP']:.4f}, +{a['PSNR dB'] - by['single']['PSNR dB']:.1f} dB over "
-                     f"single, +{a['PSNR dB'] - by['fxaa']['PSNR dB']:.1f} dB over FXAA")
-        report.note(text)
+def first_call_rows():
+    from benchmarks.aa_first_call import measure
+
+    return measure()
 
 
-def _plot(shading):
+def _ratio(rows, scene, size, n, num="ssaa", den="adaptive", col="total s"):
+    by = {r["method"]: r for r in rows if (r["scene"], r["size"], r["lights"]) == (scene, size, n)}
+    return by[num][col] / max(by[den][col], 1e-12)
+
+
+def summary_markdown(rows, first, light_counts) -> str:
+    """The sections docs/antialiasing.md copies (benchmarks/sync_docs.py)."""
+    info = machine_info()
+    configs = sorted({(r["scene"], r["size"]) for r in rows}, key=lambda c: (int(c[1].split("x")[0]), c[0]))
+    adaptive = {(r["scene"], r["size"], r["lights"]): r for r in rows if r["method"] == "adaptive"}
+    out = ["# Adaptive supersampling: the last benchmark run", "",
+           f"`python -m benchmarks.aa`, {info['date']}, {info['cores']} cores, JAX {info['jax']} on "
+           f"{', '.join(info['devices'])}. Full rows in `aa.md` / `aa.json`.", ""]
+    out += ["## Targets", "", "| target | scene | size | measured | met |", "|---|---|---|---|---|"]
+    for scene, size in configs:
+        for n, want in sorted(E2E_TARGET.items()):
+            if n in light_counts:
+                got = _ratio(rows, scene, size, n)
+                out.append(f"| end to end adaptive ≥ {want:g}× faster than SSAA, {n} lights | {scene} | {size} | "
+                           f"{got:.2f}× | {'yes' if got >= want else '**no**'} |")
+    for scene, size in configs:
+        for n in light_counts:
+            a = adaptive[(scene, size, n)]
+            got = a["classify v1 s"] / max(a["classify s"], 1e-12)
+            out.append(f"| classification ≥ {CLASSIFY_TARGET:g}× faster than before (same clusters), {n} lights | "
+                       f"{scene} | {size} | {got:.1f}× | {'yes' if got >= CLASSIFY_TARGET else '**no**'} |")
+    for r in rows:
+        key = (r["scene"], r["size"], r["method"])
+        if r["PSNR dB"] != "" and key in PSNR_BEFORE and r["method"] == "adaptive":
+            d = r["PSNR dB"] - PSNR_BEFORE[key]
+            out.append(f"| adaptive PSNR within {PSNR_TOLERANCE} dB of before ({PSNR_BEFORE[key]:.2f} dB) | "
+                       f"{r['scene']} | {r['size']} | {r['PSNR dB']:.2f} dB ({d:+.2f}) | "
+                       f"{'yes' if abs(d) <= PSNR_TOLERANCE else '**no**'} |")
+    out += ["", "## End to end (seconds per frame)", "",
+            "| scene | size | lights | " + " | ".join(METHODS) + " | SSAA / adaptive |",
+            "|---|---|---|" + "---|" * (len(METHODS) + 1)]
+    for scene, size in configs:
+        for n in light_counts:
+            by = {r["method"]: r for r in rows if (r["scene"], r["size"], r["lights"]) == (scene, size, n)}
+            out.append(f"| {scene} | {size} | {n} | " + " | ".join(f"{by[m]['total s']:.3f}" for m in METHODS)
+                       + f" | {_ratio(rows, scene, size, n):.2f}× |")
+    out += ["", "## Adaptive stages (seconds)", "",
+            "| scene | size | lights | shaded % | raster | classify | classify before | speed-up | schedule | shade | "
+            "resolve | total |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for scene, size in configs:
+        for n in light_counts:
+            a = adaptive[(scene, size, n)]
+            out.append(f"| {scene} | {size} | {n} | {a['shaded %']:.1f} | {a['raster s']:.3f} | {a['classify s']:.3f} | "
+                       f"{a['classify v1 s']:.3f} | {a['classify v1 s'] / max(a['classify s'], 1e-12):.1f}× | "
+                       f"{a['schedule s']:.3f} | {a['shade s']:.3f} | {a['resolve s']:.3f} | {a['total s']:.3f} |")
+    out += ["", "## Quality (64 lights, against 64-spp SSAA of the same size)", "",
+            "| scene | size | method | shaded % | shaded/px | PSNR dB | before | SSIM | FLIP |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["PSNR dB"] != "":
+            before = PSNR_BEFORE.get((r["scene"], r["size"], r["method"]))
+            out.append(f"| {r['scene']} | {r['size']} | {r['method']} | {r['shaded %']:.1f} | {r['shaded/px']:.2f} | "
+                       f"{r['PSNR dB']:.2f} | {'' if before is None else f'{before:.2f}'} | {r['SSIM']:.4f} | "
+                       f"{r['FLIP']:.4f} |")
+    if first:
+        out += ["", "## First calls", "",
+                "Each in a fresh process (`benchmarks/aa_first_call.py`): what a user waits for on the first "
+                "call (tracing and compiling included) and on the next one.", "",
+                "| function | input | first call s | next call s | compile s |", "|---|---|---|---|---|"]
+        for r in first:
+            out.append(f"| `{r['function']}` | {r['input']} | {r['first s']:.2f} | {r['next s']:.3f} | "
+                       f"{r['first s'] - r['next s']:.2f} |")
+    return "\n".join(out) + "\n"
+
+
+def plot(rows):
     try:
         import matplotlib
 
@@ -158,18 +273,22 @@ def _plot(shading):
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for (scene, size), per_method in shading.items():
-        for method, pts in per_method.items():
-            if len(pts) > 1:
-                xs = sorted(pts)
-                ax.plot(xs, [pts[x] for x in xs], marker="o", label=f"{scene} {size} {method}")
-    ax.set_xscale("log", base=2)
-    ax.set_yscale("log")
-    ax.set_xlabel("lights")
-    ax.set_ylabel("shade stage (s)")
-    ax.set_title("Shading time vs number of lights (16 spp)")
-    ax.legend(fontsize=7)
+    configs = sorted({(r["scene"], r["size"]) for r in rows}, key=lambda c: (int(c[1].split("x")[0]), c[0]))
+    fig, axes = plt.subplots(1, len(configs), figsize=(4 * len(configs), 3.6), squeeze=False, sharey=True)
+    for ax, (scene, size) in zip(axes[0], configs):
+        for method in METHODS:
+            pts = sorted((r["lights"], r["total s"]) for r in rows
+                         if (r["scene"], r["size"], r["method"]) == (scene, size, method))
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=method)
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.set_xlabel("point lights")
+        ax.set_title(f"{scene} {size}, 16 spp")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("end-to-end seconds per frame")
+    axes[0][-1].legend(fontsize=8)
+    fig.suptitle("render(): end-to-end time vs number of lights (medians)")
+    fig.tight_layout()
     return fig
 
 

@@ -20,10 +20,20 @@ def _resolve(samples):
     return np.asarray(samples).mean(axis=2)  # (H, W, S, C) -> (H, W, C): box filter
 
 
+def _titled(img, title: str, draw_text) -> np.ndarray:
+    """The image under a white title bar naming what it shows (one line per ``\\n``)."""
+    lines = title.split("\n")
+    bar = np.ones((8 + 18 * len(lines), img.shape[1], 3), np.float32)
+    for k, line in enumerate(lines):
+        bar = draw_text(bar, 6, 18 * (k + 1), line, size=14)
+    return np.concatenate([bar, np.asarray(img, np.float32)], axis=0)
+
+
 def run(out: Path) -> list[dict]:
     from tqdm import tqdm
 
     import jaxrtg
+    from jaxrtg.aa.figures import draw_text
     from jaxrtg.image import to_display, write
     from jaxrtg.raster import gbuffer, interpolate, rasterize
     from jaxrtg.scene import Camera, cornell_box
@@ -51,7 +61,8 @@ def run(out: Path) -> list[dict]:
              + np.array([0.15, 0.25, 0.45]) * np.clip(n @ fill, 0, None)[..., None])
     img = _resolve(np.where(hit, shade, np.array([0.02, 0.02, 0.03])))
     path = out / "raster_torus.png"
-    write(path, to_display(img))
+    write(path, _titled(to_display(img), f"jaxrtg.raster.rasterize: torus, {len(f)} triangles, 640x360,\n"
+                        "16 rotated-grid samples/px, n.l shading (2 directional lights)", draw_text))
     rows.append({"what": f"torus, {len(f)} triangles, 640x360x16 rotated-grid samples, n.l shading "
                          f"(rasterize + interpolate {t_raster:.2f} s incl. compile)", "file": str(path)})
     steps.update()
@@ -72,7 +83,8 @@ def run(out: Path) -> list[dict]:
     radiance = albedo / np.pi * np.asarray(light.color) * light.intensity * cos / d2 + emission
     img = _resolve(np.where(hit[..., None], radiance, 0.0))
     path = out / "raster_cornell_box.png"
-    write(path, to_display(img, exposure=0.6))
+    write(path, _titled(to_display(img, exposure=0.6), "jaxrtg.raster.gbuffer: Cornell box,\n"
+                        "320x320, 16 spp; albedo n.l/d^2 + emission", draw_text))
     rows.append({"what": f"Cornell box deferred G-buffer 320x320x16 (gbuffer {t_gbuf:.2f} s incl. compile), "
                          "direct light n.l/d^2 without shadows", "file": str(path)})
     steps.update()
