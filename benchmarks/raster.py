@@ -27,9 +27,11 @@ import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 
 import reference.raster as ref  # noqa: E402
-from benchmarks.harness import Report, progress, time_call, time_jit  # noqa: E402
+from benchmarks.harness import RESULTS, Report, progress, time_call, time_jit  # noqa: E402
 from jaxrtg.raster import gbuffer, pad_mesh, plan_raster, sample_offsets  # noqa: E402
+from jaxrtg.raster import kernel as K  # noqa: E402
 from jaxrtg.raster.kernel import _raster_one  # noqa: E402
+from jaxrtg.raster.plan import classify as setup  # noqa: E402
 from jaxrtg.scene import Camera, cornell_box  # noqa: E402
 
 W, H = 1280, 720
@@ -61,11 +63,42 @@ def run_jaxrtg(vertices, faces, cam, spp, pattern, cull):
     return plan, host_s, host.median, compile_s, steady.median, np.asarray(g.tri_id)
 
 
+def stages(vertices, faces, cam, spp, pattern):
+    """Steady ms of each stage of the kernel, each jitted alone on the previous stage's output:
+    setup (per-triangle edge functions, boxes, sizes), depth pass, id pass, barycentrics; and the
+    memory roofline of the output: an XLA program that only writes tri_id + depth + bary
+    (20 bytes per sample), and a NumPy copy of the same bytes."""
+    from benchmarks.harness import memory_bandwidth_copy
+
+    plan = plan_raster(vertices, faces, cam, spp=spp, pattern=pattern)
+    vp, fp = pad_mesh(vertices, faces, plan.num_vertices, plan.num_faces)
+    v, f = jnp.asarray(vp, jnp.float32), jnp.asarray(fp)
+    off = jnp.asarray(sample_offsets(spp, pattern=pattern), jnp.float32)
+    cull = jnp.asarray(False)
+    run_setup = jax.jit(lambda v, f, c: setup(v, f, c, cull))
+    cls = run_setup(v, f, cam)
+    run_depth = jax.jit(lambda cls, c: K.depth_pass(plan, cls, c, off)[0])
+    zbuf = run_depth(cls, cam)
+    run_ids = jax.jit(lambda cls, c, z: K.id_pass(plan, cls, c, off, z))
+    ibuf = run_ids(cls, cam, zbuf)
+    tri = jnp.where(ibuf == K._NO_TRI, -1, ibuf)
+    run_bary = jax.jit(lambda coef, t: K.barycentrics(coef, t, off))
+    out = {"setup": time_call(run_setup, v, f, cam, repeat=5).median,
+           "depth pass": time_call(run_depth, cls, cam, repeat=5).median,
+           "id pass": time_call(run_ids, cls, cam, zbuf, repeat=5).median,
+           "barycentrics": time_call(run_bary, cls["coef"], tri, repeat=5).median}
+    write = jax.jit(lambda t, z: (t + 1, z * 2.0, jnp.broadcast_to(z[..., None], z.shape + (3,)) * 3.0))
+    out["write only (roofline)"] = time_call(write, tri, zbuf, repeat=5).median
+    nbytes = W * H * spp * 20
+    out["numpy copy of the output bytes"] = nbytes / memory_bandwidth_copy(nbytes)
+    return out
+
+
 def main():
     report = Report("raster", "Rasterizer: jaxrtg.raster vs reference.raster at 1280x720",
                     ["scene", "triangles", "spp", "pairs", "blocks", "host_ms", "compile_s", "steady_ms", "Msamples_s",
                      "culled_ms", "Msamples_s_culled", "reference_s", "speedup"])
-    rows = []
+    rows, stage_rows = [], []
     for name, v, f, cam, subset in scenes():
         for spp in progress(SPPS, desc=name):
             pattern = "grid" if spp == 1 else "rotated"
@@ -93,6 +126,12 @@ def main():
                 "tie differently).")
     report.note("pairs / blocks: capacities of the (small triangle, pixel) and (large triangle, 8x8 block) lists "
                 "(box areas / block counts, rounded up); spp samples are tested per pixel.")
+    ico_v, ico_f, ico_cam = scenes()[0][1:4]
+    for spp in progress(SPPS, desc="stages"):
+        st = stages(ico_v, ico_f, ico_cam, spp, "grid" if spp == 1 else "rotated")
+        report.note(f"icosphere {spp} spp stages (ms, each jitted alone): " + ", ".join(
+            f"{k} {v * 1e3:.1f}" for k, v in st.items()) + f"; output {W * H * spp * 20 / 1e6:.0f} MB")
+        stage_rows.append((spp, st))
     box = cornell_box(width=W, height=H, floor_texture="checker")
     t = time_call(gbuffer, box, spp=16, repeat=3)
     report.note(f"gbuffer(cornell_box, 1280x720, spp=16, rotated) incl. rasterize, interpolation of position/uv and "
@@ -119,6 +158,45 @@ def main():
     ax.set_title("1280x720 rasterization")
     ax.legend(fontsize=7)
     report.write(plots=[("throughput", fig)])
+    first = [] if "--no-first-calls" in sys.argv else first_calls()
+    (RESULTS / "raster_summary.md").write_text(summary_markdown(rows, stage_rows, first))
+
+
+def first_calls():
+    from benchmarks.aa_first_call import measure
+
+    return measure(["raster", "gbuffer"])
+
+
+def summary_markdown(rows, stage_rows, first) -> str:
+    """The sections docs/raster.md copies (benchmarks/sync_docs.py)."""
+    from benchmarks.harness import machine_info
+
+    info = machine_info()
+    out = ["# Rasterizer: the last benchmark run", "",
+           f"`python -m benchmarks.raster`, {info['date']}, {info['cores']} cores, JAX {info['jax']} on "
+           f"{', '.join(info['devices'])}; 1280x720. Full rows in `raster.md` / `raster.json`.", "",
+           "## Throughput", "", "| scene | triangles | spp | steady ms | M samples/s | culled ms | NumPy reference s | "
+           "speed-up |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['scene']} | {r['triangles']} | {r['spp']} | {r['steady_ms']:.1f} | {r['Msamples_s']:.1f} | "
+                   f"{r['culled_ms']:.1f} | {r['reference_s']:.3g} | {r['speedup']:.0f}x |")
+    names = list(stage_rows[0][1]) if stage_rows else []
+    out += ["", "## Stages (icosphere, ms)", "",
+            "Each stage jitted alone on the previous one's output; the last two columns are the memory roofline "
+            "of the output (tri_id + depth + bary, 20 bytes per sample): an XLA program that only writes those "
+            "arrays, and a NumPy copy of as many bytes.", "",
+            "| spp | " + " | ".join(names) + " | sum of stages | M samples/s at the write-only roofline |",
+            "|---|" + "---|" * (len(names) + 2)]
+    for spp, st in stage_rows:
+        total = sum(st[k] for k in ("setup", "depth pass", "id pass", "barycentrics"))
+        out.append(f"| {spp} | " + " | ".join(f"{st[k] * 1e3:.1f}" for k in names) + f" | {total * 1e3:.1f} | "
+                   f"{W * H * spp / st['write only (roofline)'] / 1e6:.0f} |")
+    if first:
+        out += ["", "## First calls", "", "Each group in a fresh process (`benchmarks/aa_first_call.py`).", "",
+                "| function | input | first call s | next call s |", "|---|---|---|---|"]
+        out += [f"| `{r['function']}` | {r['input']} | {r['first s']:.2f} | {r['next s']:.3f} |" for r in first]
+    return "\n".join(out) + "\n"
 
 
 if __name__ == "__main__":

@@ -152,31 +152,42 @@ def _windows(buf, by, bx):
     return jax.vmap(take)(by, bx)
 
 
-def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces):
-    """Rasterize for one camera. Returns (GBuffer, overflow bool)."""
-    h, w, s = plan.height, plan.width, plan.spp
-    cls = classify(vertices, faces, camera, cull_backfaces)
-    dtype = cls["coef"].dtype
-    offsets = jnp.asarray(offsets, dtype)
+def _fragments(plan: RasterPlan, cls, camera, offsets):
+    """(pixel-pair chunk fn, block-pair chunk fn, overflow) of the plan's two pair lists."""
     pix_slots = _slots(cls["area"], plan.pairs)
     blk_slots = _slots(cls["nblocks"], plan.blocks)
-    overflow = pix_slots[3] | blk_slots[3]
     pixels = functools.partial(_pixel_fragments, plan, cls, pix_slots, camera=camera, offsets=offsets)
     blocks = functools.partial(_block_fragments, plan, cls, blk_slots, camera=camera, offsets=offsets)
-    n_pix, n_blk = plan.pairs // plan.chunk, plan.blocks // plan.block_chunk
-    # Images smaller than a block are padded so that a window fits; others are not padded.
-    shape = (max(h, BLOCK), max(w, BLOCK), s)
+    return pixels, blocks, pix_slots[3] | blk_slots[3]
+
+
+def _buffer_shape(plan: RasterPlan):
+    """Images smaller than a block are padded so that a window fits; others are not padded."""
+    return max(plan.height, BLOCK), max(plan.width, BLOCK), plan.spp
+
+
+def depth_pass(plan: RasterPlan, cls, camera, offsets):
+    """Pass 1: the z-buffer (H', W', S) (+inf where empty) by scatter-min over both pair lists,
+    and the overflow flag. ``cls`` is :func:`~jaxrtg.raster.plan.classify`'s output."""
+    pixels, blocks, overflow = _fragments(plan, cls, camera, offsets)
 
     def depth_pixels(c, zbuf):
         y, x, depth, _ = pixels(c)
-        return zbuf.at[y, x].min(depth, mode="drop")  # y = -1: dropped
+        return zbuf.at[y, x].min(depth, mode="drop")  # y out of bounds: dropped
 
     def depth_blocks(c, zbuf):
         by, bx, depth, _ = blocks(c)
         return _window_min(zbuf, by, bx, depth)
 
-    zbuf = jax.lax.fori_loop(0, n_pix, depth_pixels, jnp.full(shape, jnp.inf, dtype))
-    zbuf = jax.lax.fori_loop(0, n_blk, depth_blocks, zbuf)
+    zbuf = jnp.full(_buffer_shape(plan), jnp.inf, cls["coef"].dtype)
+    zbuf = jax.lax.fori_loop(0, plan.pairs // plan.chunk, depth_pixels, zbuf)
+    return jax.lax.fori_loop(0, plan.blocks // plan.block_chunk, depth_blocks, zbuf), overflow
+
+
+def id_pass(plan: RasterPlan, cls, camera, offsets, zbuf):
+    """Pass 2, the same chunks recomputed: per sample the smallest triangle id among the fragments
+    whose depth equals the z-buffer's, (H', W', S) int32 (_NO_TRI where empty)."""
+    pixels, blocks, _ = _fragments(plan, cls, camera, offsets)
 
     def ids_pixels(c, ibuf):
         y, x, depth, tri = pixels(c)
@@ -188,9 +199,18 @@ def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfac
         win = (_windows(zbuf, by, bx) == depth) & (depth < jnp.inf)
         return _window_min(ibuf, by, bx, jnp.where(win, tri[:, None, None, None], _NO_TRI))
 
-    ibuf = jax.lax.fori_loop(0, n_pix, ids_pixels, jnp.full(shape, _NO_TRI, jnp.int32))
-    ibuf = jax.lax.fori_loop(0, n_blk, ids_blocks, ibuf)
-    if shape[:2] != (h, w):
+    ibuf = jax.lax.fori_loop(0, plan.pairs // plan.chunk, ids_pixels, jnp.full(zbuf.shape, _NO_TRI, jnp.int32))
+    return jax.lax.fori_loop(0, plan.blocks // plan.block_chunk, ids_blocks, ibuf)
+
+
+def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces):
+    """Rasterize for one camera: setup, depth pass, id pass, barycentrics. Returns (GBuffer, overflow)."""
+    h, w = plan.height, plan.width
+    cls = classify(vertices, faces, camera, cull_backfaces)
+    offsets = jnp.asarray(offsets, cls["coef"].dtype)
+    zbuf, overflow = depth_pass(plan, cls, camera, offsets)
+    ibuf = id_pass(plan, cls, camera, offsets, zbuf)
+    if zbuf.shape[:2] != (h, w):
         ibuf, zbuf = ibuf[:h, :w], zbuf[:h, :w]
     tri_id = jnp.where(ibuf == _NO_TRI, -1, ibuf)
     bary = barycentrics(cls["coef"], tri_id, offsets)
