@@ -91,35 +91,41 @@ def triangle_setup(view_vertices, faces, camera):
     """
     dtype = view_vertices.dtype
     tri = view_vertices[faces]  # (F, 3, 3)
-    # Components as (F, 3) arrays over the corners; rolling the corner axis gives the edges:
-    # edge i runs from corner i+1 to corner i+2, opposite corner i.
-    x, y, z = tri[..., 0], tri[..., 1], tri[..., 2]
-    r1 = lambda a: jnp.roll(a, -1, axis=1)  # noqa: E731
-    r2 = lambda a: jnp.roll(a, -2, axis=1)  # noqa: E731
-    (nx, ny, nz), cross_scale = _canonical_cross((r1(x), r1(y), r1(z)), (r2(x), r2(y), r2(z)))  # (F, 3)
+    # Every quantity as (F,) columns, corner by corner: elementwise expressions that XLA fuses into
+    # a few loops (reductions or rolls over a corner axis of length 3 would each be a kernel of
+    # their own, and compile time grows with the number of kernels).
+    c = [(tri[:, i, 0], tri[:, i, 1], tri[:, i, 2]) for i in range(3)]
+    # Edge i runs from corner i+1 to corner i+2, opposite corner i.
+    crosses = [_canonical_cross(c[(i + 1) % 3], c[(i + 2) % 3]) for i in range(3)]
     # det(v0, v1, v2) = v . ((v1 - v0) x (v2 - v0)): exactly 0 for repeated vertices even when
     # the compiler fuses multiply-adds (v x v need not round to 0 then).
-    ex, ey, ez = x - x[:, :1], y - y[:, :1], z - z[:, :1]  # corner - v0; column 0 is zero
-    ax_ = ey[:, 1] * ez[:, 2] - ez[:, 1] * ey[:, 2]
-    ay_ = ez[:, 1] * ex[:, 2] - ex[:, 1] * ez[:, 2]
-    az_ = ex[:, 1] * ey[:, 2] - ey[:, 1] * ex[:, 2]
-    r2v = x * x + y * y + z * z  # (F, 3) squared distances of the corners from the eye
-    near = jnp.argmin(r2v, axis=1)[:, None]
-    pick = lambda a: jnp.take_along_axis(a, near, axis=1)[:, 0]  # noqa: E731
-    det = pick(x) * ax_ + pick(y) * ay_ + pick(z) * az_
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = c
+    ex1, ey1, ez1, ex2, ey2, ez2 = x1 - x0, y1 - y0, z1 - z0, x2 - x0, y2 - y0, z2 - z0
+    ax_ = ey1 * ez2 - ez1 * ey2
+    ay_ = ez1 * ex2 - ex1 * ez2
+    az_ = ex1 * ey2 - ey1 * ex2
+    r2 = [x * x + y * y + z * z for x, y, z in c]  # squared distances of the corners from the eye
+    first = (r2[0] <= r2[1]) & (r2[0] <= r2[2])  # the nearest corner (the first of equals)
+    second = ~first & (r2[1] <= r2[2])
+    pick = lambda i: jnp.where(first, c[0][i], jnp.where(second, c[1][i], c[2][i]))  # noqa: E731
+    det = pick(0) * ax_ + pick(1) * ay_ + pick(2) * az_
     eps = jnp.finfo(dtype).eps
-    edges = jnp.sqrt(ex[:, 1] ** 2 + ey[:, 1] ** 2 + ez[:, 1] ** 2) * jnp.sqrt(ex[:, 2] ** 2 + ey[:, 2] ** 2 + ez[:, 2] ** 2)
+    edges = jnp.sqrt(ex1 * ex1 + ey1 * ey1 + ez1 * ez1) * jnp.sqrt(ex2 * ex2 + ey2 * ey2 + ez2 * ez2)
     collinear = jnp.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_) <= DET_ULPS * eps * edges
-    within = jnp.abs(det) <= DET_ULPS * eps * jnp.sqrt(pick(r2v)) * edges
+    near = jnp.sqrt(jnp.where(first, r2[0], jnp.where(second, r2[1], r2[2])))
+    within = jnp.abs(det) <= DET_ULPS * eps * near * edges
     unresolved = ~collinear & within & (det != 0)
     # Collinear (zero-area) and edge-on triangles (plane through the eye) cover nothing.
     det = jnp.where(collinear | within, 0.0, det)
     # det > 0 <=> counter-clockwise on screen (view space is left-handed: x right, y up, z forward).
-    sign = jnp.sign(det).astype(dtype)[:, None]
-    mx, my, mz = nx * sign, ny * sign, nz * sign
+    sign = jnp.sign(det).astype(dtype)
     ax, ay, cx, cy = view_constants(camera, dtype)
-    coef = jnp.stack([mx * ax, my * ay, mx * cx + my * cy + mz], axis=-1)
-    noise = EDGE_ULPS * eps * cross_scale
+    rows = []
+    for (nx, ny, nz), _ in crosses:
+        mx, my, mz = nx * sign, ny * sign, nz * sign
+        rows.append(jnp.stack([mx * ax, my * ay, mx * cx + my * cy + mz], axis=-1))
+    coef = jnp.stack(rows, axis=1)
+    noise = EDGE_ULPS * eps * jnp.stack([scale for _, scale in crosses], axis=-1)
     return coef, jnp.abs(det), det > 0, tri, noise, unresolved
 
 
@@ -159,31 +165,36 @@ def clipped_bbox(tri, camera):
     dtype = tri.dtype
     near = camera.near.astype(dtype)
     far = camera.far.astype(dtype)
-    x, y, z = tri[..., 0], tri[..., 1], tri[..., 2]  # (F, 3) each
-    ok_v = z >= near
-    bx_, by_, bz_ = (jnp.roll(a, -1, axis=1) for a in (x, y, z))  # edges (0,1), (1,2), (2,0)
-    cross = (z - near) * (bz_ - near) < 0
-    t = jnp.where(cross, (near - z) / jnp.where(cross, bz_ - z, 1.0), 0.0)
-    hx, hy = x + t * (bx_ - x), y + t * (by_ - y)
-    ok = jnp.concatenate([ok_v, cross], axis=1)  # (F, 6): corners, then near-plane crossings
-    xs = jnp.concatenate([x, hx], axis=1)
-    ys = jnp.concatenate([y, hy], axis=1)
-    zs = jnp.where(ok, jnp.concatenate([z, jnp.broadcast_to(near, z.shape)], axis=1), 1.0)
+    # Columns per corner, as in triangle_setup: the polygon's up to 6 points are the corners in
+    # front of near and the crossings of the edges (i, i+1) with the near plane.
+    c = [(tri[:, i, 0], tri[:, i, 1], tri[:, i, 2]) for i in range(3)]
     ax, ay, cx, cy = view_constants(camera, dtype)
-    # Inverse of d(p): px = (x/z - cx) / ax, py = (y/z - cy) / ay.
-    px = (xs / zs - cx) / ax
-    py = (ys / zs - cy) / ay
-    w, h = camera.width, camera.height
+    points = []  # (ok, px, py)
+    for i in range(3):
+        x, y, z = c[i]
+        points.append((z >= near, x, y, z))
+    for i in range(3):
+        (x, y, z), (bx, by, bz) = c[i], c[(i + 1) % 3]
+        cross = (z - near) * (bz - near) < 0
+        t = jnp.where(cross, (near - z) / jnp.where(cross, bz - z, 1.0), 0.0)
+        points.append((cross, x + t * (bx - x), y + t * (by - y), jnp.broadcast_to(near, z.shape)))
     big = jnp.asarray(jnp.inf, dtype)
-    bx0 = jnp.min(jnp.where(ok, px, big), axis=1) - BBOX_EPS
-    bx1 = jnp.max(jnp.where(ok, px, -big), axis=1) + BBOX_EPS
-    by0 = jnp.min(jnp.where(ok, py, big), axis=1) - BBOX_EPS
-    by1 = jnp.max(jnp.where(ok, py, -big), axis=1) + BBOX_EPS
+    bx0, bx1, by0, by1 = big, -big, big, -big
+    for ok, x, y, z in points:
+        zs = jnp.where(ok, z, 1.0)
+        # Inverse of d(p): px = (x/z - cx) / ax, py = (y/z - cy) / ay.
+        px, py = (x / zs - cx) / ax, (y / zs - cy) / ay
+        bx0, bx1 = jnp.minimum(bx0, jnp.where(ok, px, big)), jnp.maximum(bx1, jnp.where(ok, px, -big))
+        by0, by1 = jnp.minimum(by0, jnp.where(ok, py, big)), jnp.maximum(by1, jnp.where(ok, py, -big))
+    bx0, bx1, by0, by1 = bx0 - BBOX_EPS, bx1 + BBOX_EPS, by0 - BBOX_EPS, by1 + BBOX_EPS
+    w, h = camera.width, camera.height
     # Clamp before the int conversion (near-plane points can project very far away).
     to_i = lambda v, hi: jnp.floor(jnp.clip(v, -1.0, hi + 1.0)).astype(jnp.int32)  # noqa: E731
     x0 = jnp.maximum(to_i(bx0, w), 0)
     x1 = jnp.minimum(to_i(bx1, w), w - 1)
     y0 = jnp.maximum(to_i(by0, h), 0)
     y1 = jnp.minimum(to_i(by1, h), h - 1)
-    visible = jnp.any(ok, axis=1) & (jnp.min(z, axis=1) <= far) & (x0 <= x1) & (y0 <= y1)
+    any_ok = points[0][0] | points[1][0] | points[2][0] | points[3][0] | points[4][0] | points[5][0]
+    zmin = jnp.minimum(jnp.minimum(c[0][2], c[1][2]), c[2][2])
+    visible = any_ok & (zmin <= far) & (x0 <= x1) & (y0 <= y1)
     return x0, x1, y0, y1, visible
