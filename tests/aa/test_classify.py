@@ -55,7 +55,7 @@ def test_classify_matches_reference(g):
 
 
 def test_zero_thresholds_make_singletons():
-    g = synthetic_gbuffer(np.random.default_rng(1), 3, 3, 16, normal_jitter=0.0, depth_jitter=0.0)
+    g = synthetic_gbuffer(np.random.default_rng(1), 3, 4, 16, normal_jitter=0.0, depth_jitter=0.0)
     plan = classify(g, depth_tol=0.0, normal_tol_deg=0.0, specular_tol=0.0, texture_tol=0.0)
     covered = np.asarray(g.tri_id) >= 0
     # Every covered sample leads its own cluster; background samples share one.
@@ -64,15 +64,15 @@ def test_zero_thresholds_make_singletons():
 
 
 def test_infinite_thresholds_cluster_by_primitive():
-    g = synthetic_gbuffer(np.random.default_rng(2), 4, 4, 16, normal_jitter=1.0, depth_jitter=0.5)
+    g = synthetic_gbuffer(np.random.default_rng(2), 3, 4, 16, normal_jitter=1.0, depth_jitter=0.5)
     plan = classify(g, depth_tol=math.inf, normal_tol_deg=math.inf, specular=False)
     tri = np.asarray(g.tri_id)
-    distinct = np.array([[len(set(tri[y, x])) for x in range(4)] for y in range(4)])
+    distinct = np.array([[len(set(tri[y, x])) for x in range(4)] for y in range(3)])
     np.testing.assert_array_equal(np.asarray(plan.num_clusters), distinct)
 
 
 def test_specular_term_splits_on_sharp_lobes():
-    g = synthetic_gbuffer(np.random.default_rng(3), 2, 2, 16, num_tris=1, background=0.0,
+    g = synthetic_gbuffer(np.random.default_rng(3), 3, 4, 16, num_tris=1, background=0.0,
                           normal_jitter=0.05, depth_jitter=0.0)
     g.material_id[:] = 1
     table = {"diffuse": np.ones((2, 3)), "specular": np.array([[0.0] * 3, [1.0] * 3]),
@@ -84,17 +84,17 @@ def test_specular_term_splits_on_sharp_lobes():
 
 
 def test_histogram_counts_pixels():
-    g = synthetic_gbuffer(np.random.default_rng(4), 3, 5, 4)
+    g = synthetic_gbuffer(np.random.default_rng(4), 3, 4, 4)
     plan = classify(g)
     hist = plan.histogram()
-    assert hist.shape == (5,) and hist.sum() == 15
+    assert hist.shape == (5,) and hist.sum() == 12
     assert np.array_equal(hist, np.bincount(np.asarray(plan.num_clusters).ravel(), minlength=5))
 
 
 # ----------------------------------------------------------------------------- bad input
 
 def _good():
-    return synthetic_gbuffer(np.random.default_rng(0), 2, 3, 4)
+    return synthetic_gbuffer(np.random.default_rng(0), 3, 4, 4)
 
 
 def test_missing_field():
@@ -119,7 +119,7 @@ def test_mismatched_sample_counts():
 def test_wrong_component_count():
     g = _good()
     g.uv = g.uv[..., :1]
-    with pytest.raises(jaxrtg.InputError, match=r"G-buffer uv must have shape \(2, 3, 4, 2\)"):
+    with pytest.raises(jaxrtg.InputError, match=r"G-buffer uv must have shape \(3, 4, 4, 2\)"):
         classify(g)
 
 
@@ -148,4 +148,4 @@ def test_bad_thresholds():
 def test_synthetic_type_is_duck_typed():
     # The classifier needs only the fields, not the rasterizer's class.
     assert isinstance(_good(), SyntheticGBuffer)
-    assert classify(_good()).cluster.shape == (2, 3, 4)
+    assert classify(_good()).cluster.shape == (3, 4, 4)

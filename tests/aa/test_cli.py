@@ -11,17 +11,18 @@ from jaxrtg.image import read
 
 
 def test_cli_writes_outputs(tmp_path):
-    rc = main(["aa", "cornell", "--method", "adaptive", "--width", "24", "--height", "18", "--spp", "4",
+    # The room's tiny shapes (12x9, 16 spp, 4 lights): the compiled stages are shared with test_render.
+    rc = main(["aa", "cornell", "--method", "adaptive", "--width", "12", "--height", "9", "--spp", "16",
                "--reference-spp", "16", "--lights", "4", "--out", str(tmp_path)])
     assert rc == 0
     exr = read(tmp_path / "cornell_adaptive.exr")
-    assert exr.shape == (18, 24, 3) and np.all(np.isfinite(exr))
+    assert exr.shape == (9, 12, 3) and np.all(np.isfinite(exr))
     for suffix in ("png", "heat.png", "error.png"):
         name = f"cornell_adaptive.{suffix}" if suffix == "png" else f"cornell_adaptive_{suffix}"
-        assert read(tmp_path / name).shape[:2] == (18, 24)
+        assert read(tmp_path / name).shape[:2] == (9, 12)
     summary = json.loads((tmp_path / "cornell_adaptive.json").read_text())
     assert 0 < summary["shaded_fraction"] <= 1 and summary["psnr"] > 20
-    assert sum(summary["cluster_histogram"]) == 24 * 18
+    assert sum(summary["cluster_histogram"]) == 12 * 9
 
 
 def test_cli_bad_scene(tmp_path, capsys):

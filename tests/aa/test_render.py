@@ -47,7 +47,7 @@ def test_plane_shades_one_sample_per_pixel(plane_scene):
     assert_close(img, img_ssaa, atol=1e-6, rtol=1e-5, name="plane adaptive vs ssaa")
 
 
-@given(gbuffers(), st.floats(0.0, 10.0, width=32))
+@given(gbuffers(spp=(16,)), st.floats(0.0, 10.0, width=32))
 def test_resolve_of_constant_colour_is_that_colour(g, value):
     plan = classify(g, normal_tol_deg=20.0)
     lst, _ = schedule(plan)
@@ -148,7 +148,7 @@ def synthetic_scene():
                  lights=lights, uv=np.zeros((3, 2)), camera=None, name="synthetic")
 
 
-@given(gbuffers(), st.sampled_from(["adaptive", "msaa", "ssaa"]))
+@given(gbuffers(spp=(16,)), st.sampled_from(["adaptive", "msaa", "ssaa"]))
 def test_matches_reference_on_synthetic_gbuffers(synthetic_scene, g, method):
     from jaxrtg.scene import Camera
 

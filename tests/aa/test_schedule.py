@@ -35,7 +35,7 @@ def check_list(plan, lst):
             assert cluster[j] == c
 
 
-@given(gbuffers())
+@given(gbuffers(spp=(16,)))
 def test_compaction_invariants(g):
     plan = classify(g, normal_tol_deg=20.0)
     lst, tries = schedule(plan)
@@ -44,7 +44,7 @@ def test_compaction_invariants(g):
 
 
 def test_overflow_flag_without_truncation():
-    g = synthetic_gbuffer(np.random.default_rng(5), 4, 4, 16, normal_jitter=0.5)
+    g = synthetic_gbuffer(np.random.default_rng(5), 3, 4, 16, normal_jitter=0.5)
     plan = classify(g, depth_tol=0.0)  # every covered sample is its own cluster
     lst = compact(plan, capacity=16)  # one slot per pixel: far too few
     assert bool(lst.overflow) and int(lst.count) > 16
@@ -52,7 +52,7 @@ def test_overflow_flag_without_truncation():
 
 
 def test_schedule_retries_to_the_true_count():
-    g = synthetic_gbuffer(np.random.default_rng(6), 4, 4, 16)
+    g = synthetic_gbuffer(np.random.default_rng(6), 3, 4, 16)
     plan = classify(g, depth_tol=0.0)
     lst, tries = schedule(plan, capacity=16)
     assert tries == 2 and not bool(lst.overflow) and lst.capacity >= int(lst.count)
@@ -60,25 +60,25 @@ def test_schedule_retries_to_the_true_count():
 
 
 def test_no_retry_raises_capacity_error():
-    g = synthetic_gbuffer(np.random.default_rng(6), 4, 4, 16)
+    g = synthetic_gbuffer(np.random.default_rng(6), 3, 4, 16)
     plan = classify(g, depth_tol=0.0)
     with pytest.raises(jaxrtg.CapacityError, match="shade list overflowed: .* capacity 16"):
         schedule(plan, capacity=16, retry=False)
 
 
 def test_non_strict_returns_flagged_coarser_image():
-    g = synthetic_gbuffer(np.random.default_rng(7), 4, 4, 16, background=0.0)
+    g = synthetic_gbuffer(np.random.default_rng(7), 3, 4, 16, background=0.0)
     plan = classify(g, depth_tol=0.0)
-    lst, tries = schedule(plan, capacity=16, strict=False)
-    assert tries == 1 and bool(lst.overflow)
+    lst, tries = schedule(plan, capacity=12, strict=False)  # one slot per pixel
+    assert tries == 1 and bool(lst.overflow) and lst.capacity == 12
     # Colour each slot by its slot index + 1; clusters that did not fit take their pixel's first
     # cluster's colour, so every pixel is a mix of colours of its own shaded clusters.
     colors = np.repeat(np.arange(1, lst.capacity + 1, dtype=np.float32)[:, None], 3, axis=1)
     img = np.asarray(resolve(plan, lst, colors))
     slot = np.asarray(lst.slot)
     first = slot[..., 0]
-    assert np.all(first < 16)
-    np.testing.assert_allclose(img[..., 0], first + 1.0, rtol=0, atol=0)  # every other slot overflowed
+    assert np.all(first < 12)
+    np.testing.assert_allclose(img[..., 0], first + 1.0, rtol=0, atol=0)  # every other cluster overflowed
 
 
 def test_allocate_bounds():

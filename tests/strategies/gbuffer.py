@@ -53,9 +53,10 @@ def synthetic_gbuffer(rng: np.random.Generator, h: int, w: int, s: int, *, num_t
 
 
 @st.composite
-def gbuffers(draw, sizes=((2, 3), (3, 3)), spp=(1, 4, 16)):
+def gbuffers(draw, sizes=((3, 4),), spp=(4, 16)):
     """Hypothesis strategy: small random G-buffers. Shapes come from short lists (each new shape
-    costs a JIT compile of every stage); content is drawn freely."""
+    costs a JIT compile of every stage, so the defaults are one non-square size and two sample
+    counts); content is drawn freely."""
     h, w = draw(st.sampled_from(sizes))
     s = draw(st.sampled_from(spp))
     seed = draw(st.integers(0, 2**31 - 1))
