@@ -87,7 +87,7 @@ def _light_flags(tri, position, light_pos, point, tol):
 def _texture_flags(material_id, uv, duv_dx, duv_dy, offsets, tri_id, tables, tol):
     """Every pixel's flag (the baseline looked up every pixel, textured or not)."""
     h, w, s = material_id.shape
-    tex_of = jnp.asarray(np.asarray(tables.materials["texture_id"], np.int32))
+    tex_of = tables.texture_id
     has_tex = (tri_id >= 0) & (tex_of[jnp.clip(material_id, 0, tex_of.shape[0] - 1)] >= 0)
     k = jnp.argmax(has_tex, axis=-1).astype(jnp.int32).reshape(-1)
     flat = lambda a: a.reshape(h * w, s, -1)[jnp.arange(h * w), k]  # noqa: E731

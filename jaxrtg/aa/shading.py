@@ -247,7 +247,9 @@ class Surface(NamedTuple):
 TABLE_KEYS = ("diffuse", "specular", "shininess", "emission", "texture_id")
 
 
-def _check_table(table, mipmaps):
+def check_table(table, mipmaps):
+    """InputError unless ``table`` has every key of TABLE_KEYS and ``mipmaps`` (MipMaps) cover its
+    texture ids."""
     missing = [k for k in TABLE_KEYS if k not in table]
     if missing:
         raise InputError(f"material_lookup: material table lacks {missing} (use Scene.material_table())")
@@ -290,7 +292,21 @@ def material_lookup(table, material_id, uv, duv_dx, duv_dy, mipmaps, *, mode: st
         >>> s.albedo.shape, s.valid.tolist()
         ((2, 3), [False, True])
     """
-    _check_table(table, mipmaps)
+    check_table(table, mipmaps)
+    # Arrays in their own precision (float64 under x64), cast to the lookup's dtype in lookup_arrays.
+    arrays = {k: jnp.asarray(np.asarray(table[k], np.int32 if k == "texture_id" else None)) for k in TABLE_KEYS}
+    used = int(np.max(table["texture_id"], initial=-1)) + 1
+    return lookup_arrays(arrays, material_id, uv, duv_dx, duv_dy, mipmaps[:used], mode=mode, max_aniso=max_aniso,
+                         wrap=wrap)
+
+
+def lookup_arrays(arrays: dict, material_id, uv, duv_dx, duv_dy, mipmaps, *, mode: str = "aniso",
+                  max_aniso: int = 16, wrap: str = "periodic") -> Surface:
+    """:func:`material_lookup` on a table of arrays (traceable: the table may be a jit argument).
+
+    ``arrays`` holds the keys of ``TABLE_KEYS`` as (M, 3) / (M,) arrays; every mip map in
+    ``mipmaps`` is filtered (pass only those the materials use); nothing is checked.
+    """
     uv = jnp.asarray(uv)
     dt = uv.dtype if jnp.issubdtype(uv.dtype, jnp.floating) else jnp.float32
     mid = jnp.asarray(material_id, jnp.int32)
@@ -298,12 +314,12 @@ def material_lookup(table, material_id, uv, duv_dx, duv_dy, mipmaps, *, mode: st
     m = jnp.where(valid, mid, 0)
 
     def gather(key):
-        return jnp.where(valid[..., None] if np.ndim(table[key]) == 2 else valid,
-                         jnp.asarray(np.asarray(table[key]), dt)[m], 0.0)
+        a = jnp.asarray(arrays[key], dt)
+        return jnp.where(valid[..., None] if a.ndim == 2 else valid, jnp.take(a, m, axis=0, mode="clip"), 0.0)
 
     albedo = gather("diffuse")
-    tex_id = jnp.asarray(np.asarray(table["texture_id"], np.int32))[m]
-    for k, mip in enumerate(mipmaps[: int(np.max(table["texture_id"], initial=-1)) + 1]):
+    tex_id = jnp.take(jnp.asarray(arrays["texture_id"], jnp.int32), m, mode="clip")
+    for k, mip in enumerate(mipmaps):
         texel = sample(mip, uv.astype(dt), duv_dx, duv_dy, mode=mode, max_aniso=max_aniso, wrap=wrap)
         rgb = jnp.broadcast_to(texel[..., :1], texel.shape[:-1] + (3,)) if texel.shape[-1] < 3 else texel[..., :3]
         albedo = jnp.where((tex_id == k)[..., None], albedo * rgb, albedo)

@@ -1,7 +1,9 @@
 """Host precompute of what the deferred stages need from a Scene: its material table and mip pyramids.
 
 Built once per scene (:func:`scene_tables`, cached per Scene object), then passed to the jitted
-stages as a pytree whose material table is static (``material_lookup`` wants NumPy tables).
+stages as a pytree of arrays: scenes with the same number of materials and texture sizes share
+their compiled programs (a material table baked into the program as constants, as before, made
+every new Scene object, e.g. one per animation frame, compile the shading stages again).
 """
 
 from __future__ import annotations
@@ -13,53 +15,43 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.aa.shading import material_lookup
+from jaxrtg.aa.shading import TABLE_KEYS, check_table, lookup_arrays
 from jaxrtg.aa.texture import MODES, build_mipmap, represented_footprint, widen_footprint
 from jaxrtg.errors import InputError
-
-
-class _Static:
-    """A hashable-by-identity holder for host data used as a static jit argument."""
-
-    __slots__ = ("value", "__weakref__")
-
-    def __init__(self, value):
-        self.value = value
-
-    def __hash__(self):
-        return id(self)
-
-    def __eq__(self, other):
-        return self is other
 
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class SceneTables:
-    """A scene's materials and textures, ready for the jitted stages.
+    """A scene's materials and textures, ready for the jitted stages (a pytree: every array is a
+    leaf, so scenes with as many materials and same-sized textures share compiled programs).
 
     Attributes:
         mips: tuple of :class:`jaxrtg.aa.MipMap`, one per bound texture (texture_id order).
-        table: static holder of ``Scene.material_table()`` (NumPy arrays); read it as
-            ``tables.materials``.
+        diffuse, specular, emission: (M, 3) float32 per material; shininess: (M,) float32;
+        texture_id: (M,) int32, -1 for untextured materials (``Scene.material_table()``).
         mode: texture filter (static), one of ``jaxrtg.aa.texture.MODES``.
     """
 
     mips: tuple
-    table: _Static = dataclasses.field(metadata=dict(static=True))
+    diffuse: jax.Array
+    specular: jax.Array
+    shininess: jax.Array
+    emission: jax.Array
+    texture_id: jax.Array
     mode: str = dataclasses.field(default="aniso", metadata=dict(static=True))
 
     @property
-    def materials(self) -> dict:
-        return self.table.value
-
-    @property
     def num_materials(self) -> int:
-        return int(len(self.materials["shininess"]))
+        return int(self.shininess.shape[0])
+
+    def arrays(self) -> dict:
+        """The material table as {key: array} (``jaxrtg.aa.shading.TABLE_KEYS``)."""
+        return {k: getattr(self, k) for k in TABLE_KEYS}
 
     def lookup(self, material_id, uv, duv_dx, duv_dy):
         """``material_lookup`` with this scene's table, mips and filter (traceable)."""
-        return material_lookup(self.materials, material_id, uv, duv_dx, duv_dy, list(self.mips), mode=self.mode)
+        return lookup_arrays(self.arrays(), material_id, uv, duv_dx, duv_dy, list(self.mips), mode=self.mode)
 
 
 _CACHE: dict = {}  # (id(scene), mode) -> (weakref to scene, tables); Scenes are not hashable
@@ -80,8 +72,13 @@ def scene_tables(scene, *, mode: str = "aniso") -> SceneTables:
     hit = _CACHE.get(key)
     if hit is not None and hit[0]() is scene:
         return hit[1]
+    table = scene.material_table()
     mips = tuple(build_mipmap(t) for t in scene.textures())
-    tables = SceneTables(mips=mips, table=_Static(scene.material_table()), mode=mode)
+    check_table(table, mips)
+    f32 = lambda k: jnp.asarray(np.asarray(table[k]), jnp.float32)  # noqa: E731
+    tables = SceneTables(mips=mips, diffuse=f32("diffuse"), specular=f32("specular"), shininess=f32("shininess"),
+                         emission=f32("emission"), texture_id=jnp.asarray(np.asarray(table["texture_id"]), jnp.int32),
+                         mode=mode)
     for k in [k for k, (ref, _) in _CACHE.items() if ref() is None]:
         del _CACHE[k]
     _CACHE[key] = (weakref.ref(scene), tables)
