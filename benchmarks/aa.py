@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
+import subprocess
 import statistics
 import sys
 import time
@@ -124,13 +126,17 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="160x120, 8 and 64 lights (smoke run)")
     ap.add_argument("--repeat", type=int, default=3, help="timed calls per configuration (medians)")
     ap.add_argument("--no-first-calls", action="store_true", help="skip the fresh-process first-call table")
+    ap.add_argument("--sizes", nargs="+", default=None,
+                    help="run only these sizes (e.g. 640x480), merging with the other sizes' rows saved by earlier "
+                         "runs of this commit (a full grid takes longer than one lock hold)")
     args = ap.parse_args(argv)
 
     from jaxrtg.aa import render
     from jaxrtg.aa.figures import comparison_strip
     from jaxrtg.image import flip, psnr, ssim, to_display, write
 
-    sizes = [(160, 120)] if args.quick else [(640, 480), (1280, 720)]
+    all_sizes = [(160, 120)] if args.quick else [(640, 480), (1280, 720)]
+    sizes = all_sizes if not args.sizes else [tuple(int(v) for v in z.split("x")) for z in args.sizes]
     light_counts = (8, 64) if args.quick else (8, 64, 256)
     name = "aa_quick" if args.quick else "aa"
     report = Report(name, "Adaptive supersampling vs SSAA / single / MSAA / FXAA (16 spp)", COLUMNS)
@@ -172,21 +178,43 @@ def main(argv=None) -> int:
                 write(RESULTS / f"{name}_strip_{scene_name}_{w}x{h}.png", strip)
     minutes = (time.perf_counter() - started) / 60
     load = os.getloadavg()
-    report.note(f"Grid run: {minutes:.1f} min; load average at its end {load[0]:.1f} / {load[1]:.1f} / "
-                f"{load[2]:.1f} (1/5/15 min) on {os.cpu_count()} cores.")
+    part = {"rows": report.rows, "notes": report.notes + [
+        f"{', '.join(f'{w}x{h}' for w, h in sizes)}: {minutes:.1f} min, commit {_commit()}, {time.strftime('%Y-%m-%d %H:%M')}; "
+        f"load average at its end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 min) on {os.cpu_count()} cores."]}
+    for w, h in sizes:
+        keep = {"rows": [r for r in part["rows"] if r["size"] == f"{w}x{h}"], "notes": part["notes"]}
+        (RESULTS / f"{name}_rows_{w}x{h}.json").write_text(json.dumps(keep, default=float))
+    report.rows, report.notes = [], []
+    for w, h in all_sizes:  # this run's sizes and earlier runs' other sizes, in grid order
+        path = RESULTS / f"{name}_rows_{w}x{h}.json"
+        if path.exists():
+            saved = json.loads(path.read_text())
+            report.rows += saved["rows"]
+            report.notes += [n for n in saved["notes"] if n not in report.notes]
     report.note("Times: per-stage medians of %d calls of render() after a compiling first call; 'total' is the "
                 "median end-to-end wall time of render(); 'compile' the first call's extra time. 'classify v1' "
                 "is the classifier before issue 16 on the same G-buffer, same run (identical clusters checked)."
                 % args.repeat)
     report.note("Quality: against 64-spp SSAA renders of the same size with 64 lights (the 8- and 256-light rows "
                 "report times and shaded fractions only).")
-    first = None if (args.no_first_calls or args.quick) else first_call_rows()
+    first, saved_first = None, RESULTS / f"{name}_first_calls.json"
+    if not (args.no_first_calls or args.quick) and all_sizes[-1] in sizes:
+        first = first_call_rows()
+        saved_first.write_text(json.dumps(first, default=float))
+    elif saved_first.exists():
+        first = json.loads(saved_first.read_text())
     summary = summary_markdown(report.rows, first, light_counts)
     fig = plot(report.rows)
     report.write(plots=[("lights", fig)] if fig is not None else None)
     (RESULTS / f"{name}_summary.md").write_text(summary)
     print(summary)
     return 0
+
+
+def _commit() -> str:
+    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+                         text=True)
+    return out.stdout.strip() or "unknown"
 
 
 def first_call_rows():
