@@ -148,10 +148,10 @@ def _wrap(i, n, wrap):
 
 
 def _level_table(mip: MipMap, level):
-    w = jnp.asarray(np.asarray(mip.widths, np.int32))[level]
-    h = jnp.asarray(np.asarray(mip.heights, np.int32))[level]
-    o = jnp.asarray(np.asarray(mip.offsets, np.int32))[level]
-    return w, h, o
+    """(width, height, offset) of integer levels (...,): one gather from a (levels, 3) table."""
+    table = jnp.asarray(np.stack([mip.widths, mip.heights, mip.offsets], axis=1).astype(np.int32))
+    row = jnp.take(table, level, axis=0, mode="clip")
+    return row[..., 0], row[..., 1], row[..., 2]
 
 
 def _bilinear(mip: MipMap, s, t, level, wrap):
@@ -164,13 +164,12 @@ def _bilinear(mip: MipMap, s, t, level, wrap):
     x0, y0 = x0f.astype(jnp.int32), y0f.astype(jnp.int32)
     xa, xb = _wrap(x0, w, wrap), _wrap(x0 + 1, w, wrap)
     ya, yb = _wrap(y0, h, wrap), _wrap(y0 + 1, h, wrap)
-    tex = mip.texels
-
-    def tap(yy, xx):
-        return tex[o + yy * w + xx].astype(s.dtype)
-
-    top = tap(ya, xa) * (1 - fx) + tap(ya, xb) * fx
-    bottom = tap(yb, xa) * (1 - fx) + tap(yb, xb) * fx
+    # The four taps in one gather (one index computation and one kernel instead of four of each;
+    # the indices are in range by construction).
+    index = jnp.stack([o + ya * w + xa, o + ya * w + xb, o + yb * w + xa, o + yb * w + xb], axis=-1)
+    taps = mip.texels.at[index].get(mode="promise_in_bounds").astype(s.dtype)  # (..., 4, C)
+    top = taps[..., 0, :] * (1 - fx) + taps[..., 1, :] * fx
+    bottom = taps[..., 2, :] * (1 - fx) + taps[..., 3, :] * fx
     return top * (1 - fy) + bottom * fy
 
 
