@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from jaxrtg.scene import Camera, DirectionalLight, Material, Scene, cornell_box
-from tests.compiled_programs import clear_when_crowded
 
 #: Image sizes used across the room: tiny for NumPy references, small for quality figures.
 TINY = (12, 9)
@@ -35,11 +34,3 @@ def plane_scene():
     light = DirectionalLight(direction=(0.3, -0.2, 1.0), intensity=2.0)
     return Scene(vertices=verts, faces=np.array([[0, 2, 1]]), face_material=np.array([0]),
                  materials=(Material(diffuse=(0.6, 0.5, 0.4)),), lights=(light,), camera=cam, name="plane")
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _fresh_jax_caches():
-    """Overrides tests/conftest.py's teardown: this room's modules share compiled programs, dropped
-    only when the process nears its cap on memory mappings (tests/compiled_programs.py)."""
-    yield
-    clear_when_crowded()

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from jaxrtg.scene import Camera
-from tests.compiled_programs import clear_when_crowded
 
 W, H = 32, 24
 #: Every test pads to this many faces and (triangle, pixel) pairs: one compile per spp and dtype.
@@ -43,11 +42,3 @@ def torus_tri():
 
     m = jaxrtg.mesh.torus(quads=False)
     return np.asarray(m.vertices), np.asarray(m.faces)
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _fresh_jax_caches():
-    """Overrides tests/conftest.py's teardown: this room's modules share compiled programs, dropped
-    only when the process nears its cap on memory mappings (tests/compiled_programs.py)."""
-    yield
-    clear_when_crowded()
