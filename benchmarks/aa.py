@@ -126,9 +126,13 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="160x120, 8 and 64 lights (smoke run)")
     ap.add_argument("--repeat", type=int, default=3, help="timed calls per configuration (medians)")
     ap.add_argument("--no-first-calls", action="store_true", help="skip the fresh-process first-call table")
+    ap.add_argument("--only-first-calls", action="store_true",
+                    help="measure the first calls alone and merge them with the saved grid parts")
     ap.add_argument("--sizes", nargs="+", default=None,
                     help="run only these sizes (e.g. 640x480), merging with the other sizes' rows saved by earlier "
                          "runs of this commit (a full grid takes longer than one lock hold)")
+    ap.add_argument("--scenes", nargs="+", default=["cornell", "spot"], choices=["cornell", "spot"],
+                    help="run only these scenes (merged like --sizes)")
     args = ap.parse_args(argv)
 
     from jaxrtg.aa import render
@@ -141,7 +145,7 @@ def main(argv=None) -> int:
     name = "aa_quick" if args.quick else "aa"
     report = Report(name, "Adaptive supersampling vs SSAA / single / MSAA / FXAA (16 spp)", COLUMNS)
     started = time.perf_counter()
-    plan = [(size, scene) for size in sizes for scene in ("cornell", "spot")]
+    plan = [] if args.only_first_calls else [(size, scene) for size in sizes for scene in args.scenes]
     for (w, h), scene_name in progress(plan, "configs"):
         scene, make_lights = scenes(w, h)[scene_name]
         for n in light_counts:
@@ -179,18 +183,23 @@ def main(argv=None) -> int:
     minutes = (time.perf_counter() - started) / 60
     load = os.getloadavg()
     part = {"rows": report.rows, "notes": report.notes + [
-        f"{', '.join(f'{w}x{h}' for w, h in sizes)}: {minutes:.1f} min, commit {_commit()}, {time.strftime('%Y-%m-%d %H:%M')}; "
+        f"{', '.join(f'{w}x{h}' for w, h in sizes)} {', '.join(args.scenes)}: {minutes:.1f} min, commit {_commit()}, "
+        f"{time.strftime('%Y-%m-%d %H:%M')}; "
         f"load average at its end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 min) on {os.cpu_count()} cores."]}
-    for w, h in sizes:
-        keep = {"rows": [r for r in part["rows"] if r["size"] == f"{w}x{h}"], "notes": part["notes"]}
-        (RESULTS / f"{name}_rows_{w}x{h}.json").write_text(json.dumps(keep, default=float))
+    for w, h in sizes if plan else ():
+        for scene_name in args.scenes:
+            keep = {"rows": [r for r in part["rows"] if (r["size"], r["scene"]) == (f"{w}x{h}", scene_name)],
+                    "notes": [n for n in part["notes"] if not n.startswith(("cornell ", "spot "))
+                              or n.startswith(f"{scene_name} {w}x{h}")]}
+            (RESULTS / f"{name}_rows_{w}x{h}_{scene_name}.json").write_text(json.dumps(keep, default=float))
     report.rows, report.notes = [], []
-    for w, h in all_sizes:  # this run's sizes and earlier runs' other sizes, in grid order
-        path = RESULTS / f"{name}_rows_{w}x{h}.json"
-        if path.exists():
-            saved = json.loads(path.read_text())
-            report.rows += saved["rows"]
-            report.notes += [n for n in saved["notes"] if n not in report.notes]
+    for w, h in all_sizes:  # this run's parts and earlier runs' other parts, in grid order
+        for scene_name in ("cornell", "spot"):
+            path = RESULTS / f"{name}_rows_{w}x{h}_{scene_name}.json"
+            if path.exists():
+                saved = json.loads(path.read_text())
+                report.rows += saved["rows"]
+                report.notes += [n for n in saved["notes"] if n not in report.notes]
     report.note("Times: per-stage medians of %d calls of render() after a compiling first call; 'total' is the "
                 "median end-to-end wall time of render(); 'compile' the first call's extra time. 'classify v1' "
                 "is the classifier before issue 16 on the same G-buffer, same run (identical clusters checked)."
@@ -198,7 +207,8 @@ def main(argv=None) -> int:
     report.note("Quality: against 64-spp SSAA renders of the same size with 64 lights (the 8- and 256-light rows "
                 "report times and shaded fractions only).")
     first, saved_first = None, RESULTS / f"{name}_first_calls.json"
-    if not (args.no_first_calls or args.quick) and all_sizes[-1] in sizes:
+    whole = not args.sizes and len(args.scenes) == 2
+    if not (args.no_first_calls or args.quick) and (whole or args.only_first_calls):
         first = first_call_rows()
         saved_first.write_text(json.dumps(first, default=float))
     elif saved_first.exists():
