@@ -9,11 +9,12 @@ Rooms (subpackages), each with a NumPy twin in ``reference/``:
 - ``jaxrtg.subdiv``: subdivision surfaces with basis function tables.
 - ``jaxrtg.lod``: ManyLoDs, many-view level-of-detail cuts.
 - ``jaxrtg.aa``: adaptive supersampling for deferred shading.
+- ``jaxrtg.gi``: global illumination from ManyLoDs cuts (instant radiosity with ISMs).
 """
 
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.compile_cache import enable_compilation_cache, enable_from_environment
-from jaxrtg import mesh, scene, raster, image, subdiv, lod, aa
+from jaxrtg import mesh, scene, raster, image, subdiv, lod, aa, gi
 
 enable_from_environment()  # JAXRTG_COMPILATION_CACHE=folder: opt-in persistent compile cache
 
@@ -30,5 +31,6 @@ __all__ = [
     "subdiv",
     "lod",
     "aa",
+    "gi",
     "__version__",
 ]
