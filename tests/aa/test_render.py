@@ -12,7 +12,7 @@ import reference.aa as ref
 from jaxrtg.aa import classify, light_grid, render, resolve, resolve_samples, schedule
 from jaxrtg.raster import gbuffer
 from tests.helpers import assert_close, assert_ulp_close
-from tests.strategies.gbuffer import gbuffers
+from tests.strategies.gbuffer import gbuffers, synthetic_gbuffer
 
 ZERO = dict(depth_tol=0.0, normal_tol_deg=0.0, specular_tol=0.0, texture_tol=0.0, light_tol=0.0)
 
@@ -47,17 +47,32 @@ def test_plane_shades_one_sample_per_pixel(plane_scene):
     assert_close(img, img_ssaa, atol=1e-6, rtol=1e-5, name="plane adaptive vs ssaa")
 
 
-@given(gbuffers(spp=(16,)), st.floats(0.0, 10.0, width=32))
-def test_resolve_of_constant_colour_is_that_colour(g, value):
+def _check_constant_resolve(g, value):
+    # The box filter sums the S samples in order: each of the S - 1 additions rounds, so the mean
+    # of S equal values is that value to S * eps (relative).
+    rtol = np.shape(g.tri_id)[-1] * float(np.finfo(np.float32).eps)
     plan = classify(g, normal_tol_deg=20.0)
     lst, _ = schedule(plan)
     colors = np.full((lst.capacity, 3), value, np.float32)
-    # Background takes the same colour, so the whole image must be exactly that colour.
+    # Background takes the same colour, so the whole image must be that colour.
     img = np.asarray(resolve(plan, lst, colors, background=np.full(3, value, np.float32)))
-    np.testing.assert_allclose(img, value, rtol=2e-7, atol=0)
+    np.testing.assert_allclose(img, value, rtol=rtol, atol=0)
     samples = np.full(np.shape(g.tri_id) + (3,), value, np.float32)
     img = np.asarray(resolve_samples(samples, np.asarray(g.tri_id), background=np.full(3, value, np.float32)))
-    np.testing.assert_allclose(img, value, rtol=2e-7, atol=0)
+    np.testing.assert_allclose(img, value, rtol=rtol, atol=0)
+
+
+# Subnormal colours are out of scope: XLA:CPU flushes them to zero (a hypothesis counterexample,
+# value 1.4e-45, came back as 0); the smallest normal float32 is pinned below, and 3.36067795753479,
+# whose 16-sample mean rounds by 3 ulp (it failed a 2e-7 tolerance).
+@given(gbuffers(spp=(16,)), st.floats(0.0, 10.0, width=32, allow_subnormal=False))
+def test_resolve_of_constant_colour_is_that_colour(g, value):
+    _check_constant_resolve(g, value)
+
+
+@pytest.mark.parametrize("value", [float(np.finfo(np.float32).tiny), 0.0, 3.36067795753479, 10.0])
+def test_resolve_of_constant_colour_at_the_range_ends(value):
+    _check_constant_resolve(synthetic_gbuffer(np.random.default_rng(7), 3, 4, 16), value)
 
 
 @pytest.mark.parametrize("method", ["ssaa", "adaptive", "msaa", "single", "fxaa"])
