@@ -137,10 +137,12 @@ def test_reciprocity(model, x64):
     up = np.tile([0.0, 0.0, 1.0], (n, 1))
     alb, spec, shin = rng.uniform(0, 1, (n, 3)), rng.uniform(0.01, 1, (n, 3)), 10 ** rng.uniform(0, 3, n)
 
-    def brdf(light_dir, view_dir):
-        out = [shade(np.zeros((1, 3)), up[i:i + 1], 1e3 * view_dir[i], alb[i:i + 1], spec[i:i + 1], shin[i:i + 1],
-                     LightArrays(light_dir[i:i + 1], np.ones((1, 3)), np.ones(1, bool)), model=model)[0]
-               for i in range(n)]
+    def one(nrm, view, al, sp, sh, light):  # one point under its own unit directional light
+        return shade(jnp.zeros((1, 3)), nrm[None], 1e3 * view, al[None], sp[None], sh[None],
+                     LightArrays(light[None], jnp.ones((1, 3)), jnp.ones(1, bool)), model=model)[0]
+
+    def brdf(light_dir, view_dir):  # the n points in one vmapped call (n eager calls took ~25 s)
+        out = jax.vmap(one)(*(jnp.asarray(x) for x in (up, view_dir, alb, spec, shin, light_dir)))
         return np.asarray(out) / light_dir[:, 2:]
 
     assert_close(brdf(a, b), brdf(b, a), atol=1e-9, rtol=1e-6, name="f(l, v) = f(v, l)")
