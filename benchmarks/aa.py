@@ -183,7 +183,8 @@ def main(argv=None) -> int:
     minutes = (time.perf_counter() - started) / 60
     load = os.getloadavg()
     part = {"rows": report.rows, "notes": report.notes + [
-        f"{', '.join(f'{w}x{h}' for w, h in sizes)} {', '.join(args.scenes)}: {minutes:.1f} min, commit {_commit()}, "
+        f"{', '.join(f'{w}x{h}' for w, h in sizes)} {', '.join(args.scenes)}: {minutes:.1f} min, {args.repeat} timed "
+        f"calls per configuration, commit {_commit()}, "
         f"{time.strftime('%Y-%m-%d %H:%M')}; "
         f"load average at its end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 min) on {os.cpu_count()} cores."]}
     for w, h in sizes if plan else ():
@@ -200,10 +201,10 @@ def main(argv=None) -> int:
                 saved = json.loads(path.read_text())
                 report.rows += saved["rows"]
                 report.notes += [n for n in saved["notes"] if n not in report.notes]
-    report.note("Times: per-stage medians of %d calls of render() after a compiling first call; 'total' is the "
-                "median end-to-end wall time of render(); 'compile' the first call's extra time. 'classify v1' "
-                "is the classifier before issue 16 on the same G-buffer, same run (identical clusters checked)."
-                % args.repeat)
+    report.note("Times: per-stage medians of the timed calls of render() after a compiling first call (how many: "
+                "in each part's note); 'total' is the median end-to-end wall time of render(); 'compile' the first "
+                "call's extra time. 'classify v1' is the classifier before issue 16 on the same G-buffer, same run "
+                "(identical clusters checked).")
     report.note("Quality: against 64-spp SSAA renders of the same size with 64 lights (the 8- and 256-light rows "
                 "report times and shaded fractions only).")
     first, saved_first = None, RESULTS / f"{name}_first_calls.json"
