@@ -6,8 +6,10 @@ Two point sets (see docs/gi.md):
   (``lod.Views`` of kind ``"hemisphere"`` at the VPLs, resolution R, one ``lod.cut`` for all
   VPLs), one splat per cut node at its **representative surfel** (the middle surfel of the
   node's Morton range: a point on the surface, where the bounding-sphere centre of a node that
-  spans a corner floats in front of both walls and shadows what it should not). A node whose
-  projected radius
+  spans a corner floats in front of both walls and shadows what it should not). A node within
+  a texel writes the one texel of its projected centre, where that texel's centre ray hits
+  the node's disc (its representative point, its mean normal, its radius), at the hit's
+  distance: one disc test per (VPL, node) pair. A node whose projected radius
   ``asin(r / d) / pixel_angle`` exceeds one texel splats a **footprint**: every texel whose
   ray hits the node's disc (its representative point, its mean normal, its radius; at most
   :data:`MAX_FOOTPRINT` texels from the projected centre), at the hit's distance. Footprints
@@ -41,9 +43,8 @@ from jaxrtg.raster import splat_points
 
 __all__ = ["ISM", "ism", "pull_push", "MAX_FOOTPRINT", "POINT_SETS", "hemisphere_views"]
 
-MAX_FOOTPRINT = 4
+MAX_FOOTPRINT = 2
 POINT_SETS = ("cut", "uniform")
-_QUAD = np.array([[0, 0], [1, 0], [0, 1], [1, 1]])
 #: leaves' disc radius over their sphere's (sqrt(a / pi)): discs of a surfel's own area leave
 #: about 1/e of a surface uncovered (Poisson overlap), of twice its area e^-2
 LEAF_INFLATION = math.sqrt(2.0)
@@ -136,14 +137,14 @@ def _splat_nodes(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, re
     xy, d, lz, m2 = project(c, p, n, t, b, resolution)
     rp = jnp.arcsin(jnp.minimum(r / jnp.maximum(d, 1e-30), 1.0)) / pixel_angle(m2, resolution)
     big = ok & (rp > 1.0)
-    # every node: the 2 x 2 texel centres around its projection
-    near = jnp.floor(xy - 0.5)[:, None, :] + jnp.asarray(_QUAD, xy.dtype)[None] + 0.5
-    col = lambda a: a[:, None]  # noqa: E731
-    hit, depth = _disc_hits(near, col(p), col(n), col(t), col(b), col(c), col(dn), col(r),
-                            resolution)
-    small_map = jnp.where(col(ok & ~big) & hit, col(view), -1)
+    # every node within a texel: one splat, the texel of its projected centre, at its distance
+    # (written only where that texel's centre ray hits the node's disc, at the hit's
+    # distance: a node that spills over its texel's centre would shadow what lies behind)
+    cell = jnp.floor(xy) + 0.5
+    hit, depth = _disc_hits(cell, p, n, t, b, c, dn, r, resolution)
+    small_map = jnp.where(ok & ~big & hit, view, -1)
     # footprints: the few large nodes, compacted (capacity-bounded), the (2K+1)^2 texel
-    # centres around their projection
+    # centres around their projection, each written where its ray hits the node's disc
     count = jnp.sum(big)
     sel = jnp.nonzero(big, size=capacity, fill_value=rows)[0]
     live = sel < rows
@@ -153,8 +154,8 @@ def _splat_nodes(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, re
     fhit, fdepth = _disc_hits(far, pick(p), pick(n), pick(t), pick(b), pick(c), pick(dn),
                               pick(r), resolution)
     stamp_map = jnp.where(live[:, None] & fhit, view[sel][:, None], -1)
-    pts = jnp.concatenate([near.reshape(-1, 2), far.reshape(-1, 2)])
-    dep = jnp.concatenate([depth.reshape(-1), fdepth.reshape(-1)])
+    pts = jnp.concatenate([cell, far.reshape(-1, 2)])
+    dep = jnp.concatenate([depth, fdepth.reshape(-1)])
     maps = jnp.concatenate([small_map.reshape(-1), stamp_map.reshape(-1)])
     on = (maps >= 0) & jnp.all((pts >= 0) & (pts < resolution), axis=-1)
     raw = splat_points(pts, dep, jnp.where(on, maps, -1), num, resolution)
@@ -264,7 +265,7 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
             instead of a fresh ``lod.cut``.
         capacity: the cut's capacity (``lod.cut``).
         footprint_capacity, strict, retry: the footprint list's capacity contract (default
-            1/64 of the cut's pairs; a retry sizes it from the overflowed count, at least 2x).
+            1/16 of the cut's pairs; a retry sizes it from the overflowed count, at least 2x).
 
     Returns:
         :class:`ISM`.
@@ -291,7 +292,7 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         node = np.zeros(size, np.int32)
         view[:pairs] = np.asarray(the_cut.view)
         node[:pairs] = np.asarray(the_cut.node)
-        cap = footprint_capacity or _bucket(max(pairs // 64, 1024))
+        cap = footprint_capacity or _bucket(max(pairs // 16, 1024))
         while True:
             raw, per_map, count, over = _splat_nodes(
                 tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
