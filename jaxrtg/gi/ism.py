@@ -122,11 +122,9 @@ def _disc_hits(texel, p, n, t, b, centre, disc_normal, radius, resolution: int):
     return inside, jnp.where(inside, hit, jnp.inf)
 
 
-@functools.partial(jax.jit, static_argnames=("resolution", "capacity"))
-def _splat_nodes(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, resolution: int,
-                 capacity: int):
-    num, rows = vpl_p.shape[0], view.shape[0]
-    ok = view >= 0
+def _node_discs(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n):
+    """Per (VPL, node) pair: the VPL's frame (p, n, t, b) and the node's disc (centre, unit
+    normal, radius), each (P, 3) or (P,)."""
     v = jnp.maximum(view, 0)
     c = center[rep[node]]
     r = jnp.where(leaf[node], LEAF_INFLATION, 1.0) * radius[node]
@@ -134,33 +132,50 @@ def _splat_nodes(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, re
     dn = dn / jnp.maximum(jnp.sqrt(dot(dn, dn)), 1e-30)[:, None]
     p, n = vpl_p[v], vpl_n[v]
     t, b = frame(n)
-    xy, d, lz, m2 = project(c, p, n, t, b, resolution)
+    return p, n, t, b, c, dn, r
+
+
+@functools.partial(jax.jit, static_argnames=("resolution",))
+def _splat_centres(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n,
+                   resolution: int):
+    """Pass 1 over the pairs (P,): each node's texel (P, 2) (centre coordinates), its depth
+    there (P,), its map (P,) (-1: nothing written), which nodes need a footprint (P,) bool and
+    how many."""
+    ok = view >= 0
+    p, n, t, b, c, dn, r = _node_discs(center, radius, normal, rep, leaf, view, node, vpl_p,
+                                       vpl_n)
+    xy, d, _, m2 = project(c, p, n, t, b, resolution)
     rp = jnp.arcsin(jnp.minimum(r / jnp.maximum(d, 1e-30), 1.0)) / pixel_angle(m2, resolution)
     big = ok & (rp > 1.0)
-    # every node within a texel: one splat, the texel of its projected centre, at its distance
-    # (written only where that texel's centre ray hits the node's disc, at the hit's
-    # distance: a node that spills over its texel's centre would shadow what lies behind)
+    # a node within a texel: one splat, the texel of its projected centre, written only where
+    # that texel's centre ray hits the node's disc, at the hit's distance (a node that spills
+    # over its texel's centre would shadow what lies behind it)
     cell = jnp.floor(xy) + 0.5
     hit, depth = _disc_hits(cell, p, n, t, b, c, dn, r, resolution)
-    small_map = jnp.where(ok & ~big & hit, view, -1)
-    # footprints: the few large nodes, compacted (capacity-bounded), the (2K+1)^2 texel
-    # centres around their projection, each written where its ray hits the node's disc
-    count = jnp.sum(big)
+    return cell, depth, jnp.where(ok & ~big & hit, view, -1), big, jnp.sum(big)
+
+
+@functools.partial(jax.jit, static_argnames=("num", "resolution", "capacity"))
+def _splat_footprints(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, cell, depth,
+                      small_map, big, num: int, resolution: int, capacity: int):
+    """Pass 2: the footprint nodes compacted into ``capacity`` rows, the (2K+1)^2 texel
+    centres around each, written where their rays hit the node's disc; then the scatter-min
+    of every splat. Returns raw maps (num, R, R), texels written per map (num,), overflow."""
+    rows = view.shape[0]
     sel = jnp.nonzero(big, size=capacity, fill_value=rows)[0]
     live = sel < rows
     sel = jnp.minimum(sel, rows - 1)
-    far = jnp.floor(xy[sel])[:, None, :] + jnp.asarray(_STAMP, xy.dtype)[None] + 0.5
-    pick = lambda a: a[sel][:, None]  # noqa: E731
-    fhit, fdepth = _disc_hits(far, pick(p), pick(n), pick(t), pick(b), pick(c), pick(dn),
-                              pick(r), resolution)
+    disc = _node_discs(center, radius, normal, rep, leaf, view[sel], node[sel], vpl_p, vpl_n)
+    far = (cell[sel] - 0.5)[:, None, :] + jnp.asarray(_STAMP, cell.dtype)[None] + 0.5
+    fhit, fdepth = _disc_hits(far, *(a[:, None] for a in disc), resolution)
     stamp_map = jnp.where(live[:, None] & fhit, view[sel][:, None], -1)
     pts = jnp.concatenate([cell, far.reshape(-1, 2)])
     dep = jnp.concatenate([depth, fdepth.reshape(-1)])
-    maps = jnp.concatenate([small_map.reshape(-1), stamp_map.reshape(-1)])
+    maps = jnp.concatenate([small_map, stamp_map.reshape(-1)])
     on = (maps >= 0) & jnp.all((pts >= 0) & (pts < resolution), axis=-1)
     raw = splat_points(pts, dep, jnp.where(on, maps, -1), num, resolution)
     per_map = jax.ops.segment_sum(on.astype(jnp.int32), jnp.where(on, maps, num), num + 1)[:num]
-    return raw, per_map, count, count > capacity
+    return raw, per_map, jnp.sum(big) > capacity
 
 
 @functools.partial(jax.jit, static_argnames=("budget", "resolution"))
@@ -264,8 +279,9 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         cut: a ``lod.Cut`` of these VPLs' :func:`hemisphere_views` (e.g. from ``lod.update``),
             instead of a fresh ``lod.cut``.
         capacity: the cut's capacity (``lod.cut``).
-        footprint_capacity, strict, retry: the footprint list's capacity contract (default
-            1/16 of the cut's pairs; a retry sizes it from the overflowed count, at least 2x).
+        footprint_capacity, strict, retry: the footprint list's capacity contract (default:
+            the footprint count of the splat's first pass, so it never overflows; a retry
+            sizes it from the overflowed count, at least 2x).
 
     Returns:
         :class:`ISM`.
@@ -292,13 +308,17 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         node = np.zeros(size, np.int32)
         view[:pairs] = np.asarray(the_cut.view)
         node[:pairs] = np.asarray(the_cut.node)
-        cap = footprint_capacity or _bucket(max(pairs // 16, 1024))
-        while True:
-            raw, per_map, count, over = _splat_nodes(
-                tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
+        args = (tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
                 jnp.asarray(tree.left < 0), jnp.asarray(view), jnp.asarray(node), vpls.position,
-                vpls.normal, resolution=int(resolution), capacity=int(cap))
-            count, over = int(count), bool(over)
+                vpls.normal)
+        centres = _splat_centres(*args, resolution=int(resolution))
+        count = int(centres[-1])
+        # by default the list holds every footprint node (pass 1 counted them)
+        cap = footprint_capacity or _bucket(count)
+        while True:
+            raw, per_map, over = _splat_footprints(*args, *centres[:4], num=num,
+                                                   resolution=int(resolution), capacity=int(cap))
+            over = bool(over)
             if not over or not strict:
                 break
             if not retry:
