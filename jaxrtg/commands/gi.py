@@ -29,6 +29,10 @@ def register(sub) -> None:
     p.add_argument("--tau", type=float, default=1.0)
     p.add_argument("--surfels", type=int, default=1 << 18)
     p.add_argument("--spp", type=int, default=1)
+    p.add_argument("--shadow-resolution", type=int, default=512,
+                   help="cube shadow map texels per face (default 512)")
+    p.add_argument("--rsm-resolution", type=int, default=128,
+                   help="cube RSM texels per face (default 128)")
     p.add_argument("--frames", type=int, default=1,
                    help="dynamic frames: the light moves 2 mm down per frame (lod.update)")
     p.add_argument("--seed", type=int, default=0)
@@ -56,7 +60,9 @@ def run(args) -> int:
         scene = scene.replace(camera=dataclasses.replace(scene.camera, width=w, height=h))
     renderer = gi.Renderer(vpls=args.vpls, visibility=args.visibility,
                            ism_resolution=args.ism_resolution, points=args.points, tau=args.tau,
-                           surfels=args.surfels, spp=args.spp, seed=args.seed)
+                           surfels=args.surfels, spp=args.spp, seed=args.seed,
+                           shadow_resolution=args.shadow_resolution,
+                           rsm_resolution=args.rsm_resolution)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     state, frames = None, []

@@ -7,11 +7,12 @@ import jax.numpy as jnp
 
 import jaxrtg.gi as gi
 import reference.gi as ref
+from tests.gi.conftest import MAPS
 
 
 def test_shadow_maps_agree_with_exact_visibility_on_surfels(scene, caster):
     s = gi.surfels(scene, 8192, seed=3)
-    maps = gi.shadow_maps(scene, resolution=512)
+    maps = gi.shadow_maps(scene, resolution=MAPS)
     vis = np.asarray(gi.cube_visibility(maps, jnp.asarray(s.position), jnp.asarray(s.normal)))[0]
     pos = scene.lights[0].position
     exact = caster.visible(s.position, np.broadcast_to(pos, s.position.shape))

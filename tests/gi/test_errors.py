@@ -8,6 +8,7 @@ import pytest
 import jaxrtg
 import jaxrtg.gi as gi
 from jaxrtg.scene import Camera, DirectionalLight, cornell_box
+from tests.gi.conftest import MAPS
 
 
 def test_scene_without_lights(scene):
@@ -62,14 +63,13 @@ def test_camera_inside_geometry(scene):
         gi.render(scene, cam, vpls=4)
 
 
-def test_counts_and_resolutions_of_the_parts(scene):
+def test_counts_and_resolutions_of_the_parts(scene, ism_inputs):
     with pytest.raises(jaxrtg.InputError, match="n must be an integer >= 1"):
         gi.surfels(scene, 0)
-    rsm = gi.reflective_shadow_maps(scene, resolution=8)
+    rsm = gi.reflective_shadow_maps(scene, resolution=MAPS)
     with pytest.raises(jaxrtg.InputError, match="n must be an integer >= 1"):
         gi.sample_vpls(rsm, 0)
-    vpls = gi.sample_vpls(rsm, 4)
-    tree = gi.surfel_tree(gi.surfels(scene, 256))
+    tree, vpls, *_ = ism_inputs
     with pytest.raises(jaxrtg.InputError, match="power of two"):
         gi.ism(tree, vpls, 12)
     with pytest.raises(jaxrtg.InputError, match="resolution must be an integer >= 1"):

@@ -9,13 +9,15 @@ import jaxrtg
 import jaxrtg.gi as gi
 
 
-SMALL = dict(vpls=48, surfels=1 << 12, ism_resolution=16, shadow_resolution=128,
-             rsm_resolution=32)
+from tests.gi.conftest import ISM_VPLS, OPTS, SPP
+
+#: the shapes of the session's ISM frame (conftest): its first frame's programs are shared
+SMALL = dict(vpls=ISM_VPLS, spp=SPP, **OPTS)
 
 
 @pytest.fixture(scope="module")
-def small():
-    return gi.gi_cornell_box(width=24, height=24)
+def small(scene):
+    return scene
 
 
 def _moved_light(scene, dy):

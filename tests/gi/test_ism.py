@@ -10,18 +10,12 @@ from hypothesis import given, strategies as st
 import jaxrtg
 import jaxrtg.gi as gi
 
-R = 32
+from tests.gi.conftest import R
 
 
 @pytest.fixture(scope="module")
-def setup(scene, caster):
-    s = gi.surfels(scene, 1 << 16, seed=0)
-    tree = gi.surfel_tree(s)
-    vpls = gi.sample_vpls(gi.reflective_shadow_maps(scene, resolution=128), 64, seed=0)
-    rec = gi.surfels(scene, 2048, seed=5)
-    exact = gi.exact_visibility(caster, vpls, rec.position, rec.normal)
-    mask = np.asarray(gi.pair_mask(rec.position, rec.normal, vpls.position, vpls.normal))
-    return tree, vpls, rec, exact, mask
+def setup(ism_inputs):
+    return ism_inputs
 
 
 def _agreement(m, vpls, rec, exact, mask):

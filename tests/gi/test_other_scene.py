@@ -9,6 +9,7 @@ from jaxrtg.mesh import load
 from jaxrtg.scene import Camera, Material, PointLight, Scene
 
 from tests.conftest import shared_path
+from tests.gi.conftest import ISM_VPLS, OPTS, SIZE, SPP
 
 
 def bunny_on_floor() -> Scene:
@@ -20,7 +21,8 @@ def bunny_on_floor() -> Scene:
     k = len(v)
     faces = np.concatenate([f, [[k, k + 2, k + 1], [k, k + 3, k + 2]]])
     mat = np.concatenate([np.zeros(len(f), np.int32), np.ones(2, np.int32)])
-    cam = Camera.look_at([0, 150, 450], [0, 80, 0], [0, 1, 0], 45.0, 32, 32, near=1.0, far=5e3)
+    cam = Camera.look_at([0, 150, 450], [0, 80, 0], [0, 1, 0], 45.0, SIZE, SIZE, near=1.0,
+                         far=5e3)
     return Scene(verts, faces, mat, (Material(diffuse=(0.8, 0.6, 0.4), name="bunny"),
                                      Material(diffuse=(0.5, 0.5, 0.5), name="floor")),
                  (PointLight((150.0, 350.0, 150.0), intensity=2.0e5),), camera=cam, name="bunny")
@@ -28,8 +30,8 @@ def bunny_on_floor() -> Scene:
 
 def test_bunny_on_a_floor_ism_matches_exact():
     scene = bunny_on_floor()
-    ism = gi.render(scene, vpls=64, spp=1, surfels=1 << 13)
-    exact = gi.render(scene, vpls=64, spp=1, visibility="exact")
+    ism = gi.render(scene, vpls=ISM_VPLS, spp=SPP, **OPTS)
+    exact = gi.render(scene, vpls=ISM_VPLS, spp=SPP, visibility="exact", **OPTS)
     assert ism.indirect.mean() > 0 and exact.direct.mean() > 0
     st = gi.image_stats(ism.image, exact.image)
     assert np.all(np.abs(st["mean_rel"]) <= 0.05), st

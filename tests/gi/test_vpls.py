@@ -8,6 +8,7 @@ import numpy as np
 
 import jaxrtg.gi as gi
 import reference.gi as ref
+from tests.gi.conftest import ISM_VPLS, MAPS
 
 
 def test_cube_texel_solid_angles_sum_to_the_sphere():
@@ -18,7 +19,7 @@ def test_cube_texel_solid_angles_sum_to_the_sphere():
 
 
 def test_rsm_flux_and_vpls_agree_with_photon_shooting(scene):
-    rsm = gi.reflective_shadow_maps(scene, resolution=64)
+    rsm = gi.reflective_shadow_maps(scene, resolution=MAPS)
     total = np.asarray(rsm.flux).reshape(-1, 3).sum(0)
     vpls = gi.sample_vpls(rsm, 256, seed=0)
     flux = np.asarray(vpls.flux, np.float64)
@@ -33,10 +34,10 @@ def test_rsm_flux_and_vpls_agree_with_photon_shooting(scene):
 
 
 def test_vpl_strata_and_seeds(scene):
-    rsm = gi.reflective_shadow_maps(scene, resolution=64)
-    a, ia = gi.sample_vpls(rsm, 128, seed=0, return_texels=True)
-    b, ib = gi.sample_vpls(rsm, 128, seed=0, return_texels=True)
-    c = gi.sample_vpls(rsm, 128, seed=1)
+    rsm = gi.reflective_shadow_maps(scene, resolution=MAPS)
+    a, ia = gi.sample_vpls(rsm, ISM_VPLS, seed=0, return_texels=True)
+    b, ib = gi.sample_vpls(rsm, ISM_VPLS, seed=0, return_texels=True)
+    c = gi.sample_vpls(rsm, ISM_VPLS, seed=1)
     np.testing.assert_array_equal(np.asarray(ia), np.asarray(ib))
     assert not np.array_equal(np.asarray(a.position), np.asarray(c.position))
     # stratified on the flux CDF: texel indices are sorted (one draw per stratum)
