@@ -27,6 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.harness import Report  # noqa: E402
+from jaxrtg.gi.ism import TAU  # noqa: E402
 
 REFS = Path(__file__).resolve().parent / "references" / "gi"
 
@@ -176,7 +177,8 @@ def main(argv=None):
                     "points_per_map", "empty_before", "empty_after"])
         agreement(args, a)
         a.note(f"GI Cornell box, {args.agree_vpls} VPLs from the RSM, {args.agree_surfels} "
-               "surfels in the tree, 4096 receiver surfels; pairs with both cosines > 0; tau = 1; "
+               "surfels in the tree, 4096 receiver surfels; pairs with both cosines > 0; "
+               f"tau = {TAU}; "
                "uniform points: the cut's mean points per map; empty: texels on the disc.")
         a.write()
     if "speed" in args.sections:

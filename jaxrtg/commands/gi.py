@@ -26,7 +26,7 @@ def register(sub) -> None:
     p.add_argument("--size", type=_size, default=(128, 128), help="WxH (default 128x128)")
     p.add_argument("--ism-resolution", type=int, default=32)
     p.add_argument("--points", choices=("cut", "uniform"), default="cut")
-    p.add_argument("--tau", type=float, default=1.0)
+    p.add_argument("--tau", type=float, default=2.0)
     p.add_argument("--surfels", type=int, default=1 << 18)
     p.add_argument("--spp", type=int, default=1)
     p.add_argument("--shadow-resolution", type=int, default=512,

@@ -20,7 +20,7 @@ from jaxrtg.gi.exact import RayCaster
 from jaxrtg.gi.gather import (ISM_BIAS, default_clamp, exact_visibility, gather,
                               ism_pair_visibility, pair_mask)
 from jaxrtg.gi.interleave import geometry_blur
-from jaxrtg.gi.ism import ISM, MAX_FOOTPRINT, POINT_SETS, hemisphere_views, ism, pull_push
+from jaxrtg.gi.ism import ISM, MAX_FOOTPRINT, POINT_SETS, TAU, hemisphere_views, ism, pull_push
 from jaxrtg.gi.renderer import VISIBILITY, FrameState, GIResult, Renderer, render
 from jaxrtg.gi.rsm import RSM, VPLs, reflective_shadow_maps, sample_vpls
 from jaxrtg.gi.scenes import GI_LIGHT_POSITION, gi_cornell_box
@@ -30,7 +30,7 @@ __all__ = [
     "Surfels", "surfels", "surfel_tree", "face_allocation",
     "CubeShadowMaps", "shadow_maps", "cube_visibility", "texel_solid_angles", "direct_radiance",
     "RSM", "VPLs", "reflective_shadow_maps", "sample_vpls",
-    "ISM", "ism", "pull_push", "hemisphere_views", "MAX_FOOTPRINT", "POINT_SETS",
+    "ISM", "ism", "pull_push", "hemisphere_views", "MAX_FOOTPRINT", "POINT_SETS", "TAU",
     "gather", "default_clamp", "pair_mask", "ism_pair_visibility", "exact_visibility", "ISM_BIAS",
     "geometry_blur",
     "GIResult", "FrameState", "Renderer", "render", "VISIBILITY",

@@ -41,9 +41,14 @@ from jaxrtg.gi.paraboloid import dot, frame, pixel_angle, project, unproject
 from jaxrtg.gi.rsm import VPLs
 from jaxrtg.raster import splat_points
 
-__all__ = ["ISM", "ism", "pull_push", "MAX_FOOTPRINT", "POINT_SETS", "hemisphere_views"]
+__all__ = ["ISM", "ism", "pull_push", "MAX_FOOTPRINT", "POINT_SETS", "TAU", "hemisphere_views"]
 
 MAX_FOOTPRINT = 2
+#: the default cut threshold: ``lod.Views`` of kind "hemisphere" measure nodes in the rim's
+#: pixel angle (2 / R), half the map centre's (4 / R), so tau = 2 emits nodes of at most one
+#: centre texel; against tau = 1 it splats ~2.7x fewer nodes with the same agreement with exact
+#: visibility (docs/gi.md)
+TAU = 2.0
 POINT_SETS = ("cut", "uniform")
 #: leaves' disc radius over their sphere's (sqrt(a / pi)): discs of a surfel's own area leave
 #: about 1/e of a surface uncovered (Poisson overlap), of twice its area e^-2
@@ -260,7 +265,7 @@ def _ms(t0: float) -> float:
     return round((time.perf_counter() - t0) * 1e3, 3)
 
 
-def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 1.0,
+def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = TAU,
         budget: int | None = None, pull_push: bool = True, seed: int = 0, cut=None,
         capacity: int | None = None, footprint_capacity: int | None = None,
         strict: bool = True, retry: bool = True) -> ISM:
@@ -271,7 +276,7 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         vpls: :class:`~jaxrtg.gi.VPLs` (N).
         resolution: R, texels per side, a power of two (16, 32, 64 in the tests).
         points: ``"cut"`` or ``"uniform"``.
-        tau: the cut threshold (nodes of at most tau pixels are emitted).
+        tau: the cut threshold (nodes of at most tau pixels are emitted; default :data:`TAU`).
         budget: uniform points per map; default the cut's mean (the cut is then computed to
             size it).
         pull_push: fill holes (:func:`pull_push`).

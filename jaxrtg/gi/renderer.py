@@ -32,7 +32,7 @@ from jaxrtg.gi.direct import direct_radiance
 from jaxrtg.gi.exact import RayCaster
 from jaxrtg.gi.gather import default_clamp, exact_visibility, gather
 from jaxrtg.gi.interleave import interleaved_gather
-from jaxrtg.gi.ism import POINT_SETS, hemisphere_views, ism
+from jaxrtg.gi.ism import POINT_SETS, TAU, hemisphere_views, ism
 from jaxrtg.gi.materials import albedo_at, albedo_table
 from jaxrtg.gi.rsm import reflective_shadow_maps, sample_vpls
 from jaxrtg.gi.surfels import surfel_tree, surfels
@@ -98,7 +98,7 @@ class Renderer:
             ``"exact"`` (Embree shadow rays for both).
         ism_resolution: R of the ISMs, a power of two.
         points: ``"cut"`` or ``"uniform"`` (see :func:`~jaxrtg.gi.ism`).
-        tau: the cut threshold.
+        tau: the cut threshold (default :data:`~jaxrtg.gi.ism.TAU`).
         surfels: surfels of the tree (ISMs).
         clamp: d_min (scene units); None for :func:`~jaxrtg.gi.default_clamp` (2 % of the
             scene diagonal).
@@ -115,7 +115,7 @@ class Renderer:
     visibility: str = "ism"
     ism_resolution: int = 32
     points: str = "cut"
-    tau: float = 1.0
+    tau: float = TAU
     surfels: int = 1 << 18
     clamp: float | None = None
     spp: int = 1
@@ -229,7 +229,7 @@ class Renderer:
 
 
 def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibility: str = "ism",
-           ism_resolution: int = 32, tau: float = 1.0, clamp: float | None = None, spp: int = 1,
+           ism_resolution: int = 32, tau: float = TAU, clamp: float | None = None, spp: int = 1,
            seed: int = 0, **options) -> GIResult:
     """Instant radiosity of ``scene`` through ``camera`` (default ``scene.camera``): one frame
     of a fresh :class:`Renderer` (``options``: its other fields, e.g. ``points``,
