@@ -227,8 +227,8 @@ _fill = pull_push  # (``ism``'s keyword ``pull_push`` shadows the function's nam
 
 def _guess_capacity(tree, views, tau) -> int:
     """A cut capacity for many views from a probe cut of 16 of them (1.5x their mean pairs
-    per view, rounded up to a power of two), so the first cut of a frame seldom retries (each retry recompiles and reruns a
-    cut whose buffers are sized for all views)."""
+    per view, rounded up to a power of two), so the first cut of a frame seldom retries (each
+    retry recompiles and reruns a cut whose buffers are sized for all views)."""
     k = views.num_views
     if k <= 64:
         return None
