@@ -6,8 +6,10 @@ Two point sets (see docs/gi.md):
   (``lod.Views`` of kind ``"hemisphere"`` at the VPLs, resolution R, one ``lod.cut`` for all
   VPLs), one splat per cut node at its **representative surfel** (the middle surfel of the
   node's Morton range: a point on the surface, where the bounding-sphere centre of a node that
-  spans a corner floats in front of both walls and shadows what it should not). A node whose
-  projected radius
+  spans a corner floats in front of both walls and shadows what it should not). A node within
+  a texel writes the one texel of its projected centre, where that texel's centre ray hits
+  the node's disc (its representative point, its mean normal, its radius), at the hit's
+  distance: one disc test per (VPL, node) pair. A node whose projected radius
   ``asin(r / d) / pixel_angle`` exceeds one texel splats a **footprint**: every texel whose
   ray hits the node's disc (its representative point, its mean normal, its radius; at most
   :data:`MAX_FOOTPRINT` texels from the projected centre), at the hit's distance. Footprints
@@ -39,11 +41,15 @@ from jaxrtg.gi.paraboloid import dot, frame, pixel_angle, project, unproject
 from jaxrtg.gi.rsm import VPLs
 from jaxrtg.raster import splat_points
 
-__all__ = ["ISM", "ism", "pull_push", "MAX_FOOTPRINT", "POINT_SETS", "hemisphere_views"]
+__all__ = ["ISM", "ism", "pull_push", "MAX_FOOTPRINT", "POINT_SETS", "TAU", "hemisphere_views"]
 
-MAX_FOOTPRINT = 4
+MAX_FOOTPRINT = 2
+#: the default cut threshold: ``lod.Views`` of kind "hemisphere" measure nodes in the rim's
+#: pixel angle (2 / R), half the map centre's (4 / R), so tau = 2 emits nodes of at most one
+#: centre texel; against tau = 1 it splats ~2.7x fewer nodes with the same agreement with exact
+#: visibility (docs/gi.md)
+TAU = 2.0
 POINT_SETS = ("cut", "uniform")
-_QUAD = np.array([[0, 0], [1, 0], [0, 1], [1, 1]])
 #: leaves' disc radius over their sphere's (sqrt(a / pi)): discs of a surfel's own area leave
 #: about 1/e of a surface uncovered (Poisson overlap), of twice its area e^-2
 LEAF_INFLATION = math.sqrt(2.0)
@@ -121,11 +127,9 @@ def _disc_hits(texel, p, n, t, b, centre, disc_normal, radius, resolution: int):
     return inside, jnp.where(inside, hit, jnp.inf)
 
 
-@functools.partial(jax.jit, static_argnames=("resolution", "capacity"))
-def _splat_nodes(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, resolution: int,
-                 capacity: int):
-    num, rows = vpl_p.shape[0], view.shape[0]
-    ok = view >= 0
+def _node_discs(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n):
+    """Per (VPL, node) pair: the VPL's frame (p, n, t, b) and the node's disc (centre, unit
+    normal, radius), each (P, 3) or (P,)."""
     v = jnp.maximum(view, 0)
     c = center[rep[node]]
     r = jnp.where(leaf[node], LEAF_INFLATION, 1.0) * radius[node]
@@ -133,33 +137,50 @@ def _splat_nodes(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, re
     dn = dn / jnp.maximum(jnp.sqrt(dot(dn, dn)), 1e-30)[:, None]
     p, n = vpl_p[v], vpl_n[v]
     t, b = frame(n)
-    xy, d, lz, m2 = project(c, p, n, t, b, resolution)
+    return p, n, t, b, c, dn, r
+
+
+@functools.partial(jax.jit, static_argnames=("resolution",))
+def _splat_centres(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n,
+                   resolution: int):
+    """Pass 1 over the pairs (P,): each node's texel (P, 2) (centre coordinates), its depth
+    there (P,), its map (P,) (-1: nothing written), which nodes need a footprint (P,) bool and
+    how many."""
+    ok = view >= 0
+    p, n, t, b, c, dn, r = _node_discs(center, radius, normal, rep, leaf, view, node, vpl_p,
+                                       vpl_n)
+    xy, d, _, m2 = project(c, p, n, t, b, resolution)
     rp = jnp.arcsin(jnp.minimum(r / jnp.maximum(d, 1e-30), 1.0)) / pixel_angle(m2, resolution)
     big = ok & (rp > 1.0)
-    # every node: the 2 x 2 texel centres around its projection
-    near = jnp.floor(xy - 0.5)[:, None, :] + jnp.asarray(_QUAD, xy.dtype)[None] + 0.5
-    col = lambda a: a[:, None]  # noqa: E731
-    hit, depth = _disc_hits(near, col(p), col(n), col(t), col(b), col(c), col(dn), col(r),
-                            resolution)
-    small_map = jnp.where(col(ok & ~big) & hit, col(view), -1)
-    # footprints: the few large nodes, compacted (capacity-bounded), the (2K+1)^2 texel
-    # centres around their projection
-    count = jnp.sum(big)
+    # a node within a texel: one splat, the texel of its projected centre, written only where
+    # that texel's centre ray hits the node's disc, at the hit's distance (a node that spills
+    # over its texel's centre would shadow what lies behind it)
+    cell = jnp.floor(xy) + 0.5
+    hit, depth = _disc_hits(cell, p, n, t, b, c, dn, r, resolution)
+    return cell, depth, jnp.where(ok & ~big & hit, view, -1), big, jnp.sum(big)
+
+
+@functools.partial(jax.jit, static_argnames=("num", "resolution", "capacity"))
+def _splat_footprints(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, cell, depth,
+                      small_map, big, num: int, resolution: int, capacity: int):
+    """Pass 2: the footprint nodes compacted into ``capacity`` rows, the (2K+1)^2 texel
+    centres around each, written where their rays hit the node's disc; then the scatter-min
+    of every splat. Returns raw maps (num, R, R), texels written per map (num,), overflow."""
+    rows = view.shape[0]
     sel = jnp.nonzero(big, size=capacity, fill_value=rows)[0]
     live = sel < rows
     sel = jnp.minimum(sel, rows - 1)
-    far = jnp.floor(xy[sel])[:, None, :] + jnp.asarray(_STAMP, xy.dtype)[None] + 0.5
-    pick = lambda a: a[sel][:, None]  # noqa: E731
-    fhit, fdepth = _disc_hits(far, pick(p), pick(n), pick(t), pick(b), pick(c), pick(dn),
-                              pick(r), resolution)
+    disc = _node_discs(center, radius, normal, rep, leaf, view[sel], node[sel], vpl_p, vpl_n)
+    far = (cell[sel] - 0.5)[:, None, :] + jnp.asarray(_STAMP, cell.dtype)[None] + 0.5
+    fhit, fdepth = _disc_hits(far, *(a[:, None] for a in disc), resolution)
     stamp_map = jnp.where(live[:, None] & fhit, view[sel][:, None], -1)
-    pts = jnp.concatenate([near.reshape(-1, 2), far.reshape(-1, 2)])
-    dep = jnp.concatenate([depth.reshape(-1), fdepth.reshape(-1)])
-    maps = jnp.concatenate([small_map.reshape(-1), stamp_map.reshape(-1)])
+    pts = jnp.concatenate([cell, far.reshape(-1, 2)])
+    dep = jnp.concatenate([depth, fdepth.reshape(-1)])
+    maps = jnp.concatenate([small_map, stamp_map.reshape(-1)])
     on = (maps >= 0) & jnp.all((pts >= 0) & (pts < resolution), axis=-1)
     raw = splat_points(pts, dep, jnp.where(on, maps, -1), num, resolution)
     per_map = jax.ops.segment_sum(on.astype(jnp.int32), jnp.where(on, maps, num), num + 1)[:num]
-    return raw, per_map, count, count > capacity
+    return raw, per_map, jnp.sum(big) > capacity
 
 
 @functools.partial(jax.jit, static_argnames=("budget", "resolution"))
@@ -206,8 +227,8 @@ _fill = pull_push  # (``ism``'s keyword ``pull_push`` shadows the function's nam
 
 def _guess_capacity(tree, views, tau) -> int:
     """A cut capacity for many views from a probe cut of 16 of them (1.5x their mean pairs
-    per view, rounded up to a power of two), so the first cut of a frame seldom retries (each retry recompiles and reruns a
-    cut whose buffers are sized for all views)."""
+    per view, rounded up to a power of two), so the first cut of a frame seldom retries (each
+    retry recompiles and reruns a cut whose buffers are sized for all views)."""
     k = views.num_views
     if k <= 64:
         return None
@@ -244,7 +265,7 @@ def _ms(t0: float) -> float:
     return round((time.perf_counter() - t0) * 1e3, 3)
 
 
-def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 1.0,
+def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = TAU,
         budget: int | None = None, pull_push: bool = True, seed: int = 0, cut=None,
         capacity: int | None = None, footprint_capacity: int | None = None,
         strict: bool = True, retry: bool = True) -> ISM:
@@ -255,7 +276,7 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         vpls: :class:`~jaxrtg.gi.VPLs` (N).
         resolution: R, texels per side, a power of two (16, 32, 64 in the tests).
         points: ``"cut"`` or ``"uniform"``.
-        tau: the cut threshold (nodes of at most tau pixels are emitted).
+        tau: the cut threshold (nodes of at most tau pixels are emitted; default :data:`TAU`).
         budget: uniform points per map; default the cut's mean (the cut is then computed to
             size it).
         pull_push: fill holes (:func:`pull_push`).
@@ -263,8 +284,9 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         cut: a ``lod.Cut`` of these VPLs' :func:`hemisphere_views` (e.g. from ``lod.update``),
             instead of a fresh ``lod.cut``.
         capacity: the cut's capacity (``lod.cut``).
-        footprint_capacity, strict, retry: the footprint list's capacity contract (default
-            1/64 of the cut's pairs; a retry sizes it from the overflowed count, at least 2x).
+        footprint_capacity, strict, retry: the footprint list's capacity contract (default:
+            the footprint count of the splat's first pass, so it never overflows; a retry
+            sizes it from the overflowed count, at least 2x).
 
     Returns:
         :class:`ISM`.
@@ -291,13 +313,17 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         node = np.zeros(size, np.int32)
         view[:pairs] = np.asarray(the_cut.view)
         node[:pairs] = np.asarray(the_cut.node)
-        cap = footprint_capacity or _bucket(max(pairs // 64, 1024))
-        while True:
-            raw, per_map, count, over = _splat_nodes(
-                tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
+        args = (tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
                 jnp.asarray(tree.left < 0), jnp.asarray(view), jnp.asarray(node), vpls.position,
-                vpls.normal, resolution=int(resolution), capacity=int(cap))
-            count, over = int(count), bool(over)
+                vpls.normal)
+        centres = _splat_centres(*args, resolution=int(resolution))
+        count = int(centres[-1])
+        # by default the list holds every footprint node (pass 1 counted them)
+        cap = footprint_capacity or _bucket(count)
+        while True:
+            raw, per_map, over = _splat_footprints(*args, *centres[:4], num=num,
+                                                   resolution=int(resolution), capacity=int(cap))
+            over = bool(over)
             if not over or not strict:
                 break
             if not retry:
