@@ -1,19 +1,25 @@
 """ManyLoDs benchmark: jaxrtg ``cut`` and ``update`` vs NumPy breadth-first, numba depth-first
-(1 and 2 threads) and the Python reference, side by side in one run.
+(1 and 2 threads) and the Python reference, side by side in one run; compile times and the
+first-call latency at the demo's sizes.
 
 Sparse grid (to keep the run near 5 minutes on 2 cores): synthetic sphere-shell trees of
 2^16, 2^18, 2^20 and 2^21 surfels with 64, 256, 1024 and 4096 views, plus surfels sampled from
 the shared Cornell box (2^18 surfels, 256 views). Views are hemispheres (R = 64) inside the
 scene; tau is chosen per case for 1k-30k nodes per view. The Python reference runs on the
-smallest case only.
+smallest case only. Timing as in :mod:`benchmarks.lod_timing` (``update`` consumes its
+previous cut: each timed update starts from a fresh copy of one state).
 
     .venv/bin/python -m benchmarks.lod
+
+Results: ``benchmarks/results/lod.md`` / ``.json`` / ``lod_throughput.png``, and
+``lod_first_call.md`` / ``.json`` (:mod:`benchmarks.lod_first_call`, run in a fresh process).
 """
 
 from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
 if __name__ == "__main__":
     # two host devices, one per core, for the multi-device row (before jax is imported; when
@@ -28,10 +34,9 @@ import jaxrtg.lod as lod
 import reference.lod as ref
 from benchmarks import lod_peers
 from benchmarks.harness import SHARED_DATA, Report, progress, time_call
+from benchmarks.lod_timing import TIMING, clone, cut_timing, time_loop, update_timing
 from jaxrtg.lod import cuts as cuts_mod
-from jaxrtg.lod.criterion import sin_half_angle, tree_arrays
 from jaxrtg.lod.engine import buffer_rows
-from jaxrtg.lod.expansion import expansion_arrays
 
 R = 64
 CASES = [  # (scene, log2 surfels, views, tau)
@@ -42,10 +47,8 @@ CASES = [  # (scene, log2 surfels, views, tau)
     ("cornell", 18, 256, 2.7),
 ]
 
-
-#: Steady-state timing: a median of at least 3 calls and 0.5 s (the small cases get dozens of
-#: calls: 2-device times there were bimodal, and a median of 3 moved by 40 % between runs).
-TIMING = dict(repeat=3, min_time=0.5)
+#: Frames of the frame-loop row (``c = update(tree, c, views_t)``, the poses alternating).
+LOOP_FRAMES = 24
 
 
 def sphere_surfels(m, rng):
@@ -81,17 +84,48 @@ def moved(views, rng, step):
     return lod.Views(views.positions + rng.normal(size=views.positions.shape) * step, d, R)
 
 
-def jax_cut_compile_s(tree, views, tau, capacity):
-    tr = tree_arrays(tree)
-    ex = expansion_arrays(tree, tr, False)
+def compile_seconds(tree, views, tau, capacity) -> tuple[dict, object]:
+    """({program: seconds of XLA lower + compile} for the cut and both update programs (without
+    and with certificates), the cut's config), from shapes alone."""
+    from jaxrtg.lod.state import Lists
+    from jaxrtg.lod.update_kernel import update_jit
+    from jaxrtg.lod.updates import _scratch
+
+    def spec(x):
+        return jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype if not hasattr(x, "dtype")
+                                    else x.dtype)
+
     cfg = cuts_mod.make_config(tree, views.num_views, capacity, False)
-    s = jnp.asarray(sin_half_angle(tau, views.pixel_angle), jnp.float32)
+    fdt = tree.dtype
+    K, E, C = cfg.num_views, cfg.emit_capacity, cfg.cull_capacity
+    i32 = jnp.int32
+    va = {k: jax.ShapeDtypeStruct(v.shape, fdt) for k, v in views.arrays_host().items()}
+    s = jax.ShapeDtypeStruct((), fdt)
+    ws = tuple(jax.ShapeDtypeStruct((buffer_rows(cfg), 2), i32) for _ in range(2))
+
+    def lists(margins):
+        ints = [jax.ShapeDtypeStruct((n,), i32) for n in (E, E, C, C)]
+        return Lists(*ints, *([jax.ShapeDtypeStruct((n,), fdt) for n in (E, C)] if margins
+                              else [None, None]))
+
+    out = {}
     t0 = time.perf_counter()
-    ws = cuts_mod.take_workspace(cfg)
-    cuts_mod._cut_jit.lower(ex, views.arrays(), s, jnp.int32(views.num_views), cfg=cfg,
-                            ws=ws, outs=cuts_mod._cut_outputs(cfg)[1]).compile()
-    cuts_mod.give_workspace(cfg, ws)
-    return time.perf_counter() - t0, cfg
+    cuts_mod._cut_jit.lower(tree.arrays, va, s, jax.ShapeDtypeStruct((), i32), cfg=cfg, ws=ws,
+                            outs=lists(False)).compile()
+    out["cut"] = time.perf_counter() - t0
+    for certified in (False, True):
+        prev = dict(lists=lists(certified), count_e=jax.ShapeDtypeStruct((), i32),
+                    count_c=jax.ShapeDtypeStruct((), i32),
+                    offsets=jax.ShapeDtypeStruct((K + 1,), i32),
+                    culled_offsets=jax.ShapeDtypeStruct((K + 1,), i32))
+        scratch = jax.tree.map(spec, jax.eval_shape(lambda: _scratch(cfg, certified, fdt)))
+        t0 = time.perf_counter()
+        update_jit.lower(tree.arrays, va, s, prev, jax.ShapeDtypeStruct((K,), jnp.bool_),
+                         jax.ShapeDtypeStruct((K, 2), fdt), jax.ShapeDtypeStruct((), fdt),
+                         cfg=cfg, certified=certified, ws=ws, outs=lists(True),
+                         scratch=scratch).compile()
+        out["update, certified" if certified else "update"] = time.perf_counter() - t0
+    return out, cfg
 
 
 def jax_memory_mb(cfg) -> float:
@@ -118,57 +152,78 @@ def main():
         center = np.zeros(3) if scene == "sphere" else np.full(3, 0.5)
         views = inside_views(K, rng, center, 0.5 if scene == "sphere" else 0.4)
         case = f"{scene} 2^{lg} x {K}"
-        first = lod.cut(tree, views, tau)  # capacity from the default guess, retried if short
+        t0 = time.perf_counter()
+        first = lod.cut(tree, views, tau)  # sized by a count of every view's cut, compiled
+        first.node.block_until_ready()
+        first_s = time.perf_counter() - t0
         cap = int(first.stats["required_capacity"] * cuts_mod.MULTIPLIER)
-        compile_s, cfg = jax_cut_compile_s(tree, views, tau, cap)
+        del first
+        compile_s, cfg = compile_seconds(tree, views, tau, cap)
         c = lod.cut(tree, views, tau, capacity=cap)
-        t_cut = time_call(lod.cut, tree, views, tau, capacity=cap, **TIMING)
+        t_cut = cut_timing(lod, tree, views, tau, cap)
         pairs, tests = len(c), c.stats["tests"]
         row = dict(case=case, surfels=m, nodes=tree.num_nodes, views=K, tau=tau,
                    **{"nodes/view": pairs / K})
         rows = {}
         rows["jaxrtg cut"] = dict(t=t_cut.median, tests=tests, passes=c.stats["passes"],
-                                  compile=compile_s, mem=jax_memory_mb(cfg))
+                                  compile=compile_s["cut"], mem=jax_memory_mb(cfg))
         if len(jax.devices()) >= 2:
             devs = jax.devices()[:2]
             c2 = lod.cut(tree, views, tau, devices=devs)
             cap2 = int(c2.stats["required_capacity"] * cuts_mod.MULTIPLIER)
             c2 = lod.cut(tree, views, tau, capacity=cap2, devices=devs)
             assert np.array_equal(np.asarray(c2.count), np.asarray(c.count)), "2 devices != 1"
-            t_cut2 = time_call(lod.cut, tree, views, tau, capacity=cap2, devices=devs, **TIMING)
+            t_cut2 = cut_timing(lod, tree, views, tau, cap2, devices=devs)
             cfg2 = cuts_mod.make_config(tree, -(-K // 2), cap2, False)
             rows["jaxrtg cut, 2 devices"] = dict(t=t_cut2.median, tests=tests,
                                                  passes=c2.stats["passes"], compile=float("nan"),
                                                  mem=2 * jax_memory_mb(cfg2))
         # updates after small motion (1e-3 of the scene size per frame) vs a fresh cut of the
         # moved views: the first update after a cut tests every item (and computes margins), a
-        # steady-state update (from an update) keeps the certified items untested
+        # steady-state update (from an update) keeps the certified items untested. ``c`` and
+        # ``u`` stay unconsumed: every update starts from a copy of one of them
         mv = moved(views, rng, 1e-3)
         mv2 = moved(mv, rng, 1e-3)
-        u = lod.update(tree, c, mv, tau, capacity=cap)
+        u = lod.update(tree, clone(lod, c), mv, tau, capacity=cap)
         fresh = lod.cut(tree, mv, tau, capacity=cap)
         assert np.array_equal(np.asarray(u.count), np.asarray(fresh.count)), "update != fresh"
-        u2 = lod.update(tree, u, mv2, tau, capacity=cap)
+        u2 = lod.update(tree, clone(lod, u), mv2, tau, capacity=cap)
         fresh2 = lod.cut(tree, mv2, tau, capacity=cap)
         assert np.array_equal(np.asarray(u2.count), np.asarray(fresh2.count)), "update != fresh"
         assert u2.stats["certified_update"]
-        t_upd = time_call(lod.update, tree, c, mv, tau, capacity=cap, **TIMING)
+        del fresh
+        t_upd = update_timing(lod, tree, c, mv, tau, cap)
         # the steady update and the fresh cut it is compared with, in alternating rounds (the
         # small cases' times are bimodal across a run; the ratio should see the same modes)
-        rounds = [(time_call(lod.update, tree, u, mv2, tau, capacity=cap, **TIMING),
-                   time_call(lod.cut, tree, mv2, tau, capacity=cap, **TIMING))
+        rounds = [(update_timing(lod, tree, u, mv2, tau, cap), cut_timing(lod, tree, mv2, tau, cap))
                   for _ in range(3)]
         t_cert = sorted((r[0] for r in rounds), key=lambda t: t.median)[1]
         t_fresh = sorted((r[1] for r in rounds), key=lambda t: t.median)[1]
+        # a frame loop: c = update(tree, c, views_t), the views moving back and forth (the
+        # margins shrink by each frame's motion: more suspects frame after frame)
+        poses = [mv, mv2]
+        state = {"c": lod.update(tree, clone(lod, u), mv2, tau, capacity=cap), "t": 0}
+
+        def frame(st):
+            st["t"] += 1
+            st["c"] = lod.update(tree, st["c"], poses[st["t"] % 2], tau, capacity=cap)
+            return st
+
+        t_loop = time_loop(lambda st: frame(st), state, repeat=LOOP_FRAMES, warmup=0)
+        loop_certified = state["c"].stats["certified"]
+        del state
         rows["jaxrtg update, first after a cut"] = dict(
-            t=t_upd.median, tests=u.stats["tests"], passes=u.stats["passes"], compile=float("nan"),
-            mem=jax_memory_mb(cfg))
+            t=t_upd.median, tests=u.stats["tests"], passes=u.stats["passes"],
+            compile=compile_s["update"], mem=jax_memory_mb(cfg))
         rows["jaxrtg update, steady state (certified)"] = dict(
             t=t_cert.median, tests=u2.stats["tests"], passes=u2.stats["passes"],
-            compile=float("nan"), mem=jax_memory_mb(cfg))
+            compile=compile_s["update, certified"], mem=jax_memory_mb(cfg))
+        rows[f"jaxrtg update, {LOOP_FRAMES}-frame loop"] = dict(
+            t=t_loop.median, tests=float("nan"), passes=float("nan"), compile=float("nan"),
+            mem=jax_memory_mb(cfg))
         sub = lod.round_robin(K, max(K // 8, 1), 1)
-        ua = lod.update(tree, c, mv, tau, capacity=cap, views_subset=sub)
-        t_am = time_call(lod.update, tree, c, mv, tau, capacity=cap, views_subset=sub, **TIMING)
+        ua = lod.update(tree, clone(lod, c), mv, tau, capacity=cap, views_subset=sub)
+        t_am = update_timing(lod, tree, c, mv, tau, cap, views_subset=sub)
         rows["jaxrtg update, 1/8 of views (round robin)"] = dict(
             t=t_am.median, tests=ua.stats["tests"], passes=ua.stats["passes"],
             compile=float("nan"), mem=float("nan"))
@@ -218,10 +273,12 @@ def main():
         if any(mismatch.values()):
             rep.note(f"{case}: cut-size differences vs jaxrtg from float32 ties: {mismatch}")
         rep.note(f"{case}: tree build {build_s:.2f} s (host topology + jit refit, compile "
-                 f"included); {pairs} cut pairs, {len(c.culled)} culled markers; update expanded "
-                 f"{u.stats['expanded']} and collapsed {u.stats['collapsed']} pairs; the "
-                 f"steady-state update kept {u2.stats['certified']} of "
-                 f"{len(u) + len(u.culled)} items untested")
+                 f"included); first cut {first_s:.2f} s (the sizing count, compiles, the call); "
+                 f"{LOOP_FRAMES}-frame update loop: {t_loop.median * 1e3:.1f} ms per frame, "
+                 f"{loop_certified} items certified in its last frame; {pairs} cut pairs, "
+                 f"{len(c.culled)} culled markers; update expanded {u.stats['expanded']} and "
+                 f"collapsed {u.stats['collapsed']} pairs; the steady-state update kept "
+                 f"{u2.stats['certified']} of {len(u) + len(u.culled)} items untested")
     for srow in summary:
         rep.note(f"{srow['case']}: cut vs numpy BFS {srow['numpy'] / srow['cut']:.2f}x "
                  f"(target >= 2), vs numba 2 threads {srow['numba2'] / srow['cut']:.2f}x on one "
@@ -238,11 +295,41 @@ def main():
                  "numba's two threads); results equal one device's.")
     rep.note("Timings are medians of >= 3 steady-state runs and >= 0.5 s after a warm-up "
              "(NumPy BFS: one run; the steady update and the moved views' cut: the middle of "
-             "three such medians, the two measured in alternating rounds); `compile s` is XLA "
-             "lower+compile of the cut (numba: first call incl. compile). 'tests' are the "
-             "(view, node) tests of a breadth-first traversal. The 2 cores are shared with other "
-             "processes during the run: ratios are from the same run, absolute times are noisy.")
+             "three such medians, the two measured in alternating rounds); each timed update "
+             "starts from a fresh copy of its previous cut (update consumes it), made outside "
+             "the timing; a cut is timed as a frame loop c = cut(..., out=c). `compile s` is XLA "
+             "lower+compile of the program from shapes: the cut, the update (first after a cut: "
+             "without certificates), the certified update (numba: first call incl. compile). "
+             "'tests' are the (view, node) tests of a breadth-first traversal. The 2 cores are "
+             "shared with other processes during the run: ratios are from the same run, "
+             "absolute times are noisy.")
     rep.write(plots=[("throughput", plot(rep.rows))])
+    first_call_report()
+
+
+def first_call_report():
+    """The first-call latency at the demo's and the command's sizes, each in a fresh process
+    (:mod:`benchmarks.lod_first_call`), as ``benchmarks/results/lod_first_call.md``."""
+    import json
+    import subprocess
+    import sys
+
+    from benchmarks import lod_first_call
+
+    rep = Report("lod_first_call", "ManyLoDs first-call latency, fresh process (s)",
+                 ["sizes", "step", "s"])
+    for name in lod_first_call.SIZES:
+        res = subprocess.run([sys.executable, "-m", "benchmarks.lod_first_call", name],
+                             capture_output=True, text=True,
+                             cwd=str(Path(__file__).resolve().parents[1]))
+        line = [x for x in res.stdout.splitlines() if x.startswith("FIRST-CALL ")]
+        if res.returncode or not line:
+            raise SystemExit(f"first-call run {name} failed:\n{res.stderr[-3000:]}")
+        for step, sec in json.loads(line[0][len("FIRST-CALL "):]).items():
+            rep.add(sizes=name, step=step, s=sec)
+    for note in lod_first_call.NOTES:
+        rep.note(note)
+    rep.write()
 
 
 def plot(rows):

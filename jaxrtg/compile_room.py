@@ -1,4 +1,4 @@
-"""Room for compiled code in a long-running process.
+"""Room for compiled code in a long-running process (any room may use it).
 
 XLA:CPU (jax 0.10.2) maps every compiled kernel into memory mappings of its own: one lod update
 executable takes ~1900 of them, a cut ~750. Linux caps the mappings of a process
@@ -7,9 +7,19 @@ next compile ("LLVM compilation error: Cannot allocate memory"). Jitted function
 executable per configuration and keep them all, so a process that visits many configurations
 (a test suite, a sweep over capacities and view counts) would crash.
 
-:class:`CompileRoom` watches a few jitted functions: after a call that compiled, when the
-process holds more than :data:`FRACTION` of the cap, it clears those functions' caches (their
-executables are freed; a later call with an old configuration compiles again).
+:class:`CompileRoom` watches jitted functions: after a call that compiled, when the process
+holds more than :data:`FRACTION` of the cap, it clears those functions' caches (their
+executables are freed; a later call with an old configuration compiles again). A room makes one
+for its large programs and calls :meth:`~CompileRoom.after_call` after each call
+(``jaxrtg.lod.resources.ROOM`` watches the cut and the update). :func:`map_count` and
+:func:`map_limit` read the process's mappings and their cap (a test suite can clear caches by
+them too).
+
+Example:
+    >>> import jax, jax.numpy as jnp
+    >>> f = jax.jit(lambda x: x + 1)
+    >>> room = CompileRoom(f)
+    >>> _ = f(jnp.zeros(2)); room.after_call()   # compiled: the mappings are read once
 """
 
 from __future__ import annotations

@@ -1,8 +1,11 @@
-"""Reference ManyLoDs cut: a readable per-view recursive traversal in NumPy / Python.
+"""Reference ManyLoDs cut and update: readable per-view traversals in NumPy / Python.
 
-Same criterion and same output as :func:`jaxrtg.lod.cut` (within a view, pairs here are in
-depth-first order; the fast path keeps breadth-first order, so compare per view as sets).
-Never imports jit code: it reads the tree's arrays with ``np.asarray`` only.
+Same criterion, signatures and output as :func:`jaxrtg.lod.cut` and :func:`jaxrtg.lod.update`
+(within a view, pairs here are in depth-first order or, for an update, previous order then new;
+the fast path keeps breadth-first order, so compare per view as sets). The options that size or
+place the fast path's buffers (``capacity``, ``strict``, ``retry``, ``devices``, ``chunk``,
+``out``) are accepted so that a test can call either; the reference has no buffers and never
+overflows. Never imports jit code: it reads the tree's arrays with ``np.asarray`` only.
 """
 
 from __future__ import annotations
@@ -50,40 +53,117 @@ def _tree_np(tree) -> dict:
             ("center", "radius", "cone_axis", "cone_angle", "left", "right")}
 
 
-def cut(tree, views, tau: float = 1.0, *, cull_backfaces: bool = False):
+def _sin_half(tau: float, views) -> float:
+    return math.sin(min(tau * views.pixel_angle / 2, math.pi / 2))
+
+
+def _traverse(tn, code_of, node, emitted, culled) -> int:
+    """Emit ``node`` when small or a leaf, skip it when culled, else recurse into both
+    children; returns the tests made."""
+    code = code_of(node)
+    if code == CULL:
+        culled.append(node)
+    elif code == EMIT:
+        emitted.append(node)
+    else:
+        return 1 + sum(_traverse(tn, code_of, int(tn[k][node]), emitted, culled)
+                       for k in ("left", "right"))
+    return 1
+
+
+def cut(tree, views, tau: float = 1.0, *, capacity=None, cull_backfaces: bool = False,
+        strict: bool = True, retry: bool = True, devices=None, chunk=None, out=None):
     """Per-view recursive traversal: emit a node when it is small or a leaf, skip it when culled,
     otherwise recurse into both children.
 
     Returns a namespace with ``view``, ``node``, ``offsets``, ``count`` (NumPy int32), ``culled``
-    (namespace of the same four for culled markers) and ``stats`` (``tests`` per view).
+    (namespace of the same four for culled markers), ``stats`` (``tests`` per view), ``tau``
+    and ``cull_backfaces``.
     """
     tn = _tree_np(tree)
-    s = math.sin(min(tau * views.pixel_angle / 2, math.pi / 2))
+    s = _sin_half(tau, views)
     pos, axis, planes = _view_arrays(views)
     sys.setrecursionlimit(max(sys.getrecursionlimit(), 10 * tree.depth + 100))
     emitted, culled, tests = [], [], []
     for k in range(views.num_views):
-        em, cu = [], []
-        counter = [0]
         pl = None if planes is None else planes[k]
+        em, cu = [], []
 
-        def visit(node):
-            counter[0] += 1
-            code = classify_one(tn, pos[k], axis[k], pl, s, node, cull_backfaces)
-            if code == CULL:
-                cu.append(node)
-            elif code == EMIT:
-                em.append(node)
-            else:
-                visit(int(tn["left"][node]))
-                visit(int(tn["right"][node]))
+        def code_of(node):
+            return classify_one(tn, pos[k], axis[k], pl, s, node, cull_backfaces)
 
-        visit(0)
+        tests.append(_traverse(tn, code_of, 0, em, cu))
         emitted.append(em)
         culled.append(cu)
-        tests.append(counter[0])
+    return _result(emitted, culled, tests, tau, cull_backfaces)
+
+
+def update(tree, previous, views, tau: float | None = None, *, views_subset=None,
+           capacity=None, cull_backfaces: bool | None = None, strict: bool = True,
+           retry: bool = True):
+    """The cut of ``views`` from ``previous`` (a reference or a fast cut of as many views) by
+    the local rules of an incremental update, view by view: each previous item n (emitted or
+    culled marker) is settled by testing it and its parent p:
+
+    - p refines (or n is the root): n stays with its new code, or is traversed as by
+      :func:`cut` if it now refines;
+    - p does not refine: walk up to the topmost ancestor a whose parent refines; the item on
+      a's leftmost path (``first[n] == first[a]``) is replaced by a, the others vanish.
+
+    Views not in ``views_subset`` (indices; default all) keep their previous pairs. Returns a
+    namespace like :func:`cut`'s; ``stats["tests"]`` counts two tests per previous item of an
+    updated view plus the traversals' tests (as the fast path's uncertified update).
+    """
+    tau = float(previous.tau if tau is None else tau)
+    cbf = bool(previous.cull_backfaces if cull_backfaces is None else cull_backfaces)
+    tn = _tree_np(tree)
+    parent, first = np.asarray(tree.parent), np.asarray(tree.first)
+    s = _sin_half(tau, views)
+    pos, axis, planes = _view_arrays(views)
+    sys.setrecursionlimit(max(sys.getrecursionlimit(), 10 * tree.depth + 100))
+    K = views.num_views
+    subset = set(range(K)) if views_subset is None else {int(i) % K for i in
+                                                         np.asarray(views_subset).reshape(-1)}
+    lists = [(np.asarray(p.offsets), np.asarray(p.node)) for p in (previous, previous.culled)]
+    emitted, culled, tests = [], [], []
+    for k in range(K):
+        items = [(int(n), status) for (off, node), status in zip(lists, (EMIT, CULL))
+                 for n in node[off[k]:off[k + 1]]]
+        em, cu = [], []
+        if k not in subset:
+            em = [n for n, status in items if status == EMIT]
+            cu = [n for n, status in items if status == CULL]
+            emitted.append(em)
+            culled.append(cu)
+            tests.append(0)
+            continue
+        pl = None if planes is None else planes[k]
+
+        def code_of(node):
+            return classify_one(tn, pos[k], axis[k], pl, s, node, cbf)
+
+        count = 0
+        for n, _ in items:
+            count += 2
+            p = int(parent[n])
+            if p < 0 or code_of(p) == REFINE:
+                count += _traverse(tn, code_of, n, em, cu) - 1  # (n itself counted above)
+                continue
+            a = p
+            while parent[a] >= 0 and code_of(int(parent[a])) != REFINE:
+                a = int(parent[a])
+            if first[n] == first[a]:
+                (cu if code_of(a) == CULL else em).append(a)
+        emitted.append(em)
+        culled.append(cu)
+        tests.append(count)
+    return _result(emitted, culled, tests, tau, cbf)
+
+
+def _result(emitted, culled, tests, tau, cull_backfaces):
     return SimpleNamespace(**_pairs(emitted), culled=SimpleNamespace(**_pairs(culled)),
-                           stats={"tests": np.asarray(tests)})
+                           stats={"tests": np.asarray(tests)}, tau=float(tau),
+                           cull_backfaces=bool(cull_backfaces))
 
 
 def _pairs(lists):

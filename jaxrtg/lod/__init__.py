@@ -8,8 +8,9 @@
 """
 
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, classify
-from jaxrtg.lod.cuts import Cut, Pairs, cut
-from jaxrtg.lod.incremental import update
+from jaxrtg.lod.cuts import cut
+from jaxrtg.lod.state import Cut, Pairs
+from jaxrtg.lod.updates import update
 from jaxrtg.lod.surfels import surfels_from_mesh
 from jaxrtg.lod.tree import Tree, build_tree, refit
 from jaxrtg.lod.views import Views, round_robin

@@ -20,9 +20,11 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from jaxrtg.lod.compaction import bit_counts, chunk_of, pack_bits, select_bits
 
-__all__ = ["ITEM_CHUNK", "DROP", "TILE", "bit_counts", "certify", "choose_kappa",
-           "chunk_of", "pack_bits", "select_bits", "suspect_capacity", "view_motion"]
+
+__all__ = ["DROP", "ITEM_CHUNK", "KAPPA_MAX", "SELECT", "SLACK", "TILE", "certify", "choose_kappa",
+           "suspect_capacity", "view_motion"]
 
 ITEM_CHUNK = 1 << 15
 DROP = 3
@@ -68,58 +70,9 @@ def choose_kappa(old_pose: np.ndarray, new_pose: np.ndarray, root_center, root_r
                                                                        else 1.0)
 
 
-def chunk_of(x, off, size: int = ITEM_CHUNK):
-    """``x[min(off + t, len(x) - 1)]`` for t < ``size``: a chunk of items, read as a contiguous
-    slice (reading by computed indices is a gather, ~1 ns per element more on CPU); only a
-    chunk past the end of ``x`` (the last of a full buffer) is shifted into place by a gather."""
-    cp, n = size, x.shape[0]
-    t = jnp.arange(cp, dtype=jnp.int32)
-    if n < cp:
-        return x[jnp.minimum(off + t, n - 1)]
-    start = jnp.minimum(off, n - cp)
-    w = lax.dynamic_slice(x, (start,), (cp,))
-    return lax.cond(off == start, lambda: w, lambda: w[jnp.minimum(t + (off - start), cp - 1)])
-
-
 def suspect_capacity(n_items: int) -> int:
     """Rows of the suspects buffer: a quarter of the items (more falls back to a full update)."""
     return max(n_items // 4, ITEM_CHUNK)
-
-
-def pack_bits(mask):
-    """(n,) bool, n a multiple of 32 -> (n / 32,) uint32 words, bit b of word w = mask[32 w + b]
-    (a reduction over a minor axis of 32: vectorized, ~0.1 ns per element)."""
-    bits = mask.reshape(-1, 32).astype(jnp.uint32) << jnp.arange(32, dtype=jnp.uint32)
-    return jnp.sum(bits, axis=1, dtype=jnp.uint32)
-
-
-def bit_counts(words):
-    """Inclusive prefix counts of the set bits of uint32 ``words`` (the ``inc`` of
-    :func:`select_bits`)."""
-    return jnp.cumsum(lax.population_count(words).astype(jnp.int32), dtype=jnp.int32)
-
-
-def select_bits(words, inc, q0, n: int):
-    """Rows of the set bits number q0, q0 + 1, ..., q0 + n - 1 (0-based, over all words in
-    order; beyond the last: clamped garbage), given ``inc``, the inclusive prefix counts of the
-    words' bits. A bit's word is the number of words whose count ends at or before it (a
-    histogram of the counts ending in the range, summed up); the bit within the word is found
-    by halving (5 steps of popcounts)."""
-    i32 = jnp.int32
-    q = q0 + jnp.arange(n, dtype=i32)
-    hist = jnp.zeros(n, i32).at[jnp.where(inc >= q0, inc - q0, n)].add(1, mode="drop")
-    w = jnp.minimum(jnp.sum(inc < q0, dtype=i32) + jnp.cumsum(hist, dtype=i32),
-                    words.shape[0] - 1)
-    x = words[w]
-    k = q - (inc[w] - lax.population_count(x).astype(i32))
-    pos = jnp.zeros(n, i32)
-    for width in (16, 8, 4, 2, 1):
-        low = lax.population_count(x & jnp.uint32((1 << width) - 1)).astype(i32)
-        up = k >= low
-        k = jnp.where(up, k - low, k)
-        pos = jnp.where(up, pos + width, pos)
-        x = jnp.where(up, x >> width, x)
-    return 32 * w + pos
 
 
 #: Suspects compacted per round of a chunk (one round unless more than 1/16 are suspects).
@@ -144,10 +97,10 @@ def certify(views, nodes, margins, count, motion, out):
     ``overflow`` when they do not fit their buffers. The motion is read per tile of
     :data:`TILE` items: a tile of one view (its first and last items' views are equal: views
     are sorted) gets its view's, a tile of several views the largest of all views' (a lower
-    margin: valid, a few more suspects); reading it per item is a gather, ~1 ns per item.
+    margin: valid, a few more suspects); reading it per item would be a gather.
     Suspects are compacted without a prefix sum over the items: their flags are packed 32 to
     a word, and each suspect's row is found from the words' prefix counts
-    (:func:`select_bits`), :data:`SELECT` suspects per round.
+    (:func:`~jaxrtg.lod.compaction.select_bits`), :data:`SELECT` suspects per round.
     """
     cp = ITEM_CHUNK
     nt = cp // TILE
@@ -165,7 +118,7 @@ def certify(views, nodes, margins, count, motion, out):
         first, end = (views[jnp.minimum(i, last)] for i in (off + t0, off + t0 + TILE - 1))
         mt = jnp.where((first == end)[:, None],
                        mo[jnp.clip(first, 0, mo.shape[0] - 1)], top)  # (tiles, 2)
-        m = chunk_of(margins, off).reshape(nt, TILE)
+        m = chunk_of(margins, off, cp).reshape(nt, TILE)
         dm = lax.dynamic_update_slice(dm, (m - mt[:, :1]).reshape(-1), (off,))
         words = pack_bits(ok & (m <= mt[:, 1:]).reshape(-1))
         inc = bit_counts(words)

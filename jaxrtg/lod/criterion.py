@@ -22,8 +22,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
+from jaxrtg.lod.tree import check_points_range
+from jaxrtg.lod.views import Views
 
-__all__ = ["REFINE", "EMIT", "CULL", "classify", "check_tau"]
+__all__ = ["CULL", "EMIT", "REFINE", "check_tau", "classify", "codes", "node_codes",
+           "sin_half_angle"]
 
 REFINE, EMIT, CULL = 0, 1, 2
 
@@ -47,14 +50,14 @@ def node_codes(tr: dict, va: dict, s, nodes, views, *, cull_backfaces: bool,
                with_margin: bool = False, kappa=1.0):
     """Codes (int32, REFINE/EMIT/CULL) of (view, node) pairs: :func:`codes` of gathered data.
 
-    ``tr``: ``sphere`` (N, 4) centre and radius (negative for leaves), ``cone`` (N, 4) axis and
-    angle.
-    ``va``: ``pose`` (K, 6) position and axis, ``planes`` (K, 12) or (K, 0). ``s``: scalar
-    threshold from :func:`sin_half_angle`. ``nodes``, ``views``: int32 arrays of one shape.
+    ``tr``: :class:`~jaxrtg.lod.tree.TreeArrays` (``sphere`` (N, 4) centre and radius, negative
+    for leaves; ``cone`` (N, 4) axis and angle). ``va``: ``pose`` (K, 6) position and axis,
+    ``planes`` (K, 12) or (K, 0). ``s``: scalar threshold from :func:`sin_half_angle`.
+    ``nodes``, ``views``: int32 arrays of one shape.
     """
     planes = va["planes"][views] if va["planes"].shape[-1] else None
-    cone = tr["cone"][nodes] if cull_backfaces else None
-    return codes(tr["sphere"][nodes], cone, va["pose"][views], planes, s, with_margin=with_margin,
+    cone = tr.cone[nodes] if cull_backfaces else None
+    return codes(tr.sphere[nodes], cone, va["pose"][views], planes, s, with_margin=with_margin,
                  kappa=kappa)
 
 
@@ -68,7 +71,7 @@ def codes(sph, cone, pose, planes, s, *, with_margin: bool = False, kappa=1.0):
     :func:`_margin`, the distance tests' margins weighted by ``kappa``).
     """
     # Component by component: reductions over a minor axis of 3 or 4 vectorize badly on CPU
-    # (a pass's classification ran 10x slower written with jnp.sum(..., axis=-1)).
+    # (docs/lod.md, "What made the cut fast").
     w = [sph[..., k] - pose[..., k] for k in range(3)]
     r = jnp.abs(sph[..., 3])  # radius, stored negative for leaves (saves a gather)
     leaf = sph[..., 3] < 0
@@ -111,27 +114,6 @@ def _margin(code, a, b1, b2, leaf):
     return jnp.where(code == CULL, cull_m, jnp.where(code == EMIT, emit_m, refine_m))
 
 
-def tree_arrays(tree, dtype=None) -> dict:
-    """Packed device arrays of a tree for the kernels (cached on the tree)."""
-    cached = getattr(tree, "_packed", None)
-    if cached is not None:
-        return cached
-    center = jnp.asarray(tree.center)
-    dtype = dtype or center.dtype
-    signed = jnp.where(jnp.asarray(tree.left) < 0, -1, 1) * jnp.asarray(tree.radius)
-    tr = {
-        "sphere": jnp.concatenate([center, signed[:, None]], 1).astype(dtype),
-        "cone": jnp.concatenate([jnp.asarray(tree.cone_axis),
-                                 jnp.asarray(tree.cone_angle)[:, None]], 1).astype(dtype),
-        "left": jnp.asarray(tree.left),
-        "right": jnp.asarray(tree.right),
-        "parent": jnp.asarray(tree.parent),
-        "first": jnp.asarray(tree.first),
-    }
-    object.__setattr__(tree, "_packed", tr)
-    return tr
-
-
 @partial(jax.jit, static_argnames=("cull_backfaces",))
 def _classify_jit(tr, va, s, nodes, views, cull_backfaces):
     return node_codes(tr, va, s, nodes, views, cull_backfaces=cull_backfaces)
@@ -157,16 +139,20 @@ def classify(tree, views, tau, nodes, view_ids, *, cull_backfaces: bool = False)
         True
     """
     t = check_tau(tau)
+    if not isinstance(views, Views):
+        raise InputError(f"views must be jaxrtg.lod.Views, got {type(views).__name__}")
     nodes = np.asarray(nodes)
     view_ids = np.asarray(view_ids)
     if nodes.shape != view_ids.shape:
         raise InputError(f"nodes {nodes.shape} and view_ids {view_ids.shape} must have one shape")
-    if nodes.size and (nodes.min() < 0 or nodes.max() >= tree.num_nodes):
-        raise InputError(f"nodes must be in [0, {tree.num_nodes})")
-    if view_ids.size and (view_ids.min() < 0 or view_ids.max() >= views.num_views):
-        raise InputError(f"view_ids must be in [0, {views.num_views})")
-    tr = tree_arrays(tree)
-    va = views.arrays(tr["sphere"].dtype)
-    s = jnp.asarray(sin_half_angle(t, views.pixel_angle), tr["sphere"].dtype)
-    return _classify_jit(tr, va, s, jnp.asarray(nodes, jnp.int32), jnp.asarray(view_ids, jnp.int32),
-                         cull_backfaces=bool(cull_backfaces))
+    for name, ids, n in (("nodes", nodes, tree.num_nodes), ("view_ids", view_ids, views.num_views)):
+        bad = (ids < 0) | (ids >= n)
+        if bad.any():
+            i = np.unravel_index(int(np.flatnonzero(bad)[0]), ids.shape)
+            raise InputError(f"{name} must be in [0, {n}): {name}[{', '.join(map(str, i))}] is "
+                             f"{ids[i]}")
+    check_points_range("view positions", views.positions, tree.dtype)
+    va = views.arrays(tree.dtype)
+    s = jnp.asarray(sin_half_angle(t, views.pixel_angle), tree.dtype)
+    return _classify_jit(tree.arrays, va, s, jnp.asarray(nodes, jnp.int32),
+                         jnp.asarray(view_ids, jnp.int32), cull_backfaces=bool(cull_backfaces))

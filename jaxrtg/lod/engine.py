@@ -19,19 +19,18 @@ a valid coarser cut, with ``overflow`` set.
 
 from __future__ import annotations
 
-from functools import partial
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 from jax import lax
 
+from jaxrtg.lod.compaction import read_rows
 from jaxrtg.lod.criterion import CULL, EMIT, codes
 from jaxrtg.lod.ranks import computed_once, pair_destinations
 
-__all__ = ["Config", "bfs", "place", "roots", "workspace"]
+__all__ = ["Config", "State", "bfs", "buffer_rows", "roots", "small_chunk", "workspace"]
 
-PLACE_CHUNK = 1 << 16
 #: Smallest chunk: its pairs are ranked in groups of 256.
 MIN_CHUNK = 512
 
@@ -48,14 +47,15 @@ class Config(NamedTuple):
     cull_backfaces: bool
 
 
-def _expand(ex, va, s, v, j, valid, cfg: Config):
+def _expand(tr, va, s, v, j, valid, cfg: Config):
     """Test both children of each chunk entry (view ``v``, expansion row ``j``).
 
     Returns per child k (tuples of two): its expansion row and node id (chunk,), and its
     destination category (chunk,) int32: 0 emitted, 1 culled, 2 refined (next frontier), 3
     none (absent child or invalid entry), computed once (materialized).
     """
-    row = ex["rows"][j]
+    row = tr.rows[j]
+    cones = tr.cone_rows[j] if cfg.cull_backfaces else None
     int_type = jnp.int64 if row.dtype.itemsize == 8 else jnp.int32
     ints = lax.bitcast_convert_type(row[:, -4:], int_type).astype(jnp.int32)
     pose = va["pose"][v]
@@ -64,7 +64,7 @@ def _expand(ex, va, s, v, j, valid, cfg: Config):
     cat = []
     for k in range(2):
         code = codes(row[:, 4 * k:4 * k + 4],
-                     row[:, 8 + 4 * k:12 + 4 * k] if cfg.cull_backfaces else None, pose, planes, s)
+                     None if cones is None else cones[:, 4 * k:4 * k + 4], pose, planes, s)
         alive = valid & (ints[:, 2 + k] >= 0)
         cat.append(jnp.where(alive, jnp.where(code == EMIT, 0, jnp.where(code == CULL, 1, 2)), 3))
     # computed once: XLA fuses (recomputes) the criterion and the gathers into each consumer
@@ -73,9 +73,9 @@ def _expand(ex, va, s, v, j, valid, cfg: Config):
     return (ints[:, 0], ints[:, 1]), (ints[:, 2], ints[:, 3]), (cat[0], cat[1])
 
 
-def roots(num_views: int, ex: dict):
+def roots(num_views: int, tr):
     """(K, 2) initial frontier rows (view, virtual root row): the first pass tests the roots."""
-    virtual = ex["rows"].shape[0] - 1
+    virtual = tr.rows.shape[0] - 1
     return jnp.stack([jnp.arange(num_views, dtype=jnp.int32),
                       jnp.full(num_views, virtual, jnp.int32)], -1)
 
@@ -107,8 +107,9 @@ class State(NamedTuple):
 
     def pending(self, cfg: "Config", inner_node):
         """The refining pairs whose children were not tested (none unless overflowed), as two
-        :func:`place` sources (the frontier regions of both buffers, one of them empty) whose
-        (view, expansion row) rows stand for (view, ``inner_node[row]``)."""
+        sources of :func:`~jaxrtg.lod.compaction.place` (the frontier regions of both buffers,
+        one of them empty) whose (view, expansion row) rows stand for (view,
+        ``inner_node[row]``)."""
         start = cfg.emit_capacity + cfg.cull_capacity
         even = self.passes % 2 == 0  # the next pass would read y1
         n1 = jnp.where(self.over & even, self.F, 0)
@@ -116,7 +117,8 @@ class State(NamedTuple):
         return [(self.y1, start, n1, 1, inner_node), (self.y0, start, n0, 1, inner_node)]
 
     def sources(self, cfg: "Config", culled: bool):
-        """Emitted (or culled) regions of both buffers as :func:`place` sources."""
+        """Emitted (or culled) regions of both buffers as sources of
+        :func:`~jaxrtg.lod.compaction.place`."""
         base = cfg.emit_capacity if culled else 0
         cnt = self.nc if culled else self.ne
         return [(self.y0, base, cnt[0], cfg.max_passes), (self.y1, base, cnt[1], cfg.max_passes)]
@@ -132,10 +134,10 @@ def workspace(cfg: Config):
     return tuple(jnp.zeros((n, 2), jnp.int32) for _ in range(2))
 
 
-def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
+def bfs(tr, va, s, init, init_count, cfg: Config, ws=None) -> State:
     """Run passes until the frontier is empty or a buffer would overflow (traced; call in jit).
 
-    ``ex``: :func:`~jaxrtg.lod.expansion.expansion_arrays`; ``init``: (n, 2) rows (view,
+    ``tr``: :class:`~jaxrtg.lod.tree.TreeArrays` (the expansion table); ``init``: (n, 2) rows (view,
     expansion row) of refining pairs, n <= W + chunk, sorted by view, ``init_count`` of them.
     ``ws``: optional :func:`workspace` (contents ignored; pass donated buffers to avoid fresh
     allocations, whose page faults cost more than the work on small frames).
@@ -145,7 +147,7 @@ def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
     FR = E + Cc
     i32 = jnp.int32
     z = i32(0)
-    virtual = ex["rows"].shape[0] - 1
+    virtual = tr.rows.shape[0] - 1
     if ws is None:
         ws = workspace(cfg)
     y0, y1 = ws
@@ -162,9 +164,9 @@ def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
 
         def chunk_step(c):
             off, dst, nf, ne, nc, tests, over = c
-            v, j = _read(src, FR + off, C)
+            v, j = read_rows(src, FR + off, C)
             valid = off + jnp.arange(C, dtype=i32) < st.F
-            child_row, child, cat = _expand(ex, va, s, v, jnp.where(valid, j, virtual),
+            child_row, child, cat = _expand(tr, va, s, v, jnp.where(valid, j, virtual),
                                             valid, cfg)
             # one destination per tested slot: emitted (category 0), culled (1) or next
             # frontier (2) region, in slot order (pair by pair, child 0 first); 3: none
@@ -181,7 +183,7 @@ def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
                 keys.append(jnp.where(rf, v, pass_key + v))
                 nodes.append(jnp.where(rf, child_row[k], child[k]))
             # one scatter per child (concatenating the children first made XLA compute the
-            # destinations in one loop that branches per element on the operand, 2x slower)
+            # destinations in one loop that branches per element on the operand)
             for dk, key, node in zip(dests, keys, nodes):
                 dst = dst.at[dk].set(jnp.stack([key, node], -1), mode="drop",
                                      unique_indices=True)
@@ -234,130 +236,3 @@ def bfs(ex, va, s, init, init_count, cfg: Config, ws=None) -> State:
 def small_chunk(cfg: Config) -> int:
     """Chunk size of the passes over frontiers smaller than ``cfg.chunk``."""
     return max(MIN_CHUNK, cfg.chunk // 16)
-
-
-def _read(rows, start, n: int):
-    """(keys, nodes) (n,) of rows [start, start + n) of (m, 2) ``rows``."""
-    kn = lax.dynamic_slice(rows, (start, jnp.int32(0)), (n, 2))
-    return kn[:, 0], kn[:, 1]
-
-
-def _lower_bound(rows, base, count, queries):
-    """For each query q, the first i in [0, count) with key[base + i] >= q (keys sorted)."""
-    lo = jnp.zeros(queries.shape, jnp.int32)
-    hi = jnp.full(queries.shape, count, jnp.int32)
-    n = rows.shape[0]
-    # a range of ``count`` halves to empty in bit_length(count) steps: an empty source (the
-    # pending frontier unless overflowed) costs none, a short one (culled markers) few
-    steps = 32 - lax.clz(jnp.asarray(count, jnp.int32))
-
-    def body(_, c):
-        lo, hi = c
-        mid = (lo + hi) // 2
-        i = jnp.minimum(base + mid, n - 1)
-        key = rows[i, 0]
-        less = (key < queries) & (lo < hi)
-        return jnp.where(less, mid + 1, lo), jnp.where(less | (lo >= hi), hi, mid)
-
-    return lax.fori_loop(0, steps, body, (lo, hi))[0]
-
-
-def place(sources, num_views: int, out):
-    """Merge view-sorted sources into one view-major list.
-
-    ``sources``: list of (rows (n, 2) int32, base, count, num_groups[, node_map]):
-    rows[base:base+count] are (group * num_views + view, node) pairs sorted by key (with a
-    ``node_map``: the node is ``node_map[rows[i, 1]]``). Groups of all sources are ordered
-    source by source. ``out``: (view, node) int32 buffers of the output capacity (two 1-D
-    outputs written directly: splitting one (n, 2) buffer copied both halves).
-
-    Returns (view, node (capacity,): ``out`` written below the total, its rows past the total
-    unchanged; offsets (K+1,), counts (K,)).
-    """
-    counts, starts = source_counts(sources, num_views)
-    per_view = jnp.sum(counts, 0)
-    offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(per_view).astype(jnp.int32)])
-    view, node = place_into(out, sources, counts, starts, offsets[:-1], num_views)
-    return view, node, offsets, per_view
-
-
-def source_counts(sources, num_views: int):
-    """((G, K) pairs per group and view, [per-source key run starts]) of :func:`place` sources."""
-    K = num_views
-    starts, counts = [], []
-    for rows, base, count, groups, *_ in sources:
-        n_keys = groups * K
-        # a binary search per key, or (for sources shorter than the key range: an update's
-        # few expansions over every pass and view) a histogram of the keys
-        queries = jnp.arange(n_keys + 1, dtype=jnp.int32)
-        st = lax.cond(count < n_keys, partial(_histogram_starts, n_keys=n_keys),
-                      lambda r, b, c: _lower_bound(r, b, c, queries), rows, base, count)
-        starts.append(st)
-        counts.append((st[1:] - st[:-1]).reshape(groups, K))
-    return jnp.concatenate(counts, 0), starts
-
-
-def _histogram_starts(rows, base, count, n_keys: int):
-    """The first row of each key 0..n_keys (as :func:`_lower_bound`) of ``rows[base:base+count]``
-    (sorted keys), from a histogram of the keys (cost ~ count + n_keys)."""
-    def body(c, cp):
-        off, hist = c
-        start = jnp.minimum(base + off, rows.shape[0] - cp)
-        key, _ = _read(rows, start, cp)
-        i = start - base + jnp.arange(cp, dtype=jnp.int32)
-        ok = (i >= off) & (i < count)
-        return off + cp, hist.at[jnp.where(ok, key, n_keys)].add(1, mode="drop")
-
-    hist = chunked(body, min(PLACE_CHUNK, rows.shape[0]), count,
-                    (jnp.int32(0), jnp.zeros(n_keys, jnp.int32)))[1]
-    return jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(hist, dtype=jnp.int32)])
-
-
-def chunked(body, cp: int, count, carry, tail: int = 16):
-    """``carry`` through ``body(carry, cp=size)`` (carry[0]: the offset, advanced by the body)
-    over ``count`` items: full chunks of ``cp``, then the rest in chunks of ``cp / tail`` (a
-    chunk costs its size: a short source, e.g. an update's few new items, would cost a full
-    chunk; smaller chunks cost more iterations)."""
-    c = lax.while_loop(lambda c: c[0] + cp <= count, partial(body, cp=cp), carry)
-    small = max(cp // tail, 1)
-    return lax.while_loop(lambda c: c[0] < count, partial(body, cp=small), c)
-
-
-def scatter_pairs(out, dest, view, node):
-    """Write (view, node) at rows ``dest`` (out of range: dropped) of ``out``: an (n, 2) array or
-    a tuple of (n,) arrays (view, node[, margin]; margins of new pairs are 0: unknown)."""
-    if isinstance(out, tuple):
-        vals = (view, node) + tuple(jnp.zeros(dest.shape, o.dtype) for o in out[2:])
-        return tuple(o.at[dest].set(x, mode="drop", unique_indices=True)
-                     for o, x in zip(out, vals))
-    return out.at[dest].set(jnp.stack([view, node], -1), mode="drop", unique_indices=True)
-
-
-def place_into(out, sources, counts, starts, base, num_views: int):
-    """Scatter the sources' pairs into ``out`` (see :func:`scatter_pairs`): the pairs of view v
-    go from row ``base[v]``, group after group (``counts`` from :func:`source_counts`)."""
-    K = num_views
-    before = jnp.cumsum(counts, 0) - counts  # (G, K) earlier groups of the same view
-    n_out = (out[0] if isinstance(out, tuple) else out).shape[0]
-    g0 = 0
-    for (rows, rbase, count, groups, *node_map), st in zip(sources, starts):
-        # a run of key k = g K + v is contiguous in the source and in the output: row i goes to
-        # i + delta[k] (one small-table gather per pair)
-        delta = (base[None, :] + before[g0:g0 + groups]).reshape(-1) - st[:-1]
-        # only the live prefix, chunk by chunk: cost follows the count, not the capacity
-        def body(c, cp, rows=rows, rbase=rbase, count=count, delta=delta, node_map=node_map):
-            off, out = c
-            # contiguous read; near the buffer's end the start is clamped (rows before ``off``
-            # were placed by the previous chunk and are masked)
-            start = jnp.minimum(rbase + off, rows.shape[0] - cp)
-            key, node = _read(rows, start, cp)
-            i = start - rbase + jnp.arange(cp, dtype=jnp.int32)
-            ok = (i >= off) & (i < count)
-            k = jnp.where(ok, key, 0)
-            dest = jnp.where(ok, i + delta[k], n_out)
-            node = node_map[0][node] if node_map else node
-            return off + cp, scatter_pairs(out, dest, lax.rem(k, jnp.int32(K)), node)
-
-        _, out = chunked(body, min(PLACE_CHUNK, rows.shape[0]), count, (jnp.int32(0), out))
-        g0 += groups
-    return out

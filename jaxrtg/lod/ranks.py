@@ -1,8 +1,8 @@
 """Prefix counts for compaction: ``exclusive_ranks`` of masks and ``category_ranks`` (a stable
 partition's destinations), faster than ``cumsum`` on CPU.
 
-``jnp.cumsum`` lowers to an associative scan (dozens of strided slices and pads) and runs at
-~3-4 ns per element on this CPU; it was the largest single cost of a cut pass. Here up to three
+``jnp.cumsum`` lowers to an associative scan (dozens of strided slices and pads), the largest
+single cost of a cut pass on CPU when it ranked the pass's slots. Here up to three
 masks are packed into one int32 per element (10 bits each), cut into blocks of :data:`BLOCK`
 along the minor axis and scanned by an unrolled running sum over the block's columns, twice
 (elements within blocks, then block totals within groups of blocks: sums of at most

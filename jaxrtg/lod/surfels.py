@@ -20,10 +20,19 @@ def surfels_from_mesh(vertices, faces, count: int | None = None, *, spacing: flo
         count: number of surfels, or None with ``spacing`` (mean distance between surfels:
             count = total area / spacing**2).
         key: a ``jax.random`` key or None to use ``seed`` (sampling runs on the host in NumPy).
+        seed: the NumPy generator's seed when ``key`` is None.
 
     Returns:
-        (points (M,3), normals (M,3), areas (M,), face (M,) int32) with equal areas summing to the
-        mesh area.
+        (points (M, 3) float64 on the triangles, normals (M, 3) float64 unit normals of their
+        triangles (by the faces' winding), areas (M,) float64 equal, summing to the mesh area
+        (scene units squared), face (M,) int32: the index into ``faces`` of the triangle each
+        surfel was sampled on, to look up its material, albedo or emission).
+
+    Example:
+        >>> import numpy as np
+        >>> p, n, a, face = surfels_from_mesh(np.eye(3), [[0, 1, 2]], 4)
+        >>> p.shape, face.tolist(), round(float(a.sum()), 4)
+        ((4, 3), [0, 0, 0, 0], 0.866)
     """
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces)
@@ -58,4 +67,5 @@ def surfels_from_mesh(vertices, faces, count: int | None = None, *, spacing: flo
     pts = a[face] + u[:, None] * (b - a)[face] + w[:, None] * (c - a)[face]
     nrm = cr[face] / np.maximum(2 * tri_area[face], 1e-300)[:, None]
     keep = tri_area[face] > 0
-    return (pts[keep], nrm[keep], np.full(int(keep.sum()), total / count), face[keep].astype(np.int32))
+    return (pts[keep], nrm[keep], np.full(int(keep.sum()), total / count),
+            face[keep].astype(np.int32))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 
 import jax.numpy as jnp
 import numpy as np
@@ -17,10 +17,10 @@ _KINDS = ("hemisphere", "pinhole")
 
 @dataclass(frozen=True)
 class Views:
-    """K views: positions, unit view axes, resolution R and a kind.
+    """K views: positions, unit view axes, resolution R and a kind (options keyword-only).
 
     Args:
-        positions: (K, 3) view origins.
+        positions: (K, 3) view origins (scene units).
         directions: (K, 3) view axes (normalized here; zero vectors are refused).
         resolution: R, pixels per side of the R x R map (int >= 1).
         kind: ``"hemisphere"`` (paraboloid map, pixel angle 2/R rad, its conservative rim value)
@@ -38,6 +38,7 @@ class Views:
     positions: np.ndarray
     directions: np.ndarray
     resolution: int
+    _: KW_ONLY
     kind: str = "hemisphere"
     fov_y_deg: float = 60.0
     up: np.ndarray | None = None
@@ -106,12 +107,12 @@ class Views:
     def take(self, indices) -> "Views":
         """The views at ``indices`` (host NumPy index array)."""
         idx = np.asarray(indices)
-        return Views(self.positions[idx], self.directions[idx], self.resolution, self.kind,
-                     self.fov_y_deg, None if self.up is None else self.up[idx])
+        return Views(self.positions[idx], self.directions[idx], self.resolution, kind=self.kind,
+                     fov_y_deg=self.fov_y_deg, up=None if self.up is None else self.up[idx])
 
     def arrays(self, dtype=jnp.float32) -> dict:
-        """Device arrays for the cut kernels: ``pose`` (K, 6) position and axis, ``planes``
-        (K, 12) frustum normals ((K, 0) for hemisphere views)."""
+        """Device arrays for the cut kernels, in ``dtype``: ``pose`` (K, 6) position and axis,
+        ``planes`` (K, 12) frustum normals ((K, 0) for hemisphere views)."""
         return {k: jnp.asarray(v, dtype) for k, v in self.arrays_host().items()}
 
     def arrays_host(self) -> dict:

@@ -1,4 +1,4 @@
-"""certify.chunk_of reads the same items as indexing by min(off + t, n - 1), on both of its
+"""compaction.chunk_of reads the same items as indexing by min(off + t, n - 1), on both of its
 paths (a slice, or at the end of a full buffer a shifted slice) and for short buffers."""
 
 from __future__ import annotations
@@ -8,9 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrtg.lod.certify import ITEM_CHUNK, chunk_of
+from jaxrtg.lod.certify import ITEM_CHUNK
+from jaxrtg.lod.compaction import chunk_of
 
-_read = jax.jit(chunk_of)
+_read = jax.jit(chunk_of, static_argnums=2)
 
 
 @pytest.mark.parametrize("n", [ITEM_CHUNK // 2, ITEM_CHUNK, ITEM_CHUNK + 777, 3 * ITEM_CHUNK])
@@ -21,7 +22,7 @@ def test_chunk_of_equals_clamped_indexing(n):
         if off < 0 or off >= n:
             continue
         want = np.asarray(x)[np.minimum(off + t, n - 1)]
-        np.testing.assert_array_equal(np.asarray(_read(x, jnp.int32(off))), want,
+        np.testing.assert_array_equal(np.asarray(_read(x, jnp.int32(off), ITEM_CHUNK)), want,
                                       err_msg=f"n={n} off={off}")
 
 

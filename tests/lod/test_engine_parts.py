@@ -1,5 +1,5 @@
 """The cut engine's parts against brute force: blocked prefix counts (``exclusive_ranks``) and
-the level-order expansion table."""
+the tree's kernel arrays (packed node data, the level-order expansion table)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,6 @@ import pytest
 from hypothesis import given, strategies as st
 
 import jaxrtg.lod as lod
-from jaxrtg.lod.criterion import tree_arrays
-from jaxrtg.lod.expansion import expansion_arrays
 from jaxrtg.lod.ranks import category_ranks, exclusive_ranks, pair_destinations, pair_ranks
 from tests.lod.conftest import surfels
 from tests.strategies import surfel_sets
@@ -90,16 +88,19 @@ def test_rank_sizes_are_checked():
         category_ranks(jnp.zeros(1024, jnp.int32), 4)
 
 
-def _check_table(tree, cull_backfaces):
-    tr = tree_arrays(tree)
-    ex = expansion_arrays(tree, tr, cull_backfaces)
-    rows = np.asarray(ex["rows"])
-    inner_node, rank = np.asarray(ex["inner_node"]), np.asarray(ex["inner_rank"])
-    sphere, cone = np.asarray(tr["sphere"]), np.asarray(tr["cone"])
+def _check_table(tree):
+    tr = tree.arrays
+    rows, cone_rows = np.asarray(tr.rows), np.asarray(tr.cone_rows)
+    inner_node, rank = np.asarray(tr.inner_node), np.asarray(tr.inner_rank)
+    sphere, cone = np.asarray(tr.sphere), np.asarray(tr.cone)
     left, right = np.asarray(tree.left), np.asarray(tree.right)
+    # the packed node data: radius negative for leaves
+    assert np.array_equal(sphere[:, :3], np.asarray(tree.center))
+    assert np.array_equal(sphere[:, 3], np.where(left < 0, -1, 1) * np.asarray(tree.radius))
+    assert np.array_equal(cone, np.c_[np.asarray(tree.cone_axis), np.asarray(tree.cone_angle)])
     ints = rows[:, -4:].view(np.int64 if rows.dtype == np.float64 else np.int32)
     inner = np.flatnonzero(left >= 0)
-    assert rows.shape[0] == inner.size + 1
+    assert rows.shape == (inner.size + 1, 12) and cone_rows.shape == (inner.size + 1, 8)
     # level order: rows by depth, left to right (pre-order ids within a depth)
     nodes = inner_node[:-1]
     assert np.array_equal(np.sort(nodes), inner)
@@ -112,20 +113,19 @@ def _check_table(tree, cull_backfaces):
     assert np.array_equal(ints[:-1, :2], rank[kids])
     assert np.array_equal(rows[:-1, 0:4], sphere[kids[:, 0]])
     assert np.array_equal(rows[:-1, 4:8], sphere[kids[:, 1]])
-    if cull_backfaces:
-        assert np.array_equal(rows[:-1, 8:12], cone[kids[:, 0]])
-        assert np.array_equal(rows[:-1, 12:16], cone[kids[:, 1]])
+    assert np.array_equal(cone_rows[:-1, 0:4], cone[kids[:, 0]])
+    assert np.array_equal(cone_rows[:-1, 4:8], cone[kids[:, 1]])
     # the virtual root: only child the root, second child absent
     assert inner_node[-1] == 0 and ints[-1, 2] == 0 and ints[-1, 3] == -1
     assert np.array_equal(rows[-1, 0:4], sphere[0])
 
 
-@given(surfel_sets(), st.booleans())
-def test_expansion_table_rows_hold_the_children(surf, cull_backfaces):
+@given(surfel_sets())
+def test_expansion_table_rows_hold_the_children(surf):
     with jax.enable_x64(True):
-        _check_table(lod.build_tree(*surf), cull_backfaces)
+        _check_table(lod.build_tree(*surf))
 
 
 def test_expansion_table_float32_and_single_leaf():
-    _check_table(lod.build_tree(*surfels(300)), True)
-    _check_table(lod.build_tree(*surfels(1)), False)
+    _check_table(lod.build_tree(*surfels(300)))
+    _check_table(lod.build_tree(*surfels(1)))

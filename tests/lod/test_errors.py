@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import jax
 import numpy as np
 import pytest
 
@@ -51,6 +52,36 @@ def test_bad_shapes_and_normals():
         lod.build_tree(P, N, A, leaf_size=0)
     with pytest.raises(jaxrtg.InputError, match="albedo has NaN"):
         lod.build_tree(P, N, A, albedo=np.full(8, np.nan))
+
+
+def test_surfels_whose_node_data_would_overflow_are_refused():
+    """Coordinates whose squared distances overflow float32 (1e19: the node data would be
+    infinite), areas that round to zero, area-weighted sums past the range: refused, naming the
+    first surfel at fault; in float64 the same points build a finite tree."""
+    with pytest.raises(jaxrtg.InputError, match=r"points must lie within \+-2.3\de\+18 of the "
+                                                r"origin in float32 .*: surfel 0 has a coordinate"):
+        lod.build_tree(P * 1e19, N, A)
+    a = A.copy()
+    a[4] = 1e-40
+    with pytest.raises(jaxrtg.InputError, match="areas must be at least .* surfel 4 has area"):
+        lod.build_tree(P, N, a)
+    a[4] = 1e38
+    with pytest.raises(jaxrtg.InputError, match="area-weighted sums of points overflow float32"):
+        lod.build_tree(P * 1e17, N, a)
+    with pytest.raises(jaxrtg.InputError, match="area-weighted sums of albedo overflow"):
+        lod.build_tree(P, N, np.ones(8), albedo=np.full(8, 1e38))  # (the root's sum: 8e38)
+    with jax.enable_x64(True):
+        tree = lod.build_tree(P * 1e19, N, A)
+        assert np.isfinite(np.asarray(tree.center)).all()
+        assert np.isfinite(tree.root_sphere).all()
+
+
+def test_views_beyond_the_coordinate_limit(small):
+    tree, views = small
+    far = lod.Views(np.r_[views.positions[:2], [[0.0, -3e18, 0.0]]], views.directions, 8)
+    for call in (lambda: lod.cut(tree, far, 1.0), lambda: lod.classify(tree, far, 1.0, [0], [0])):
+        with pytest.raises(jaxrtg.InputError, match="view positions must lie within .*: view 2"):
+            call()
 
 
 def test_refit_needs_the_same_surfel_count(small):
@@ -103,11 +134,14 @@ def test_cut_and_update_arguments(small):
         lod.update(tree, c, random_views(2), 1.0)
     with pytest.raises(jaxrtg.InputError, match=r"views_subset indices must be in \[0, 3\)"):
         lod.update(tree, c, views, 1.0, views_subset=[5])
-    other = lod.build_tree(*surfels(9))
-    with pytest.raises(jaxrtg.InputError, match="update needs the same topology"):
-        lod.update(other, c, views, 1.0)
-    with pytest.raises(jaxrtg.InputError, match=r"nodes must be in \[0, 15\)"):
-        lod.classify(tree, views, 1.0, [15], [0])
+    for other in (lod.build_tree(*surfels(9)), lod.build_tree(*surfels(8, seed=5))):
+        # another tree (of another size, or of as many nodes): refused
+        with pytest.raises(jaxrtg.InputError, match="update needs the same topology"):
+            lod.update(other, c, views, 1.0)
+    with pytest.raises(jaxrtg.InputError, match="previous must be a jaxrtg.lod.Cut"):
+        lod.update(tree, "cut", views, 1.0)
+    with pytest.raises(jaxrtg.InputError, match=r"nodes must be in \[0, 15\): nodes\[1\] is 15"):
+        lod.classify(tree, views, 1.0, [0, 15], [0, 0])
     with pytest.raises(jaxrtg.InputError, match="must have one shape"):
         lod.classify(tree, views, 1.0, [0, 1], [0])
 

@@ -53,7 +53,9 @@ def test_retry_gives_the_exact_cut(exact):
     tree, views, full = exact
     with jax.enable_x64(True):
         c = lod.cut(tree, views, 1.0, capacity=16)
-    assert not c.overflow and c.stats["retries"] >= 1
+    # the overflow's count of the whole cut sizes the retry: one step
+    assert not c.overflow and c.stats["retries"] == 1
+    assert c.stats["capacity"] >= c.stats["required_capacity"]
     assert_same_cut(c, full, K)
 
 
@@ -64,13 +66,21 @@ def test_no_retry_raises_capacity_error(exact):
 
 
 def test_update_overflow_flagged_or_retried(exact):
-    tree, views, full = exact
+    """An update that outgrows its capacity: flagged (a valid coarser cut), raised, or grown to
+    the exact need in one retry."""
+    tree, views, _ = exact
     with jax.enable_x64(True):
         moved = lod.Views(views.positions + 0.2, views.directions, 32)
         fresh = lod.cut(tree, moved, 1.0, capacity=CAPACITY)
-        small = lod.update(tree, full, moved, 1.0, capacity=16, strict=False)
+
+        def previous():
+            return lod.cut(tree, views, 1.0, capacity=CAPACITY)
+
+        small = lod.update(tree, previous(), moved, 1.0, capacity=16, strict=False)
         assert small.overflow
         check_partition(tree, small, K)
-        again = lod.update(tree, full, moved, 1.0, capacity=16)
-    assert not again.overflow
+        with pytest.raises(jaxrtg.CapacityError, match="capacity=16"):
+            lod.update(tree, previous(), moved, 1.0, capacity=16, retry=False)
+        again = lod.update(tree, previous(), moved, 1.0, capacity=16)
+    assert not again.overflow and again.stats["retries"] == 1
     assert_same_cut(again, fresh, K)

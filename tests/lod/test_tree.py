@@ -14,22 +14,22 @@ from tests.strategies import surfel_sets
 
 
 def check_topology(tree, m):
-    par, l, r = tree.parent, tree.left, tree.right
-    inner = np.flatnonzero(l >= 0)
-    leaves = np.flatnonzero(l < 0)
+    par, lc, r = tree.parent, tree.left, tree.right
+    inner = np.flatnonzero(lc >= 0)
+    leaves = np.flatnonzero(lc < 0)
     assert tree.num_nodes == 2 * leaves.size - 1 and tree.root == 0 and par[0] == -1
     assert (r[inner] >= 0).all() and (r[leaves] < 0).all()
-    assert (par[l[inner]] == inner).all() and (par[r[inner]] == inner).all()
+    assert (par[lc[inner]] == inner).all() and (par[r[inner]] == inner).all()
     # pre-order: left child is next, subtree = id range, children split the leaf range
-    assert (l[inner] == inner + 1).all() and (r[inner] == inner + 1 + tree.size[l[inner]]).all()
-    assert (tree.first[l[inner]] == tree.first[inner]).all()
-    assert (tree.first[r[inner]] == tree.first[inner] + tree.count[l[inner]]).all()
-    assert (tree.count[inner] == tree.count[l[inner]] + tree.count[r[inner]]).all()
+    assert (lc[inner] == inner + 1).all() and (r[inner] == inner + 1 + tree.size[lc[inner]]).all()
+    assert (tree.first[lc[inner]] == tree.first[inner]).all()
+    assert (tree.first[r[inner]] == tree.first[inner] + tree.count[lc[inner]]).all()
+    assert (tree.count[inner] == tree.count[lc[inner]] + tree.count[r[inner]]).all()
     assert (tree.count[leaves] <= tree.leaf_size).all() and tree.count[0] == m
     assert np.array_equal(np.sort(tree.order), np.arange(m))
     assert (tree.leaf_surfel[inner] == -1).all()
     assert np.array_equal(tree.leaf_surfel[leaves], tree.order[tree.first[leaves]])
-    assert (tree.level[l[inner]] == tree.level[inner] + 1).all()
+    assert (tree.level[lc[inner]] == tree.level[inner] + 1).all()
     lv = tree.level[tree.level_nodes]
     assert (np.diff(lv) >= 0).all()
     assert np.array_equal(np.diff(tree.level_offsets), np.bincount(tree.level))

@@ -8,6 +8,7 @@ import numpy as np
 from hypothesis import given, strategies as st
 
 import jaxrtg.lod as lod
+import reference.lod as ref
 from tests.lod.checks import CAPACITY, assert_same_cut, check_partition, per_view, sphere_tree
 from tests.strategies import NUM_VIEWS, surfel_sets, view_sets
 
@@ -110,6 +111,54 @@ def test_amortized_update(surf, vw, per_frame):
             c = new
 
 
+@given(surfel_sets(sizes=(257,)), view_sets(), st.sampled_from(["move", "rotate", "tau"]),
+       st.booleans(), st.integers(0, 2**31 - 1))
+def test_reference_update_follows_the_local_rules(surf, vw, motion, backfaces, seed):
+    """The reference twin settles each previous item by the local rules: from its own cut or
+    from a fast one it equals a fresh reference cut and the fast update, view by view, with as
+    many tests as the fast path's first update (two per item, plus the expansions')."""
+    rng = np.random.default_rng(seed)
+    with jax.enable_x64(True):
+        tree = lod.build_tree(*surf)
+        pos, d = vw
+        c = lod.cut(tree, lod.Views(pos, d, 32), 1.0, capacity=CAPACITY,
+                    cull_backfaces=backfaces)
+        r = ref.cut(tree, lod.Views(pos, d, 32), 1.0, cull_backfaces=backfaces)
+        tau = 1.0
+        if motion == "move":
+            pos = pos + rng.normal(size=pos.shape) * 0.05
+        elif motion == "rotate":
+            d = _rotate(d, 0.2, rng)
+        else:
+            tau = float(rng.choice([0.5, 2.0, 3.0]))
+        views = lod.Views(pos, d, 32)
+        fresh = ref.cut(tree, views, tau, cull_backfaces=backfaces)
+        from_ref = ref.update(tree, r, views, tau)
+        from_fast = ref.update(tree, c, views, tau)
+        fast = lod.update(tree, c, views, tau)
+    assert_same_cut(from_ref, fresh, K, what="reference update vs reference cut")
+    assert_same_cut(from_fast, fresh, K, what="reference update of a fast cut")
+    assert_same_cut(fast, from_ref, K, what="fast vs reference update")
+    assert not fast.stats["certified_update"]
+    assert fast.stats["tests"] == int(from_ref.stats["tests"].sum())
+
+
+def test_reference_update_of_a_subset_keeps_the_other_views(tree257):
+    tree, _ = tree257
+    rng = np.random.default_rng(8)
+    with jax.enable_x64(True):
+        pos, d = rng.uniform(-0.5, 1.5, (K, 3)), rng.normal(size=(K, 3))
+        r = ref.cut(tree, lod.Views(pos, d, 32), 1.0)
+        views = lod.Views(pos + 0.1, d, 32)
+        got = ref.update(tree, r, views, views_subset=[1, 4])
+        fresh = ref.cut(tree, views, 1.0)
+    for k in range(K):
+        want = fresh if k in (1, 4) else r
+        for a_, b_ in ((got, want), (got.culled, want.culled)):
+            assert np.array_equal(per_view(a_, k), per_view(b_, k)), k
+    assert got.stats["tests"][0] == 0 and got.stats["tests"][1] > 0
+
+
 def test_round_robin_covers_every_view():
     seen = np.concatenate([lod.round_robin(7, 3, f) for f in range(7)])
     assert np.array_equal(np.bincount(seen, minlength=7), np.full(7, 3))
@@ -180,23 +229,27 @@ def test_certificates_are_not_used_across_tau_or_refit(tree257):
         pos, d = rng.uniform(-0.5, 1.5, (K, 3)), rng.normal(size=(K, 3))
         views = lod.Views(pos, d, 32)
         c = lod.update(tree, lod.cut(tree, views, 1.0, capacity=CAPACITY), views, 1.0)
-        assert lod.update(tree, c, views, 1.0).stats["certified_update"]
-        assert not lod.update(tree, c, views, 2.0).stats["certified_update"]
-        moved = lod.refit(tree, p + 0.01, n, a)
-        u = lod.update(moved, c, views, 1.0)
+        c = lod.update(tree, c, views, 1.0)
+        assert c.stats["certified_update"]
+        c = lod.update(tree, c, views, 2.0)           # a new tau: margins computed afresh
+        assert not c.stats["certified_update"]
+        c = lod.update(tree, c, views, 2.0)
+        assert c.stats["certified_update"]
+        moved = lod.refit(tree, p + 0.01, n, a)       # the same topology, other node data
+        u = lod.update(moved, c, views, 2.0)
         assert not u.stats["certified_update"]
-        assert_same_cut(u, lod.cut(moved, views, 1.0, capacity=CAPACITY), K)
+        assert_same_cut(u, lod.cut(moved, views, 2.0, capacity=CAPACITY), K)
 
 
 def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypatch):
     """More items to expand than a certified update's seed buffer holds: the update is redone
     without certificates and still equals a fresh cut; the loop recycles dropped results'
     buffers (the cut from two frames back) as outputs."""
-    from jaxrtg.lod import incremental
+    from jaxrtg.lod import update_kernel
 
     # a capacity no other test compiles, so the patched (one-row) seed buffer is traced here
     cap = 2 * CAPACITY
-    monkeypatch.setattr(incremental, "seed_rows", lambda cfg: 1)
+    monkeypatch.setattr(update_kernel, "seed_rows", lambda cfg: 1)
     tree, _ = tree257
     rng = np.random.default_rng(7)
     with jax.enable_x64(True):

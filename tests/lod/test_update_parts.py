@@ -12,8 +12,9 @@ import pytest
 from hypothesis import given, strategies as st
 
 import jaxrtg.lod as lod
-from jaxrtg.lod import certify, engine, incremental
-from jaxrtg.lod.certify import ITEM_CHUNK, SELECT, bit_counts, pack_bits, select_bits
+from jaxrtg.lod import certify, compaction, update_kernel, updates
+from jaxrtg.lod.certify import ITEM_CHUNK, SELECT
+from jaxrtg.lod.compaction import bit_counts, pack_bits, select_bits
 from tests.lod.checks import CAPACITY, assert_same_cut, check_partition
 
 _select = jax.jit(lambda mask, q0: _select_impl(mask, q0))
@@ -60,11 +61,11 @@ def test_bits_before_counts_the_moved_rows_below(seed):
     moved = np.flatnonzero(rng.random(n) < rng.choice([0.0, 0.01, 0.5]))
     bits = _bits_of(moved, n // 32 + 2)
     rows = np.sort(rng.integers(0, n, 40)).astype(np.int32)
-    got = np.asarray(jax.jit(incremental.bits_before)(jnp.asarray(bits), jnp.asarray(rows)))
+    got = np.asarray(jax.jit(update_kernel.bits_before)(jnp.asarray(bits), jnp.asarray(rows)))
     np.testing.assert_array_equal(got, np.searchsorted(moved, rows))
 
 
-_copy = jax.jit(incremental._copy_kept)
+_copy = jax.jit(update_kernel._copy_kept)
 
 
 @pytest.mark.parametrize("case", ["sparse", "dense", "none", "all", "tiny"])
@@ -115,7 +116,7 @@ def test_source_counts_by_histogram_equal_binary_search(count):
     keys = np.sort(rng.integers(0, groups * k, count)).astype(np.int32)
     rows = np.zeros((5000, 2), np.int32)
     rows[7:7 + count, 0] = keys
-    counts, starts = jax.jit(lambda r, c: engine.source_counts([(r, 7, c, groups)], k))(
+    counts, starts = jax.jit(lambda r, c: compaction.source_counts([(r, 7, c, groups)], k))(
         jnp.asarray(rows), jnp.int32(count))
     want = np.searchsorted(keys, np.arange(groups * k + 1))
     np.testing.assert_array_equal(np.asarray(starts[0]), want)
@@ -128,7 +129,7 @@ def test_certificates_hold_for_any_kappa(tree257, monkeypatch, kappa, motion):
     """Whatever weight the distance tests get (chosen from the first update's motion), the
     certified updates that follow equal fresh cuts, for motion of either kind."""
     tree, _ = tree257
-    monkeypatch.setattr(incremental, "choose_kappa", lambda *a: kappa)
+    monkeypatch.setattr(updates, "choose_kappa", lambda *a: kappa)
     rng = np.random.default_rng(int(kappa) + len(motion))
     k = 8
     with jax.enable_x64(True):
@@ -144,7 +145,7 @@ def test_certificates_hold_for_any_kappa(tree257, monkeypatch, kappa, motion):
                 d /= np.linalg.norm(d, axis=1, keepdims=True)
             views = lod.Views(pos, d, 32)
             c = lod.update(tree, c, views, 1.0)
-            assert c.buffers["kappa"] == kappa
+            assert c.state.kappa == kappa
             certified += c.stats["certified"] if c.stats["certified_update"] else 0
             assert_same_cut(c, lod.cut(tree, views, 1.0, capacity=CAPACITY), k,
                             what=f"kappa {kappa} {motion} frame {frame}")

@@ -1,4 +1,4 @@
-"""``update``: the cut of new views / tau / refitted tree, incrementally from the previous cut.
+"""The jit kernel of ``update``: the previous cut's items settled, the new cut written.
 
 Why it is exact: a parent sphere contains its children's spheres and a parent cone its
 children's cones, so "culled or small" is inherited downward (a child of a culled node is
@@ -11,6 +11,11 @@ refining, and each previous cut item (emitted or culled marker) n can be settled
 - parent does not refine: walk up while the next parent does not refine either, to the topmost
   such ancestor a; of all previous items under a, the one on a's leftmost path
   (``first[n] == first[a]``) emits a, the others vanish.
+
+Items that stay keep their place in their view's run: they are copied tile by tile
+(:func:`_copy_kept`), the moved ones' replacements are appended and placed after them. With
+certificates (:mod:`jaxrtg.lod.certify`) only the suspects are tested. The host side (buffers,
+retries, subsets) is :mod:`jaxrtg.lod.updates`.
 """
 
 from __future__ import annotations
@@ -19,27 +24,17 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
-import numpy as np
-
 from jax import lax
 
-from jaxrtg.buffers import Pool
-from jaxrtg.errors import CapacityError, InputError
-from jaxrtg.lod.criterion import CULL, EMIT, REFINE, check_tau, node_codes, sin_half_angle, \
-    tree_arrays
-from jaxrtg.lod.cuts import ROOM, Cut, _assemble, _check_views, _pow2, cut, give_workspace, \
-    keep_outputs, make_config, recycled_outputs, take_workspace
-from jaxrtg.lod.certify import DROP, ITEM_CHUNK, TILE, bit_counts, certify, choose_kappa, \
-    chunk_of, pack_bits, select_bits, suspect_capacity, view_motion
-from jaxrtg.lod.engine import Config, bfs, chunked, place_into, source_counts
-from jaxrtg.lod.expansion import expansion_arrays
+from jaxrtg.lod.certify import DROP, ITEM_CHUNK, TILE, certify
+from jaxrtg.lod.compaction import bit_counts, chunk_of, chunked, pack_bits, place_into, \
+    select_bits, source_counts
+from jaxrtg.lod.criterion import CULL, EMIT, REFINE, node_codes
+from jaxrtg.lod.engine import Config, bfs
 from jaxrtg.lod.ranks import computed_once, exclusive_ranks
+from jaxrtg.lod.state import Lists
 
-__all__ = ["update"]
-
-#: Output buffers of dropped update results, donated to later updates (fresh CPU buffers of
-#: this size page-fault on every call: ~6 buffers of 8M rows cost tens of ms).
-_POOL = Pool()
+__all__ = ["bits_before", "merge_jit", "seed_rows", "update_jit"]
 
 
 def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Config, group,
@@ -76,7 +71,7 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         v = jnp.where(ok, chunk_of(views, off, cp), 0)
         n = jnp.where(ok, chunk_of(nodes, off, cp), 0)
         act = active[v]
-        p = tr["parent"][n]
+        p = tr.parent[n]
         code_n, m_n = codes(n, v, True)
         code_p, m_p = codes(p, v, True)
         code_p = jnp.where(p >= 0, code_p, REFINE)
@@ -106,14 +101,14 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
             # collapse: walk up from the parent while the next parent does not refine either
             def up(c):
                 a, code_a, moving = c
-                pa = tr["parent"][a]
+                pa = tr.parent[a]
                 code_pa = codes(pa, vv)
                 step = moving & (pa >= 0) & (code_pa != REFINE)
                 return jnp.where(step, pa, a), jnp.where(step, code_pa, code_a), step
 
             a, code_a, _ = lax.while_loop(lambda c: jnp.any(c[2]), up,
                                           (a, code_a, live & ~st))
-            rep = ~st & (tr["first"][nn] == tr["first"][jnp.maximum(a, 0)])
+            rep = ~st & (tr.first[nn] == tr.first[jnp.maximum(a, 0)])
             out_n = jnp.where(st, nn, a)
             out_c = jnp.where(aa, jnp.where(st, code_n[lanes], code_a), status)
             out_c = jnp.where(live & (st | rep), out_c, DROP)
@@ -169,8 +164,8 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
     ``moved_before`` (K+1,): moved items before each view's first item. An item i of view v
     goes to ``i + base[v] - offsets[v] + moved_before[v] - (moved items before i)``: within a
     tile of :data:`TILE` items (one word of ``bits``) of one view and without moved items that
-    is one shift, so such *clean* tiles are copied as windows (~0.4 ns per item and array, a
-    third of a scatter item by item); the other (*dirty*) tiles, a few per moved item and per
+    is one shift, so such *clean* tiles are copied as windows (cheaper than a scatter item by
+    item); the other (*dirty*) tiles, a few per moved item and per
     view start, are collected and then written item by item. The margins come from ``dm``
     (the items' next margins, by row).
     """
@@ -194,7 +189,7 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
         clean = (i0 + TILE <= count) & (first == last) & (pc == 0) & (n_rows >= TILE)
         start = jnp.where(clean, i0 + shift[v0] - before, n_rows)
         wins = (jnp.broadcast_to(v0[:, None], (nt, TILE)),
-                chunk_of(nodes, off).reshape(nt, TILE),
+                chunk_of(nodes, off, cp).reshape(nt, TILE),
                 lax.dynamic_slice(dm, (off,), (cp,)).reshape(nt, TILE))
         if n_rows >= TILE:  # (else no tile is clean)
             outs = tuple(_window_scatter(o, start, w) for o, w in zip(outs, wins))
@@ -234,54 +229,27 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
     return lax.while_loop(lambda c: c[0] < n_dirty, dirty_tiles, (i32(0), outs))[1]
 
 
-def _update_outputs(cfg: Config, mdt):
-    """The update's capacity-sized outputs (see :func:`~jaxrtg.lod.cuts.recycled_outputs`)."""
-    i32 = jnp.int32
-    E, C = cfg.emit_capacity, cfg.cull_capacity
-    return recycled_outputs(_POOL, {"view": (E, i32), "node": (E, i32), "margin": (E, mdt),
-                                    "culled_view": (C, i32), "culled_node": (C, i32),
-                                    "culled_margin": (C, mdt)})
-
-
 def seed_rows(cfg: Config) -> int:
     """Rows of a certified update's buffer of items to expand (a 32nd of the capacity)."""
     return min(cfg.frontier_capacity, max(cfg.emit_capacity // 32, ITEM_CHUNK))
 
 
-def _scratch(cfg: Config, certified: bool, mdt):
-    """(key, buffers) of the update's capacity-sized temporaries for ``cfg`` (contents
-    ignored), reused across calls: fresh buffers of this size page-fault on every call."""
-    cp = ITEM_CHUNK
-    i32 = jnp.int32
-    key = (cfg, certified, np.dtype(mdt).name)
-    bufs = _SCRATCH.pop(key, None)
-    if bufs is None:
-        specs = {}
-        for pre, rows in (("", cfg.emit_capacity), ("culled_", cfg.cull_capacity)):
-            specs[pre + "dm"] = (rows + cp, mdt)
-            if certified:
-                n = suspect_capacity(rows)
-                specs.update({pre + "sus_view": (n, i32), pre + "sus_node": (n, i32),
-                              pre + "sus_pos": (n, i32)})
-        bufs = {k: jnp.zeros(n, dt) for k, (n, dt) in specs.items()}
-    return key, bufs
-
-
-_SCRATCH: dict = {}
-
-
-def _give_scratch(key, bufs) -> None:
-    if len(_SCRATCH) > 4:  # a few configurations at most
-        _SCRATCH.clear()
-    _SCRATCH[key] = bufs
-
-
 @partial(jax.jit, static_argnames=("cfg", "certified"),
          donate_argnames=("ws", "outs", "scratch"))
-def _update_jit(tr, ex, va, s, prev, active, motion, kappa, cfg: Config, certified: bool, ws,
-                outs, scratch):
-    outs = tuple(tuple(outs[pre + k] for k in ("view", "node", "margin"))
-                 for pre in ("", "culled_"))
+def update_jit(tr, va, s, prev, active, motion, kappa, cfg: Config, certified: bool, ws,
+               outs: Lists, scratch):
+    """The update program (see :mod:`jaxrtg.lod.update_kernel`).
+
+    ``prev``: the previous lists (:class:`~jaxrtg.lod.state.Lists`, margins read only when
+    ``certified``) as ``lists``, their counts ``count_e``, ``count_c`` and offsets ``offsets``,
+    ``culled_offsets``; ``active`` (K,) bool: the views to update (the others' items stay);
+    ``motion`` (K, 2): :func:`~jaxrtg.lod.certify.view_motion`; ``kappa``: the margins' weight.
+    ``ws``, ``outs``, ``scratch`` are donated: the pass workspace, the output lists, the
+    update's temporaries (handed back as the third result).
+    """
+    pl = prev["lists"]
+    outs = ((outs.view, outs.node, outs.margin), (outs.culled_view, outs.culled_node,
+                                                  outs.culled_margin))
     K = cfg.num_views
     i32 = jnp.int32
     # the items to expand: at most the frontier; a certified update expands a few suspects
@@ -290,10 +258,9 @@ def _update_jit(tr, ex, va, s, prev, active, motion, kappa, cfg: Config, certifi
     x_rows = seed_rows(cfg) if certified else cfg.frontier_capacity
     # appended rows: new emitted items, new culled markers, items to expand
     appended = (jnp.zeros((3 * x_rows + ITEM_CHUNK, 2), i32), jnp.zeros(3, i32))
-    lists = [(prev["view"], prev["node"], prev["margin"], prev["count_e"], EMIT,
-              prev["offsets"]),
-             (prev["culled_view"], prev["culled_node"], prev["culled_margin"], prev["count_c"],
-              CULL, prev["culled_offsets"])]
+    lists = [(pl.view, pl.node, pl.margin, prev["count_e"], EMIT, prev["offsets"]),
+             (pl.culled_view, pl.culled_node, pl.culled_margin, prev["count_c"], CULL,
+              prev["culled_offsets"])]
     kept, back = [], {}
     n_tested = i32(0)
     over = jnp.bool_(False)
@@ -327,8 +294,8 @@ def _update_jit(tr, ex, va, s, prev, active, motion, kappa, cfg: Config, certifi
     x_off = jnp.concatenate([jnp.zeros(1, i32), jnp.cumsum(jnp.sum(x_counts, 0)).astype(i32)])
     seeds = place_into(jnp.zeros((x_rows + cfg.chunk, 2), i32), x_src, x_counts, x_starts,
                        x_off[:-1], K)
-    seeds = seeds.at[:, 1].set(ex["inner_rank"][jnp.maximum(seeds[:, 1], 0)])
-    st = bfs(ex, va, s, seeds, nx, cfg, ws)
+    seeds = seeds.at[:, 1].set(tr.inner_rank[jnp.maximum(seeds[:, 1], 0)])
+    st = bfs(tr, va, s, seeds, nx, cfg, ws)
     over |= st.over
     # per view: the items that stay in its list, then the new items and the expansion's
     src_e = [(rows, 0, n_ne, 2)] + st.sources(cfg, culled=False)
@@ -352,171 +319,43 @@ def _update_jit(tr, ex, va, s, prev, active, motion, kappa, cfg: Config, certifi
     stats = dict(tests=st.tests + 2 * n_tested, passes=st.passes, max_live=st.max_live,
                  pending=jnp.int32(0), expanded=nx, collapsed=moved - nx - new_items,
                  certified=n_prev - n_tested)
-    return dict(view=out_e[0], node=out_e[1], margin=out_e[2], offsets=eo, count=tot_e,
-                culled_view=out_c[0], culled_node=out_c[1], culled_margin=out_c[2],
-                culled_offsets=co, culled_count=tot_c, overflow=over, stats=stats), \
-        (st.y0, st.y1), back
+    lists = Lists(out_e[0], out_e[1], out_c[0], out_c[1], out_e[2], out_c[2])
+    return dict(lists=lists, offsets=eo, count=tot_e, culled_offsets=co, culled_count=tot_c,
+                overflow=over, stats=stats), (st.y0, st.y1), back
 
 
-ROOM.watch(_update_jit)
+@jax.jit
+def merge_jit(old_n, old_off, keep, new_off, sub_n, sub, sub_off):
+    """The merged view-major list, written chunk by chunk with contiguous stores (no scatter):
+    output row j belongs to view v = the run of ``new_off`` holding j (binary search over K+1
+    offsets); kept views copy from the previous list, updated views from the subset's."""
+    cap = old_n.shape[0]
+    cp = ITEM_CHUNK
+    i32 = jnp.int32
+    K = keep.shape[0]
+    local = jnp.zeros(K, i32).at[sub].set(jnp.arange(sub.shape[0], dtype=i32))
+    total = new_off[-1]
 
+    def body(c):
+        off, out_v, out_n = c
+        j = off + jnp.arange(cp, dtype=i32)
+        # views of the rows off..off+cp: the first by binary search, then +1 at each view start
+        # inside the chunk (a K-element scatter and a chunk prefix sum, not a search per row)
+        v0 = jnp.searchsorted(new_off, off, side="right").astype(i32) - 1
+        starts = new_off[1:] - off
+        starts = jnp.where((starts > 0) & (starts < cp), starts, cp)  # (negative would wrap)
+        marks = jnp.zeros(cp, i32).at[starts].add(1, mode="drop")
+        marks = marks.at[0].set(0)
+        v = jnp.clip(v0 + jnp.cumsum(marks), 0, K - 1)
+        rank = j - new_off[v]
+        src_old = jnp.clip(old_off[v] + rank, 0, cap - 1)
+        src_sub = jnp.clip(sub_off[local[v]] + rank, 0, sub_n.shape[0] - 1)
+        ok = j < total
+        n = jnp.where(keep[v], old_n[src_old], sub_n[src_sub])
+        out_v = lax.dynamic_update_slice(out_v, jnp.where(ok, v, -1), (off,))
+        out_n = lax.dynamic_update_slice(out_n, jnp.where(ok, n, -1), (off,))
+        return off + cp, out_v, out_n
 
-def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset=None,
-           capacity: int | None = None, cull_backfaces: bool | None = None,
-           strict: bool = True, retry: bool = True) -> Cut:
-    """The cut for new ``views`` / ``tau`` / refitted ``tree``, from the previous frame's cut.
-
-    Exactly equal (per view, as sets) to ``cut(tree, views, tau)``. With ``views_subset``
-    (indices), only those views are updated and the others keep their previous cut (amortized
-    updates, see :func:`~jaxrtg.lod.round_robin`).
-
-    Args:
-        tree: the tree of ``previous`` or a :func:`~jaxrtg.lod.refit` of it (same topology).
-        previous: a :class:`~jaxrtg.lod.Cut` from :func:`cut` or :func:`update` (same views
-            count).
-        views: the new :class:`~jaxrtg.lod.Views`.
-        tau: new threshold; default ``previous.tau``.
-        capacity: buffer capacity; default the previous one (grown on overflow).
-        strict, retry: as in :func:`~jaxrtg.lod.cut`; on overflow with ``strict=False`` the result
-            is a fresh coarser ``cut(..., strict=False)``, flagged ``overflow=True``.
-
-    Example:
-        >>> c = jaxrtg.lod.cut(tree, views, 1.0)                     # doctest: +SKIP
-        >>> c = jaxrtg.lod.update(tree, c, moved_views)              # doctest: +SKIP
-    """
-    views = _check_views(views)
-    t = previous.tau if tau is None else check_tau(tau)
-    cbf = previous.cull_backfaces if cull_backfaces is None else bool(cull_backfaces)
-    K = views.num_views
-    if len(previous.count) != K:
-        raise InputError(f"previous cut has {len(previous.count)} views, views has {K}")
-    if not previous.buffers:
-        raise InputError("previous cut has no buffers (sharded cuts cannot be updated; "
-                         "recompute them with cut)")
-    if previous.buffers["num_nodes"] != tree.num_nodes:
-        raise InputError(f"tree has {tree.num_nodes} nodes, the previous cut's tree had "
-                         f"{previous.buffers['num_nodes']}: update needs the same topology")
-    active = np.ones(K, bool)
-    if views_subset is not None:
-        idx = np.asarray(views_subset).reshape(-1)
-        if idx.size and (idx.min() < -K or idx.max() >= K):
-            raise InputError(f"views_subset indices must be in [0, {K})")
-        sub = np.unique(idx % K)
-        if sub.size < K:
-            from jaxrtg.lod.amortized import amortized_update
-
-            res = amortized_update(tree, previous, views, t, sub, capacity, cbf, strict, retry)
-            if res is not None:
-                return res
-            # the merged cut does not fit the previous buffers: masked full update below
-            active[:] = False
-            active[sub] = True
-    tr = tree_arrays(tree)
-    dtype = tr["sphere"].dtype
-    s = np.asarray(sin_half_angle(t, views.pixel_angle), dtype)
-    pcfg: Config = previous.buffers["cfg"]
-    cap = pcfg.emit_capacity if capacity is None else int(capacity)
-    pose = np.concatenate([views.positions, views.directions], 1)
-    allow_certified = True
-    retries = 0
-    while True:
-        cfg = make_config(tree, K, max(cap, K), cbf)
-        # seeds to expand fit the frontier buffer: it holds as many pairs as the previous cut
-        cfg = cfg._replace(frontier_capacity=max(cfg.frontier_capacity, pcfg.frontier_capacity))
-        fits = (len(previous) <= cfg.emit_capacity
-                and len(previous.culled) <= cfg.cull_capacity)
-        if fits:
-            same_shape = (cfg.emit_capacity == previous.buffers["view"].shape[0]
-                          and cfg.cull_capacity == previous.buffers["culled_view"].shape[0])
-            prev = previous.buffers if same_shape else _resized(previous, cfg)
-            certified = allow_certified and _certifiable(previous, tr, views, t, cbf, active,
-                                                         same_shape)
-            args = {k: prev[k] for k in ("view", "node", "culled_view", "culled_node")}
-            fdt = np.dtype(dtype)
-            for k in ("margin", "culled_margin"):
-                # (without certificates only the dtype is read)
-                args[k] = prev[k] if certified else np.zeros(1, fdt)
-            args["count_e"] = np.int32(len(previous))
-            args["count_c"] = np.int32(len(previous.culled))
-            args["offsets"] = previous.offsets
-            args["culled_offsets"] = previous.culled.offsets
-            root = _root_sphere(tree, tr)
-            if certified:
-                kappa = previous.buffers["kappa"]
-                motion = view_motion(previous.buffers["pose"], pose, root[:3], abs(root[3]),
-                                     kappa)
-            else:
-                motion = np.zeros((K, 2))
-                # fresh margins: weighted for motion like this frame's (any weight is valid)
-                old_pose = previous.buffers.get("pose")
-                kappa = 1.0 if old_pose is None else \
-                    choose_kappa(old_pose, pose, root[:3], abs(root[3]))
-            key, outs = _update_outputs(cfg, args["margin"].dtype)
-            skey, scratch = _scratch(cfg, certified, dtype)
-            # the host inputs in one transfer (a transfer each cost ~0.1 ms per call; the
-            # device arrays are passed as they are)
-            host = {k: v for k, v in args.items() if isinstance(v, np.ndarray)}
-            va = {k: np.asarray(v, fdt) for k, v in views.arrays_host().items()}
-            host, va, small = jax.device_put(
-                (host, va, (s, active, motion.astype(fdt), np.asarray(kappa, fdt))))
-            args.update(host)
-            args["count_e"] = jnp.int32(len(previous))
-            args["count_c"] = jnp.int32(len(previous.culled))
-            out, ws, scratch = _update_jit(tr, expansion_arrays(tree, tr, cbf), va, small[0],
-                                           args, *small[1:], cfg, certified,
-                                           take_workspace(cfg), outs, scratch)
-            del outs
-            ROOM.after_call()
-            give_workspace(cfg, ws)
-            _give_scratch(skey, scratch)
-            keep_outputs(_POOL, key, out)
-            res = _assemble([out], cfg, [0], t, cbf, retries)
-            if not res.overflow:
-                res.buffers.update(num_nodes=tree.num_nodes, pose=pose, sphere=tr["sphere"],
-                                   kind=views.kind, resolution=views.resolution, kappa=kappa)
-                res.stats["certified_update"] = certified
-                return res
-            if certified:
-                # too many suspects (or a real overflow): the same capacity without certificates
-                allow_certified = False
-                continue
-        if not strict:
-            return cut(tree, views, t, capacity=cap, cull_backfaces=cbf, strict=False)
-        if not retry:
-            raise CapacityError(f"update needs more than capacity={cap} pairs per buffer")
-        cap = _pow2(cap * 4)
-        retries += 1
-
-
-def _root_sphere(tree, tr: dict) -> np.ndarray:
-    """The root's sphere (centre, radius) on the host, cached on the tree (it bounds every
-    node's; a device read per call cost ~0.2 ms)."""
-    cache = tree.__dict__.setdefault("_root_sphere", {})
-    if id(tr["sphere"]) not in cache:
-        cache.clear()
-        cache[id(tr["sphere"])] = np.asarray(tr["sphere"][0], np.float64)
-    return cache[id(tr["sphere"])]
-
-
-def _certifiable(previous: Cut, tr: dict, views, tau: float, cull_backfaces: bool,
-                 active: np.ndarray, same_shape: bool) -> bool:
-    """Whether the previous items' margins (see :mod:`jaxrtg.lod.certify`) apply: they come from
-    an update of hemisphere views of the same resolution, tau and tree node data, without
-    back-face culling, all views updated, buffers of the same shape."""
-    b = previous.buffers
-    return ("margin" in b and same_shape and bool(active.all()) and not cull_backfaces
-            and not previous.cull_backfaces and tau == previous.tau and b["sphere"] is tr["sphere"]
-            and views.kind == "hemisphere" and b["kind"] == "hemisphere"
-            and views.resolution == b["resolution"])
-
-
-def _resized(previous: Cut, cfg: Config) -> dict:
-    """Previous buffers padded / cut to the shapes of ``cfg`` (-1 past the end)."""
-    def fit(x, n):
-        x = x[:n]
-        return jnp.concatenate([x, jnp.full(n - x.shape[0], -1, jnp.int32)])
-
-    e = cfg.emit_capacity
-    return {"view": fit(previous.view, e), "node": fit(previous.node, e),
-            "culled_view": fit(previous.culled.view, cfg.cull_capacity),
-            "culled_node": fit(previous.culled.node, cfg.cull_capacity)}
+    init = (jnp.int32(0), jnp.full(cap + cp, -1, i32), jnp.full(cap + cp, -1, i32))
+    _, out_v, out_n = lax.while_loop(lambda c: c[0] < total, body, init)
+    return out_v[:cap], out_n[:cap]
