@@ -32,7 +32,7 @@ import numpy as np
 
 import jaxrtg.lod as lod
 import reference.lod as ref
-from benchmarks import lod_peers
+from benchmarks import lod_peers, lod_summary
 from benchmarks.harness import SHARED_DATA, Report, progress, time_call
 from benchmarks.lod_timing import TIMING, clone, cut_timing, time_loop, update_timing
 from jaxrtg.lod import cuts as cuts_mod
@@ -304,6 +304,7 @@ def main():
              "shared with other processes during the run: ratios are from the same run, "
              "absolute times are noisy.")
     rep.write(plots=[("throughput", plot(rep.rows))])
+    lod_summary.write()  # (the Summary and Figures sections that docs/lod.md quotes)
     first_call_report()
 
 

@@ -129,23 +129,32 @@ def _histogram_starts(rows, base, count, n_keys: int):
     return jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(hist, dtype=jnp.int32)])
 
 
-def source_counts(sources, num_views: int):
-    """((G, K) pairs per group and view, [per-source key run starts]) of :func:`place` sources."""
+def source_counts(sources, num_views: int, *, short: bool = True):
+    """((G, K) pairs per group and view, [per-source key run starts]) of :func:`place` sources.
+
+    Run starts come from a binary search per key; with ``short`` (sources that may be shorter
+    than their key range: an update's few expansions over every pass and view) a source shorter
+    than its key range is counted by a histogram instead (a second code path to compile)."""
     K = num_views
     starts, counts = [], []
     for rows, base, count, groups, *_ in sources:
         n_keys = groups * K
-        # a binary search per key, or (for sources shorter than the key range: an update's
-        # few expansions over every pass and view) a histogram of the keys
         queries = jnp.arange(n_keys + 1, dtype=jnp.int32)
-        st = lax.cond(count < n_keys, partial(_histogram_starts, n_keys=n_keys),
-                      lambda r, b, c: _lower_bound(r, b, c, queries), rows, base, count)
+
+        def search(r, b, c, queries=queries):
+            return _lower_bound(r, b, c, queries)
+
+        if short:
+            st = lax.cond(count < n_keys, partial(_histogram_starts, n_keys=n_keys), search,
+                          rows, base, count)
+        else:
+            st = search(rows, base, count)
         starts.append(st)
         counts.append((st[1:] - st[:-1]).reshape(groups, K))
     return jnp.concatenate(counts, 0), starts
 
 
-def place(sources, num_views: int, out):
+def place(sources, num_views: int, out, *, short: bool = True):
     """Merge view-sorted sources into one view-major list.
 
     ``sources``: list of (rows (n, 2) int32, base, count, num_groups[, node_map]):
@@ -155,9 +164,9 @@ def place(sources, num_views: int, out):
     outputs written directly: splitting one (n, 2) buffer copied both halves).
 
     Returns (view, node (capacity,): ``out`` written below the total, its rows past the total
-    unchanged; offsets (K+1,), counts (K,)).
+    unchanged; offsets (K+1,), counts (K,)). ``short``: as in :func:`source_counts`.
     """
-    counts, starts = source_counts(sources, num_views)
+    counts, starts = source_counts(sources, num_views, short=short)
     per_view = jnp.sum(counts, 0)
     offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(per_view).astype(jnp.int32)])
     view, node = place_into(out, sources, counts, starts, offsets[:-1], num_views)

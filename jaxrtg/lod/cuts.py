@@ -84,8 +84,10 @@ def _finish(st, cfg: Config, tr, outs: Lists):
     pend = st.pending(cfg, tr.inner_node)
     pend_count = pend[0][2] + pend[1][2]
     sources = st.sources(cfg, culled=False) + pend
-    ev, en, eo, ec = place(sources, K, (outs.view, outs.node))
-    cv, cn, co, cc = place(st.sources(cfg, culled=True), K, (outs.culled_view, outs.culled_node))
+    # (a cut's sources are its passes' pairs, rarely shorter than the passes x views keys)
+    ev, en, eo, ec = place(sources, K, (outs.view, outs.node), short=False)
+    cv, cn, co, cc = place(st.sources(cfg, culled=True), K, (outs.culled_view, outs.culled_node),
+                           short=False)
     stats = dict(tests=st.tests, passes=st.passes, max_live=st.max_live, pending=pend_count)
     return dict(lists=Lists(ev, en, cv, cn), offsets=eo, count=ec, culled_offsets=co,
                 culled_count=cc, overflow=st.over, stats=stats)

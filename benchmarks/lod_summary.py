@@ -1,33 +1,28 @@
-"""The figures of ``docs/lod.md``, generated from the committed benchmark results.
+"""The summary sections of ``benchmarks/results/lod.md``, computed from its rows.
 
-``docs/lod.md`` holds blocks between ``<!-- generated: NAME -->`` and ``<!-- end: NAME -->``;
-:func:`render` rewrites each from ``benchmarks/results/lod.json`` (``measured``, ``figures``),
-``lod_first_call.json`` (``first-call``) and ``lod_ab.json`` (``ab``), so the text cannot drift
-from the results (``tests/lod/test_docs.py`` checks that the committed text is what
-:func:`render` gives).
+``benchmarks/lod.py`` ends its results Markdown with two sections made here from the run's rows
+(``lod.json``): "Summary" (a table per case: the peers side by side, the ratios the targets
+name, compile times) and "Figures" (the ranges over the cases). ``docs/lod.md`` quotes them
+through ``benchmarks/sync_docs.py`` (``<!-- results: lod.md#summary -->``), so the docs'
+figures are the measured ones; ``tests/lod/test_docs.py`` checks that the sections are what
+this module makes of ``lod.json``.
 
-    .venv/bin/python -m benchmarks.lod_tables        # rewrite docs/lod.md in place
+    .venv/bin/python -m benchmarks.lod_summary    # rewrite the sections of lod.md from lod.json
 """
 
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
-DOC = ROOT / "docs" / "lod.md"
+RESULTS = Path(__file__).resolve().parent / "results"
+#: Where the sections start in ``lod.md`` (everything from here on is rewritten).
+HEADING = "## Summary"
 
 CUT, CUT2 = "jaxrtg cut", "jaxrtg cut, 2 devices"
 STEADY, FRESH = "jaxrtg update, steady state (certified)", "jaxrtg cut (moved views)"
 FIRST, AMORTIZED = "jaxrtg update, first after a cut", "jaxrtg update, 1/8 of views (round robin)"
 NUMPY, NB1, NB2 = "numpy BFS", "numba DFS 1 thread", "numba DFS 2 threads"
-
-
-def _load(name: str):
-    path = RESULTS / f"{name}.json"
-    return json.loads(path.read_text()) if path.exists() else None
 
 
 def _cases(res) -> dict:
@@ -53,7 +48,7 @@ def _span(vals, fmt="{:.2f}") -> str:
         f"{fmt.format(lo)}–{fmt.format(hi)}"
 
 
-def measured(res) -> str:
+def summary(res) -> str:
     cases = _cases(res)
     loop = _loop_peer(next(iter(cases.values())))
     head = ["case (surfels × views)", "nodes/view", "cut, 1 device", "cut, 2 devices",
@@ -114,55 +109,25 @@ def figures(res) -> str:
                      + [f"- {what}: {val}" for what, val in items])
 
 
-def first_call(res) -> str:
-    rows: dict = {}
-    for r in res["rows"]:
-        rows.setdefault(r["step"], {})[r["sizes"]] = r["s"]
-    sizes = list(dict.fromkeys(r["sizes"] for r in res["rows"]))
-    lines = ["| step | " + " | ".join(f"{s} (s)" for s in sizes) + " |",
-             "|---|" + "---|" * len(sizes)]
-    for step, vals in rows.items():
-        if step in ("pairs", "second update certified"):
-            continue
-        lines.append(f"| {step} | " + " | ".join(f"{vals.get(s, float('nan')):.2f}"
-                                                  for s in sizes) + " |")
-    pairs = " / ".join(f"{rows['pairs'][s]:.0f}" for s in sizes if s in rows.get("pairs", {}))
-    lines += ["", f"Pairs of the last cut ({' / '.join(sizes)}): {pairs}; "
-                  f"{res['machine']['date']}."]
-    return "\n".join(lines)
+def sections(res) -> str:
+    """The "Summary" and "Figures" sections (Markdown) of the results ``res`` (``lod.json``)."""
+    return f"{HEADING}\n\n{summary(res)}\n\n## Figures\n\n{figures(res)}\n"
 
 
-def ab(res) -> str:
-    lines = ["| case | row | before (ms) | after (ms) | after / before |", "|---|---|---|---|---|"]
-    for r in res["rows"]:
-        lines.append(f"| {r['case'].replace(' x ', ' × ')} | {r['row']} | {r['A ms']:.3g} | "
-                     f"{r['B ms']:.3g} | {r['B / A']:.2f} |")
-    ratios = [r["B / A"] for r in res["rows"]]
-    lines += ["", f"After / before over every row: {min(ratios):.2f}–{max(ratios):.2f} "
-                  f"({len(ratios)} rows, {res['rows'][0]['rounds']} alternating rounds each; "
-                  f"{res['machine']['date']})."]
-    return "\n".join(lines)
+def with_sections(markdown: str, res) -> str:
+    """``markdown`` (the report's ``lod.md``) with its sections from :data:`HEADING` on made
+    anew from ``res``."""
+    head = markdown.split("\n" + HEADING + "\n")[0].rstrip("\n")
+    return f"{head}\n\n{sections(res)}"
 
 
-BLOCKS = {"measured": ("lod", measured), "figures": ("lod", figures),
-          "first-call": ("lod_first_call", first_call), "ab": ("lod_ab", ab)}
-
-
-def render(text: str) -> str:
-    """``text`` with every generated block rewritten from the results (a block whose results
-    file is missing is left as it is)."""
-    def block(m):
-        name = m.group(1)
-        source, fn = BLOCKS[name]
-        res = _load(source)
-        if res is None:
-            return m.group(0)
-        return f"<!-- generated: {name} -->\n{fn(res)}\n<!-- end: {name} -->"
-
-    return re.sub(r"<!-- generated: ([\w-]+) -->\n(?:.*?\n)?<!-- end: \1 -->", block, text,
-                  flags=re.S)
+def write(results=RESULTS) -> None:
+    """Rewrite the sections of ``results/lod.md`` from ``results/lod.json``."""
+    md = results / "lod.md"
+    res = json.loads((results / "lod.json").read_text())
+    md.write_text(with_sections(md.read_text(), res))
 
 
 if __name__ == "__main__":
-    DOC.write_text(render(DOC.read_text()))
-    print(f"rewrote the generated blocks of {DOC}")
+    write()
+    print(f"rewrote the summary sections of {RESULTS / 'lod.md'}")
