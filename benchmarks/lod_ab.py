@@ -98,6 +98,9 @@ def main():
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
     rep = Report("lod_ab", "lod benchmark A/B: ms per call before (A) and after (B), same run",
                  ["case", "row", "A ms", "B ms", "B / A", "rounds"])
+    rep.note(f"A: {trees['A']}; B: {trees['B']}. Each round measures each case in a fresh "
+             "process per checkout, alternating which goes first; B / A is the median over the "
+             "rounds of the per-round ratios.")
     for case in cases:
         runs = {"A": [], "B": []}
         for r in range(args.rounds):
@@ -121,10 +124,7 @@ def main():
             rep.add(case=f"{scene} 2^{lg} x {K}", row=row, **{
                 "A ms": statistics.median(a), "B ms": statistics.median(b), "B / A": ratio,
                 "rounds": args.rounds})
-    rep.note(f"A: {trees['A']}; B: {trees['B']}. Each round measures each case in a fresh "
-             "process per checkout, alternating which goes first; B / A is the median over the "
-             "rounds of the per-round ratios.")
-    rep.write()
+        rep.write()  # (after each case: a run cut short keeps the cases it finished)
 
 
 if __name__ == "__main__":

@@ -24,19 +24,11 @@ def exact(tree257):
         return tree, views, lod.cut(tree, views, 1.0, capacity=CAPACITY)
 
 
-def _capacities(required):
-    caps = [K, required // 4, required // 2, required - 2, required - 1, required]
-    if os.environ.get("JAXRTG_SLOW") == "full":
-        caps = list(range(K, required + 1, 2))
-    return sorted({max(c, 1) for c in caps})
-
-
-@pytest.mark.slow
-def test_every_undersized_capacity_is_flagged_and_valid(exact):
+def _check_capacities(exact, capacities):
     tree, views, full = exact
     required = full.stats["required_capacity"]
     assert required > 2 * K
-    for cap in _capacities(required):
+    for cap in sorted({max(c, 1) for c in capacities(required)}):
         with jax.enable_x64(True):
             c = lod.cut(tree, views, 1.0, capacity=cap, strict=False)
         effective = c.stats["capacity"]
@@ -47,6 +39,20 @@ def test_every_undersized_capacity_is_flagged_and_valid(exact):
             assert_same_cut(c, full, K)
         else:
             assert len(c) + len(c.culled) < len(full) + len(full.culled)
+
+
+def test_undersized_capacities_are_flagged_and_valid(exact):
+    """The bounded form (in every run): one capacity per view, a quarter, a half, and the
+    capacities just below and at the need."""
+    _check_capacities(exact, lambda r: [K, r // 4, r // 2, r - 2, r - 1, r])
+
+
+@pytest.mark.slow
+def test_every_undersized_capacity_is_flagged_and_valid(exact):
+    """The exhaustive form: every even capacity up to the need (``JAXRTG_SLOW=full``)."""
+    if os.environ.get("JAXRTG_SLOW") != "full":
+        pytest.skip("exhaustive sweep: JAXRTG_SLOW=full runs it (the bounded form always runs)")
+    _check_capacities(exact, lambda r: range(K, r + 1, 2))
 
 
 def test_retry_gives_the_exact_cut(exact):
