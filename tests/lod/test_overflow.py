@@ -24,19 +24,11 @@ def exact(tree257):
         return tree, views, lod.cut(tree, views, 1.0, capacity=CAPACITY)
 
 
-def _capacities(required):
-    caps = [K, required // 4, required // 2, required - 2, required - 1, required]
-    if os.environ.get("JAXRTG_SLOW") == "full":
-        caps = list(range(K, required + 1, 2))
-    return sorted({max(c, 1) for c in caps})
-
-
-@pytest.mark.slow
-def test_every_undersized_capacity_is_flagged_and_valid(exact):
+def _check_capacities(exact, capacities):
     tree, views, full = exact
     required = full.stats["required_capacity"]
     assert required > 2 * K
-    for cap in _capacities(required):
+    for cap in sorted({max(c, 1) for c in capacities(required)}):
         with jax.enable_x64(True):
             c = lod.cut(tree, views, 1.0, capacity=cap, strict=False)
         effective = c.stats["capacity"]
@@ -49,11 +41,27 @@ def test_every_undersized_capacity_is_flagged_and_valid(exact):
             assert len(c) + len(c.culled) < len(full) + len(full.culled)
 
 
+def test_undersized_capacities_are_flagged_and_valid(exact):
+    """The bounded form (in every run): one capacity per view, a quarter, a half, and the
+    capacities just below and at the need."""
+    _check_capacities(exact, lambda r: [K, r // 4, r // 2, r - 2, r - 1, r])
+
+
+@pytest.mark.slow
+def test_every_undersized_capacity_is_flagged_and_valid(exact):
+    """The exhaustive form: every even capacity up to the need (``JAXRTG_SLOW=full``)."""
+    if os.environ.get("JAXRTG_SLOW") != "full":
+        pytest.skip("exhaustive sweep: JAXRTG_SLOW=full runs it (the bounded form always runs)")
+    _check_capacities(exact, lambda r: range(K, r + 1, 2))
+
+
 def test_retry_gives_the_exact_cut(exact):
     tree, views, full = exact
     with jax.enable_x64(True):
         c = lod.cut(tree, views, 1.0, capacity=16)
-    assert not c.overflow and c.stats["retries"] >= 1
+    # the overflow's count of the whole cut sizes the retry: one step
+    assert not c.overflow and c.stats["retries"] == 1
+    assert c.stats["capacity"] >= c.stats["required_capacity"]
     assert_same_cut(c, full, K)
 
 
@@ -64,13 +72,21 @@ def test_no_retry_raises_capacity_error(exact):
 
 
 def test_update_overflow_flagged_or_retried(exact):
-    tree, views, full = exact
+    """An update that outgrows its capacity: flagged (a valid coarser cut), raised, or grown to
+    the exact need in one retry."""
+    tree, views, _ = exact
     with jax.enable_x64(True):
         moved = lod.Views(views.positions + 0.2, views.directions, 32)
         fresh = lod.cut(tree, moved, 1.0, capacity=CAPACITY)
-        small = lod.update(tree, full, moved, 1.0, capacity=16, strict=False)
+
+        def previous():
+            return lod.cut(tree, views, 1.0, capacity=CAPACITY)
+
+        small = lod.update(tree, previous(), moved, 1.0, capacity=16, strict=False)
         assert small.overflow
         check_partition(tree, small, K)
-        again = lod.update(tree, full, moved, 1.0, capacity=16)
-    assert not again.overflow
+        with pytest.raises(jaxrtg.CapacityError, match="capacity=16"):
+            lod.update(tree, previous(), moved, 1.0, capacity=16, retry=False)
+        again = lod.update(tree, previous(), moved, 1.0, capacity=16)
+    assert not again.overflow and again.stats["retries"] == 1
     assert_same_cut(again, fresh, K)
