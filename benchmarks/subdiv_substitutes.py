@@ -169,12 +169,12 @@ def reference_cross_check(report):
     m = jaxrtg.mesh.irregular()
     with jax.enable_x64(True):
         truth = sd.evaluate(sd.plan(m.faces, level=2, limit=True), jnp.asarray(m.vertices, jnp.float64))
-    rv = ref.loop(np.asarray(m.vertices), np.asarray(m.faces), 2, limit=True)
-    rv = np.asarray(rv[0] if isinstance(rv, tuple) else rv, np.float64)
+    rp = ref.plan(np.asarray(m.faces), level=2, limit=True)
+    rv = np.asarray(ref.evaluate(rp, np.asarray(m.vertices)).positions, np.float64)
     pos = np.asarray(truth.positions)
     dist, _ = cKDTree(rv).query(pos)
     diag = np.linalg.norm(m.vertices.max(0) - m.vertices.min(0))
-    report.note(f"Cross-check of the truth: BFT `limit=True` vs `reference.subdiv.loop(..., limit=True)` on "
+    report.note(f"Cross-check of the truth: BFT `limit=True` vs `reference.subdiv.plan(..., limit=True)` / `evaluate` on "
                 f"the built-in irregular mesh at L=2 (float64, vertices matched by nearest neighbour): "
                 f"{len(pos)} vs {len(rv)} vertices, max distance {dist.max() / diag:.2e} of the bbox diagonal.")
 
@@ -205,12 +205,19 @@ def main():
     except Exception as e:  # noqa: BLE001 - report what failed instead of hiding the table
         report.note(f"Reference cross-check not run: {type(e).__name__}: {e}")
     by = {(r["mesh"], r["L"], r["method"]): r for r in report.rows}
+    speed = ["## Speed", "",
+             "ms per frame (one frame, float32) of each substitute and of BFT `evaluate` in the same "
+             "run, and the substitute's cost relative to BFT.", "",
+             "| mesh | L | BFT (ms) | " + " | ".join(METHODS) + " |",
+             "|---|---|---|" + "---|" * len(METHODS)]
     for (mesh, L, method), r in by.items():
-        if method == "linear" and L == max(LEVELS):
-            b = by[(mesh, L, "BFT")]
-            ratios = ", ".join(f"{m} {by[(mesh, L, m)]['ms_frame'] / b['ms_frame']:.2f}x" for m in METHODS)
-            report.note(f"{mesh} L={L}: cost relative to BFT per frame (same run): {ratios}.")
-    report.write(plots=[("errors", plot(report))])
+        if method == "linear":
+            b = by[(mesh, L, "BFT")]["ms_frame"]
+            speed.append(f"| {mesh} | {L} | {b:.2f} | " + " | ".join(
+                f"{by[(mesh, L, m)]['ms_frame']:.2f} ({by[(mesh, L, m)]['ms_frame'] / b:.2f}x)"
+                for m in METHODS) + " |")
+    md = report.write(plots=[("errors", plot(report))])
+    md.write_text(md.read_text() + "\n" + "\n".join(speed) + "\n")
 
 
 if __name__ == "__main__":

@@ -96,6 +96,12 @@ class Mesh:
         if f.size and not np.issubdtype(f.dtype, np.integer):
             if not np.all(np.mod(f, 1) == 0):
                 raise InputError(f"mesh {self.name!r}: faces must hold integer indices, got {f.dtype}")
+        if f.size:
+            big = np.abs(f.astype(np.float64) if f.dtype.kind == "f" else f) > np.iinfo(np.int32).max
+            if np.any(big):
+                fi, ci = (int(x) for x in np.argwhere(big)[0])
+                raise InputError(f"mesh {self.name!r}: face {fi} corner {ci} has index "
+                                 f"{int(f[fi, ci])}, beyond the int32 range")
         f = f.astype(np.int32)
         if self.face_sizes is None:
             if np.any(f < 0):

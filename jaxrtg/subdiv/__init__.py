@@ -1,7 +1,8 @@
-"""jaxrtg.subdiv: Loop subdivision surfaces evaluated with basis function tables.
+"""jaxrtg.subdiv: subdivision surfaces (Loop, Catmull-Clark, bilinear) with basis function tables.
 
-``plan(faces, level=L)`` is host precompute from the faces alone (stencils, patches, tables,
-welding); ``evaluate(plan, vertices)`` is one jit function per frame.
+``plan(faces, level=L, scheme=...)`` is host precompute from the faces and tags alone (initial
+steps, patches, tables, welding); ``evaluate(plan, vertices)`` is one jit program per frame;
+``adaptive(plan, vertices, ...)`` tessellates each face at its own dyadic level, crack-free.
 
 Example:
     >>> import jaxrtg
@@ -12,31 +13,23 @@ Example:
     ((642, 3), (1280, 3))
 """
 
+from jaxrtg.subdiv.adaptive import Tessellation, adaptive
 from jaxrtg.subdiv.evaluate import Subdivided, evaluate
-from jaxrtg.subdiv.evaluate_into import empty_output, evaluate_into
-from jaxrtg.subdiv.plan import Group, NormalTable, Plan, output_size, plan
-from jaxrtg.subdiv.rules import LimitStencil, beta_weight, limit_stencil, loop_step
+from jaxrtg.subdiv.plan import Plan, plan, tag_options
 from jaxrtg.subdiv.stencil import Stencil
 from jaxrtg.subdiv.substitutes import SubstitutePlan, substitute, substitute_plan, vertex_normals
-from jaxrtg.subdiv.tables import BasisTable, build_table
+from jaxrtg.subdiv.tables import BasisTable
 
 __all__ = [
     "plan",
     "evaluate",
-    "evaluate_into",
-    "empty_output",
+    "adaptive",
+    "tag_options",
     "Plan",
     "Subdivided",
-    "Group",
-    "NormalTable",
+    "Tessellation",
     "Stencil",
     "BasisTable",
-    "build_table",
-    "LimitStencil",
-    "limit_stencil",
-    "loop_step",
-    "beta_weight",
-    "output_size",
     "substitute",
     "substitute_plan",
     "SubstitutePlan",

@@ -27,7 +27,7 @@ from jaxrtg.subdiv.refine import BETAS, CREASE_METHODS, INFINITE, SCHEMES, Level
 
 BOUNDARIES = ("edge", "edgecorner", "none")
 BOUNDARY_ALIASES = {"corner": "edgecorner"}
-NORMALS = ("shading", "limit")
+NORMALS = ("shading", "limit", "none")
 INT32_MAX = np.iinfo(np.int32).max
 
 

@@ -1,18 +1,21 @@
-"""Patches of M1 and their configuration keys, derived from local topology (vectorized NumPy).
+"""Patches of the coarse mesh and their configuration keys, from local topology (vectorized NumPy).
 
-A patch is an M1 triangle plus every face around its three corners. Its **canonical local
-form** comes from a fixed walk: for corner j = 0, 1, 2 of the (rotated) triangle, the faces
-around that corner counter-clockwise starting from the triangle, then (if the fan is open)
-clockwise; every visited face is written as its three vertices starting at that corner. The
-vertex ids of this sequence, renumbered in order of first appearance, are the **key**: two
-patches with the same key have the same local topology with the same local labelling, so one
-basis function table serves both, and the first-appearance order is the patch's control point
-order (corner 0 = local 0, corner 1 = 1, corner 2 = 2). Valence, boundary position and any
-wrap-around of small meshes are all in the key; nothing is enumerated by hand.
+A patch is a face of the coarse mesh M_k (all triangles for loop, all quads otherwise) plus every
+face around its corners: 12 points for a regular triangle, 16 for a regular quad, N + 6 and
+2N + 8 with one valence-N vertex. Its **canonical local form** comes from a fixed walk: for each
+corner j of the (rotated) face, the faces around that corner counter-clockwise starting from the
+face, then (if the fan is open) clockwise; every visited face is written as its vertices starting
+at that corner. The vertex ids of this sequence, renumbered by first appearance, with a flag per
+corner telling whether its fan closed, form the **key**; when the mesh carries sharpness tags
+the key also holds the sharpness (float32 bits) of every side and corner of every visited face.
+Patches with equal keys have the same local topology and tags with the same labelling, so one
+basis function table serves them all, and the first-appearance order is the patch's control
+point order (corner j = local j). Valence, boundary position, tags and any wrap-around of small
+meshes are all in the key; nothing is enumerated by hand.
 
-Rotation: a corner triangle of M1 keeps its old vertex (the only possible extraordinary
-vertex) as corner 0; a centre triangle (all corners regular) takes the rotation whose key is
-smallest (by a hash of the key, verified exactly), so interior regular patches share one key.
+Rotation: quads and loop's corner triangles keep their natural first corner (the child of an
+old vertex, the only corner that can be extraordinary for loop); loop's centre triangles take
+the rotation whose key hash is smallest (verified exactly), so regular patches share one key.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from jaxrtg.errors import InputError
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class HalfEdges:
-    """Half-edge ``h = 3 f + i`` runs from ``faces[f, i]`` to ``faces[f, (i + 1) % 3]``."""
+    """Half-edge ``h = d f + i`` runs from ``faces[f, i]`` to ``faces[f, (i + 1) % d]``."""
 
     origin: np.ndarray
     dest: np.ndarray
@@ -37,21 +40,20 @@ class HalfEdges:
     @classmethod
     def of(cls, faces: np.ndarray, num_vertices: int) -> "HalfEdges":
         F = np.asarray(faces, np.int64)
-        h = np.arange(3 * len(F))
-        f, i = h // 3, h % 3
+        d = F.shape[1]
+        h = np.arange(d * len(F))
+        f, i = h // d, h % d
         origin = F[f, i]
-        dest = F[f, (i + 1) % 3]
+        dest = F[f, (i + 1) % d]
         key = origin * num_vertices + dest
         order = np.argsort(key)
         sk = key[order]
         if len(sk) > 1 and np.any(sk[1:] == sk[:-1]):
-            j = int(order[np.flatnonzero(sk[1:] == sk[:-1])[0]])
-            raise InputError(f"half-edge ({int(origin[j])} -> {int(dest[j])}) is used twice: "
-                             "non-manifold edge or inconsistent orientation")
+            raise AssertionError("coarse mesh has a half-edge used twice")
         tkey = dest * num_vertices + origin
         pos = np.minimum(np.searchsorted(sk, tkey), len(sk) - 1)
         twin = np.where(sk[pos] == tkey, order[pos], -1)
-        return cls(origin, dest, 3 * f + (i + 1) % 3, 3 * f + (i + 2) % 3, twin)
+        return cls(origin, dest, d * f + (i + 1) % d, d * f + (i - 1) % d, twin)
 
 
 def _fan(he: HalfEdges, h0: np.ndarray, slots: int) -> tuple[np.ndarray, np.ndarray]:
@@ -90,7 +92,7 @@ def _relabel(vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     new = np.ones_like(sv, bool)
     new[:, 1:] = sv[:, 1:] != sv[:, :-1]
     start = np.maximum.accumulate(np.where(new, np.arange(W)[None, :], 0), axis=1)
-    first_sorted = np.take_along_axis(order, start, 1)  # first position of each sorted element
+    first_sorted = np.take_along_axis(order, start, 1)
     first = np.empty_like(first_sorted)
     np.put_along_axis(first, order, first_sorted, axis=1)
     is_first = (first == np.arange(W)[None, :]) & (vals >= 0)
@@ -103,40 +105,77 @@ def _relabel(vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return labels, controls
 
 
-def _keys(he: HalfEdges, faces: np.ndarray, tri: np.ndarray, rot: np.ndarray, slots: int):
-    """Key rows and control lists of triangles ``tri`` with corner 0 = corner ``rot``."""
-    parts, flags = [], []
-    for j in range(3):
-        fan, closed = _fan(he, 3 * tri + (rot + j) % 3, slots)
-        valid = fan >= 0
-        hh = np.maximum(fan, 0)
-        trip = np.stack([he.origin[hh], he.dest[hh], he.dest[he.nxt[hh]]], -1)
-        parts.append(np.where(valid[..., None], trip, -1).reshape(len(tri), -1))
+def _walk(he: HalfEdges, d: int, faces: np.ndarray, rot: np.ndarray, slots: int):
+    """Visited half-edges of faces ``faces`` with corner 0 = corner ``rot``: (T, d, 2 slots - 1),
+    and the closed flags (T, d)."""
+    fans, flags = [], []
+    for j in range(d):
+        fan, closed = _fan(he, d * faces + (rot + j) % d, slots)
+        fans.append(fan)
         flags.append(closed)
-    labels, controls = _relabel(np.concatenate(parts, 1))
-    return np.concatenate([labels, np.stack(flags, 1).astype(np.int64)], 1), controls
+    return np.stack(fans, 1), np.stack(flags, 1)
 
 
-_HASH = np.random.default_rng(20100901).integers(1, 2**63, size=4096, dtype=np.int64).astype(np.uint64) | np.uint64(1)
+def _face_from(he: HalfEdges, hh: np.ndarray, d: int) -> list[np.ndarray]:
+    """The d half-edges of each visited face, starting at ``hh``."""
+    out = [hh]
+    for _ in range(d - 1):
+        out.append(he.nxt[out[-1]])
+    return out
+
+
+def _keys(he, d, faces, rot, slots, edge_bits, vertex_bits):
+    """Key rows and control lists of ``faces`` with corner 0 = corner ``rot``."""
+    fans, flags = _walk(he, d, faces, rot, slots)
+    T = len(faces)
+    valid = fans >= 0
+    hh = np.maximum(fans, 0)
+    sides = _face_from(he, hh, d)
+    verts = np.stack([he.origin[s] for s in sides], -1)               # (T, d, W, d)
+    verts = np.where(valid[..., None], verts, -1)
+    labels, controls = _relabel(verts.reshape(T, -1))
+    parts = [labels, flags.astype(np.int64)]
+    if edge_bits is not None:
+        tag = np.stack([edge_bits[s] for s in sides] + [vertex_bits[he.origin[s]] for s in sides], -1)
+        parts.append(np.where(valid[..., None], tag, -1).reshape(T, -1))
+    return np.concatenate(parts, 1), controls
+
+
+def _multipliers(width: int) -> np.ndarray:
+    """Odd 64-bit multipliers for column positions (splitmix64 of the position)."""
+    z = (np.arange(width, dtype=np.uint64) + np.uint64(0x9E3779B97F4A7C15))
+    with np.errstate(over="ignore"):
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z = z ^ (z >> np.uint64(31))
+    return z | np.uint64(1)
 
 
 def _hash(rows: np.ndarray) -> np.ndarray:
-    """64-bit polynomial-style hash of each row (wrapping arithmetic)."""
+    """64-bit hash of each row (wrapping arithmetic); any width."""
     r = (rows + 2).astype(np.uint64)
+    m = _multipliers(rows.shape[1])
     with np.errstate(over="ignore"):
-        return (r * _HASH[: rows.shape[1]][None, :]).sum(1, dtype=np.uint64) ^ (r[:, ::-1] * _HASH[::-1][: rows.shape[1]][None, :]).sum(1, dtype=np.uint64) * np.uint64(3)
+        return (r * m[None, :]).sum(1, dtype=np.uint64) ^ \
+            ((r[:, ::-1] * m[None, :]).sum(1, dtype=np.uint64) * np.uint64(3))
+
+
+def _pad(a: np.ndarray, width: int) -> np.ndarray:
+    return np.pad(a, ((0, 0), (0, width - a.shape[1])), constant_values=-1)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Patches:
-    """Every M1 triangle as a patch.
+    """Every coarse face as a patch.
 
     Attributes:
-        rotation: (F1,) int8 which corner of ``faces[t]`` is local corner 0.
-        config: (F1,) int32 configuration index (into ``keys``).
-        controls: (F1, Smax) int64 control points (M1 vertex ids) in local order, -1 padded.
-        support: (F1,) int32 number of control points.
+        rotation: (F,) int8 which corner of the face is local corner 0.
+        config: (F,) int32 configuration index (into ``keys``).
+        controls: (F, Smax) int64 control points (coarse vertex ids) in local order, -1 padded.
+        support: (F,) int32 number of control points.
         keys: list of key rows (int64 arrays), one per configuration.
+        face_size: d (3 or 4).
+        tagged: whether the keys carry sharpness columns.
     """
 
     rotation: np.ndarray
@@ -144,52 +183,100 @@ class Patches:
     controls: np.ndarray
     support: np.ndarray
     keys: list
+    face_size: int
+    tagged: bool
 
 
-def build_patches(faces1: np.ndarray, num_vertices: int, num_faces0: int) -> Patches:
-    """Canonical patches of M1 (``faces1`` in :func:`~jaxrtg.subdiv.rules.loop_step`'s layout:
-    ``3 * num_faces0`` corner triangles with the old vertex first, then the centres)."""
-    F1 = np.asarray(faces1, np.int64)
-    he = HalfEdges.of(F1, num_vertices)
-    valence = np.bincount(F1.ravel(), minlength=num_vertices)
-    slots = int(valence.max()) + 1
-    nc = 3 * num_faces0
-    corner_t = np.arange(nc)
-    centre_t = np.arange(nc, len(F1))
-    k_corner, c_corner = _keys(he, F1, corner_t, np.zeros(nc, np.int64), slots)
-    rots = [_keys(he, F1, centre_t, np.full(len(centre_t), r, np.int64), slots) for r in range(3)]
-    smax = max(c_corner.shape[1], *(c.shape[1] for _, c in rots))
+def build_patches(faces: np.ndarray, num_vertices: int, *, natural: int, edge_sharpness=None,
+                  side_edge=None, vertex_sharpness=None) -> Patches:
+    """Canonical patches of the coarse mesh ``faces`` (F, d).
 
-    def pad(a, w):
-        return np.pad(a, ((0, 0), (0, w - a.shape[1])), constant_values=-1)
-
-    # A centre takes the rotation with the smallest key hash (any rotation-invariant choice
-    # works); configurations are the distinct keys, verified exactly after hashing.
-    h_corner = _hash(k_corner)
-    h_rot = np.stack([_hash(k) for k, _ in rots])
-    best = np.argmin(h_rot, axis=0)
-    cols = np.arange(len(centre_t))
-    rotation = np.concatenate([np.zeros(nc, np.int64), best])
-    all_keys = np.concatenate([k_corner, np.stack([k for k, _ in rots])[best, cols]])
-    all_hash = np.concatenate([h_corner, h_rot[best, cols]])
-    controls = np.concatenate([pad(c_corner, smax)]
-                              + [np.stack([pad(c, smax) for _, c in rots])[best, cols]])
-    _, first, config = np.unique(all_hash, return_index=True, return_inverse=True)
-    config = config.reshape(-1)
-    if not np.array_equal(all_keys, all_keys[first][config]):
-        raise AssertionError("configuration key hash collision")
-    keys = [all_keys[i] for i in first]
+    Args:
+        faces: (F, d) int coarse faces.
+        num_vertices: coarse vertex count.
+        natural: faces ``< natural`` keep rotation 0; the rest take the smallest-hash rotation.
+        edge_sharpness, side_edge, vertex_sharpness: the coarse level's tags (float32 (E,),
+            (F d,) edge of each side, float32 (V,)); None when the mesh has no tags.
+    """
+    F = np.asarray(faces, np.int64)
+    nf, d = F.shape
+    he = HalfEdges.of(F, num_vertices)
+    tagged = edge_sharpness is not None
+    edge_bits = vertex_bits = None
+    if tagged:
+        edge_bits = np.asarray(edge_sharpness, np.float32).view(np.int32).astype(np.int64)[side_edge]
+        vertex_bits = np.asarray(vertex_sharpness, np.float32).view(np.int32).astype(np.int64)
+    valence = np.bincount(F.ravel(), minlength=num_vertices)
+    # Patches are walked in buckets of similar corner valence (keys as wide as the bucket needs).
+    vmax = valence[F].max(1) + 1
+    bucket = np.ceil(np.log2(np.maximum(vmax, 2))).astype(np.int64)
+    rotation = np.zeros(nf, np.int64)
+    parts = []                                   # (faces, keys, controls, hashes) per bucket
+    for b in np.unique(bucket):
+        sel = np.flatnonzero(bucket == b)
+        slots = int(2 ** b)
+        nat, other = sel[sel < natural], sel[sel >= natural]
+        got = []
+        if len(nat):
+            k, c = _keys(he, d, nat, np.zeros(len(nat), np.int64), slots, edge_bits, vertex_bits)
+            got.append((nat, k, c, _hash(k)))
+        if len(other):
+            rots = [_keys(he, d, other, np.full(len(other), r, np.int64), slots, edge_bits,
+                          vertex_bits) for r in range(d)]
+            h = np.stack([_hash(k) for k, _ in rots])
+            best = np.argmin(h, axis=0)
+            cols = np.arange(len(other))
+            rotation[other] = best
+            w = max(c.shape[1] for _, c in rots)
+            got.append((other, np.stack([k for k, _ in rots])[best, cols],
+                        np.stack([_pad(c, w) for _, c in rots])[best, cols], h[best, cols]))
+        width = max(c.shape[1] for _, _, c, _ in got)
+        pad = lambda a: _pad(a, width)  # noqa: E731
+        parts.append((np.concatenate([g[0] for g in got]), np.concatenate([g[1] for g in got]),
+                      np.concatenate([pad(g[2]) for g in got]), np.concatenate([g[3] for g in got])))
+    smax = max(c.shape[1] for _, _, c, _ in parts)
+    controls = np.full((nf, smax), -1, np.int64)
+    config = np.zeros(nf, np.int64)
+    keys = []
+    for idx, k, c, h in parts:
+        controls[idx, :c.shape[1]] = c
+        _, first, inv = np.unique(h, return_index=True, return_inverse=True)
+        inv = inv.reshape(-1)
+        if not np.array_equal(k, k[first][inv]):
+            raise AssertionError("configuration key hash collision")
+        config[idx] = len(keys) + inv
+        keys += [k[i] for i in first]
     support = (controls >= 0).sum(1)
-    return Patches(rotation=rotation.astype(np.int8), config=config.astype(np.int32).reshape(-1),
-                   controls=controls, support=support.astype(np.int32), keys=keys)
+    return Patches(rotation=rotation.astype(np.int8), config=config.astype(np.int32),
+                   controls=controls, support=support.astype(np.int32), keys=keys, face_size=d,
+                   tagged=tagged)
 
 
-def local_faces(key: np.ndarray) -> np.ndarray:
-    """The canonical local mesh of a key: (m, 3) int64 faces in local labels, centre first."""
-    trip = key[:-3].reshape(-1, 3)
-    trip = trip[trip[:, 0] >= 0]
-    # Each face appears once per fan it belongs to, rotated to that fan's corner: normalize.
-    r = np.argmin(trip, axis=1)
-    rolled = np.stack([trip[np.arange(len(trip)), (r + k) % 3] for k in range(3)], 1)
+def local_mesh(key: np.ndarray, d: int, tagged: bool):
+    """The canonical local mesh of a key: (faces (m, d) int64 in local labels, centre first;
+    side sharpness (m, d) float32 of side i of each face; corner sharpness (m, d) float32),
+    the sharpness arrays None when untagged."""
+    W = (len(key) - d) // (d * d * (3 if tagged else 1))
+    body = key[:d * W * d].reshape(-1, d)
+    tags = key[d + d * W * d:].reshape(-1, 2 * d) if tagged else None
+    valid = body[:, 0] >= 0
+    faces = body[valid]
+    r = np.argmin(faces, axis=1)
+    roll = (r[:, None] + np.arange(d)[None, :]) % d
+    rolled = np.take_along_axis(faces, roll, 1)
     _, first = np.unique(rolled, axis=0, return_index=True)
-    return rolled[np.sort(first)]
+    keep = np.sort(first)
+    if not tagged:
+        return rolled[keep], None, None
+    t = tags[valid]
+    es = np.take_along_axis(t[:, :d], roll, 1)[keep].astype(np.int32).view(np.float32)
+    vs = np.take_along_axis(t[:, d:], roll, 1)[keep].astype(np.int32).view(np.float32)
+    return rolled[keep], es, vs
+
+
+def check_valence(faces: np.ndarray, num_vertices: int, limit: int = 1 << 16) -> None:
+    """Refuse vertex valences whose patch walks would not fit in memory (InputError)."""
+    valence = np.bincount(np.asarray(faces).ravel(), minlength=num_vertices)
+    if len(valence) and valence.max() > limit:
+        v = int(np.argmax(valence))
+        raise InputError(f"vertex {v} has valence {int(valence[v])}, above the supported {limit}")

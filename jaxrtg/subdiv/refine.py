@@ -218,7 +218,7 @@ def _beta(n: np.ndarray, beta: str) -> np.ndarray:
 
 def refine(level: Level, rules: Rules) -> tuple[Level, Stencil]:
     """One uniform subdivision step: (child level, stencil of its vertices over ``level``'s)."""
-    V, F, C, E = level.num_vertices, level.num_faces, len(level.corners), len(level.edges)
+    V, F, E = level.num_vertices, level.num_faces, len(level.edges)
     scheme = rules.scheme
     loop = scheme == "loop"
     face, nxt, prv = level.corner_arrays()

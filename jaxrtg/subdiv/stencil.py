@@ -68,21 +68,24 @@ class Stencil:
         return int(len(self.sizes))
 
     @classmethod
-    def from_scipy(cls, m, *, row_sum: float = 1.0) -> "Stencil":
-        """From a scipy sparse matrix (duplicates summed, explicit zeros dropped)."""
-        m = sp.csr_matrix(m)
+    def from_scipy(cls, m, *, row_sum: float = 1.0, keep_zeros: bool = False) -> "Stencil":
+        """From a scipy sparse matrix (duplicates summed, explicit zeros dropped unless
+        ``keep_zeros``)."""
+        m = sp.csr_matrix(m, copy=True)
         m.sum_duplicates()
-        m.eliminate_zeros()
+        if not keep_zeros:
+            m.eliminate_zeros()
         return cls(sizes=np.diff(m.indptr).astype(np.int32), offsets=m.indptr.astype(np.int64),
                    indices=m.indices.astype(np.int32), weights=m.data.astype(np.float64),
                    num_controls=int(m.shape[1]), row_sum=row_sum)
 
     @classmethod
     def from_triplets(cls, rows, cols, weights, *, num_rows: int, num_controls: int,
-                      row_sum: float = 1.0) -> "Stencil":
+                      row_sum: float = 1.0, keep_zeros: bool = False) -> "Stencil":
+        """From (row, column, weight) triplets (duplicates summed)."""
         m = sp.coo_matrix((np.asarray(weights, np.float64), (np.asarray(rows), np.asarray(cols))),
                           shape=(num_rows, num_controls))
-        return cls.from_scipy(m, row_sum=row_sum)
+        return cls.from_scipy(m, row_sum=row_sum, keep_zeros=keep_zeros)
 
     @classmethod
     def from_rows(cls, indices, weights, *, num_controls: int, row_sum: float = 1.0) -> "Stencil":

@@ -109,6 +109,9 @@ def _check_faces(faces) -> np.ndarray:
         raise InputError(f"faces must be integer indices, got dtype {f.dtype}")
     if f.min() < 0:
         raise InputError(f"faces holds a negative index at face {int(np.argwhere(f < 0)[0, 0])}")
+    if f.max() > np.iinfo(np.int32).max:
+        fi, ci = (int(x) for x in np.argwhere(f > np.iinfo(np.int32).max)[0])
+        raise InputError(f"face {fi} corner {ci} has index {int(f[fi, ci])}, beyond the int32 range")
     return np.ascontiguousarray(f, dtype=np.int32)
 
 

@@ -1,5 +1,5 @@
-"""evaluate's code paths agree: the CPU entry point (memory-optimized schedule) and the plain jit,
-a call nested in another jit, and separate position / normal matmuls (large outputs) against the
+"""evaluate's code paths agree: the top-level program (CPU: memory-optimized schedule), a call
+traced inside another jit, and separate position / normal matmuls (large outputs) against the
 shared one (one matmul for both)."""
 
 from __future__ import annotations
@@ -25,53 +25,51 @@ def _frames(m, T, dtype, seed=0):
     return (V + rng.normal(scale=0.05, size=shape)).astype(dtype)
 
 
+def test_cpu_program_bounds_its_temporaries():
+    """The CPU program's memory-optimized schedule writes each group's matmul output before the
+    next one is computed: fewer temporary bytes than the default schedule of the same program."""
+    m = mesh("irregular")
+    p = plan(m.faces, level=4)
+    V = jnp.asarray(m.vertices, jnp.float32)
+
+    def temp(fn):
+        return fn.lower(p, V, None).compile().memory_analysis().temp_size_in_bytes
+
+    assert E.program("cpu") is E.program("cpu")
+    assert temp(E.program("cpu")) < temp(jax.jit(E._frames, static_argnums=0))
+
+
 @pytest.mark.parametrize("T", [0, 3], ids=["single", "batch"])
-def test_cpu_entry_point_equals_plain_jit_bitwise(T):
+def test_nested_in_jit_equals_the_top_level_program(T):
+    # A traced call is inlined into the caller's program (compiled with the caller's options).
     m = mesh("irregular")
     p = plan(m.faces, level=2)
     V = jnp.asarray(_frames(m, T, np.float32))
-    on_cpu = jax.default_backend() == "cpu"
-    assert E.on_cpu_top_level(V) == on_cpu
-    if on_cpu:   # the CPU compile option only on CPU; its outputs written over given arrays
-        shape = V.shape[:-2] + (p.num_vertices, 3)
-        top = E._evaluate_into(p, V, E.Subdivided(jnp.ones(shape), jnp.ones(shape)))
-    else:
-        top = E._evaluate_any(p, V)
-    want = evaluate(p, V)
-    for a in (top, E._evaluate_any(p, V)):
-        for name, x, y in zip(E.Subdivided._fields, a, want):
-            np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=name)
-
-
-def test_nested_in_jit_uses_the_plain_entry_point():
-    # jax.jit refuses compile options on a nested jit: evaluate must route a traced call to the
-    # plain entry point, and agree with the top-level call.
-    m = mesh("irregular")
-    p = plan(m.faces, level=2)
-    V = jnp.asarray(_frames(m, 0, np.float32))
-    seen = []
-    nested = jax.jit(lambda v: (seen.append(E.on_cpu_top_level(v)), evaluate(p, v))[1])(V)
-    assert seen == [False]
+    nested = jax.jit(lambda v: evaluate(p, v))(V)
     top = evaluate(p, V)
     assert_close(nested.positions, top.positions, atol=1e-6, name="positions")
     assert_close(nested.normals, top.normals, atol=1e-6, name="normals")
 
 
-@pytest.mark.parametrize("name,level", [("irregular", 3), ("cube_tri", 2)])
-def test_separate_matmuls_equal_the_shared_one(x64, monkeypatch, name, level):
+@pytest.mark.parametrize("name,level,scheme", [("irregular", 3, "loop"), ("cube_tri", 2, "loop"),
+                                               ("cube", 2, "catmark")])
+def test_separate_matmuls_equal_the_shared_one(x64, monkeypatch, name, level, scheme):
     # The shared (S, n, 6) matmul serves small outputs; above SHARED_MATMUL_BYTES positions and
     # normals get one matmul each. Forced here on small meshes, in float64: the same values.
-    m = mesh(name)
-    p = plan(m.faces, level=level)
+    import jaxrtg
+
+    m = jaxrtg.mesh.cube(quads=True) if name == "cube" else mesh(name)
+    p = plan(m.faces, level=level, scheme=scheme)
     V = jnp.asarray(_frames(m, 2, np.float64))
-    shared = jax.jit(E._evaluate_impl, static_argnums=0)(p, V)
+    run = lambda v: E._frames(p, v, None)  # noqa: E731
+    shared = jax.jit(run)(V)
     monkeypatch.setattr(E, "SHARED_MATMUL_BYTES", 0)
-    apart = jax.jit(E._evaluate_impl, static_argnums=0)(p, V)   # a fresh jit: traced anew
+    apart = jax.jit(lambda v: E._frames(p, v, None))(V)   # a fresh jit: traced anew
     tol = 1e-12 * diagonal(m.vertices)
     assert_close(apart.positions, shared.positions, atol=tol, name="positions")
     assert_close(apart.normals, shared.normals, atol=1e-12, name="normals")
     # The two traces really differ: one matmul per group, or two.
-    dots = [str(jax.make_jaxpr(lambda v: E._evaluate_impl(p, v))(V)).count("dot_general")]
+    dots = [str(jax.make_jaxpr(run)(V)).count("dot_general")]
     monkeypatch.setattr(E, "SHARED_MATMUL_BYTES", 1 << 40)
-    dots.append(str(jax.make_jaxpr(lambda v: E._evaluate_impl(p, v))(V)).count("dot_general"))
+    dots.append(str(jax.make_jaxpr(run)(V)).count("dot_general"))
     assert dots[0] == 2 * dots[1] > 0

@@ -1,7 +1,7 @@
 """Exactness: evaluate(plan(F, level=L), V) equals L recursive Loop steps.
 
-Oracles: libigl (``igl.loop``: Warren's beta, edge boundary) and ``reference.subdiv.loop`` for
-Loop's beta, pinned corners and the limit. Positions are matched one-to-one (k-d tree) within
+Oracles: libigl (``igl.loop``: Warren's beta, edge boundary) and the reference twin
+(``reference.subdiv.plan`` / ``evaluate``) for Loop's beta, pinned corners and the limit. Positions are matched one-to-one (k-d tree) within
 1e-12 of the bounding-box diagonal in float64 (1e-5 in float32) and the faces must be identical
 under that matching.
 """
@@ -14,21 +14,24 @@ import pytest
 
 import jaxrtg
 from jaxrtg.mesh.topology import edges
-from reference.subdiv import loop
-from tests.subdiv.util import BUILTINS, FULL, LARGE, SMALL, canonical_faces, diagonal, match, mesh
+from tests.subdiv.util import (BUILTINS, FULL, LARGE, SMALL, canonical_faces, diagonal, match, mesh,
+                               reference_subdivide)
 
 CASES = [(m, L) for m in SMALL + BUILTINS for L in (1, 2, 3, 4)]
 CASES += [(m, L) for m in LARGE for L in ((1, 2, 3, 4) if FULL else (1, 2))]
 
 
 def _subdivide(m, level, **kw):
+    """The plan and its output positions in float64 through its host twin (``to_scipy``): the
+    exactness of the tables, without a compile per case; the jit evaluation equals the host
+    twin (test_jit_equals_host_twin below and tests/subdiv/test_golden.py)."""
     p = jaxrtg.subdiv.plan(m.faces, level=level, **kw)
-    return p, np.asarray(jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices)).positions)
+    return p, p.to_scipy() @ np.asarray(m.vertices, np.float64)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name,level", CASES)
-def test_matches_igl_loop_float64(name, level, x64):
+def test_matches_igl_loop_float64(name, level):
     m = mesh(name)
     p, P = _subdivide(m, level)
     Vi, Fi = igl.loop(np.asarray(m.vertices), np.asarray(m.faces, np.int64), level)
@@ -53,11 +56,11 @@ OPTIONS = [dict(beta="loop"), dict(boundary="corner"), dict(beta="loop", boundar
 
 @pytest.mark.parametrize("name", ["irregular", "grid", "hemisphere.off", "vertex_onering.off", "tetrahedron"])
 @pytest.mark.parametrize("options", OPTIONS, ids=lambda o: "-".join(o.values()))
-def test_matches_reference_options(name, options, x64):
+def test_matches_reference_options(name, options):
     m = mesh(name)
-    for level in (1, 3):
+    for level in ((1, 3) if FULL or name != "hemisphere.off" else (1, 2)):
         p, P = _subdivide(m, level, **options)
-        Vr, Fr = loop(m.vertices, m.faces, level, **options)
+        Vr, Fr = reference_subdivide(m.faces, m.vertices, level, **options)
         idx = match(P, Vr, 1e-12 * diagonal(m.vertices))
         np.testing.assert_array_equal(canonical_faces(idx[p.faces]), canonical_faces(Fr))
 
@@ -75,17 +78,17 @@ def test_corner_option_pins_corners(x64):
 
 @pytest.mark.parametrize("name", ["irregular", "grid", "hemisphere.off"])
 @pytest.mark.parametrize("options", [dict(), dict(beta="loop", boundary="corner")], ids=["warren-edge", "loop-corner"])
-def test_limit_matches_reference_steps_then_masks(name, options, x64):
+def test_limit_matches_reference_steps_then_masks(name, options):
     m = mesh(name)
     for level in ((1, 2) if name == "hemisphere.off" else (1, 2, 3)):
         p, P = _subdivide(m, level, limit=True, **options)
-        Vr, Fr = loop(m.vertices, m.faces, level, limit=True, **options)
+        Vr, Fr = reference_subdivide(m.faces, m.vertices, level, limit=True, **options)
         idx = match(P, Vr, 1e-12 * diagonal(m.vertices))
         np.testing.assert_array_equal(canonical_faces(idx[p.faces]), canonical_faces(Fr))
 
 
 @pytest.mark.parametrize("name", ["irregular", "ico4.obj"])
-def test_limit_error_shrinks_about_4x_per_level(name, x64):
+def test_limit_error_shrinks_about_4x_per_level(name):
     """RMS distance of the level-L points to their limit positions falls ~4x per level (the
     regular, C2 part dominates); the maximum, set by the subdominant eigenvalue at extraordinary
     vertices, falls more slowly but still falls."""
@@ -103,7 +106,7 @@ def test_limit_error_shrinks_about_4x_per_level(name, x64):
 
 
 @pytest.mark.parametrize("name", ["irregular", "hemisphere.off", "grid", "ico4.obj"])
-def test_watertight_and_euler(name, x64):
+def test_watertight_and_euler(name):
     m = mesh(name)
     level = 3
     p, P = _subdivide(m, level)
@@ -120,7 +123,7 @@ def test_watertight_and_euler(name, x64):
     assert len(np.unique(p.faces)) == p.num_vertices
 
 
-def test_source_face_and_bary_locate_each_vertex(x64):
+def test_source_face_and_bary_locate_each_vertex():
     """Linear interpolation of the input triangle at (source_face, source_bary) equals the
     level-L linear subdivision point: on a planar mesh with linear geometry the output is the
     same point (planar reproduction makes both exact)."""
@@ -137,3 +140,12 @@ def test_source_face_and_bary_locate_each_vertex(x64):
     # The point each vertex is assigned to lies in its source face's corner triangle region:
     # nearest linear point of a Loop vertex is within one coarse edge.
     assert np.abs(P - lin).max() < 0.5 * diagonal(V)
+
+
+@pytest.mark.parametrize("name,level,options", [("irregular", 3, {}), ("grid", 2, {"boundary": "corner", "limit": True}),
+                                                ("hemisphere.off", 2, {"normals": "limit", "beta": "loop"})])
+def test_jit_equals_host_twin(name, level, options, x64):
+    m = mesh(name)
+    p, host = _subdivide(m, level, **options)
+    out = jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices, np.float64))
+    assert np.abs(np.asarray(out.positions) - host).max() <= 1e-13 * diagonal(m.vertices)

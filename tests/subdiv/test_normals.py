@@ -1,4 +1,6 @@
-"""Normals: unit length, outward, close to a sphere's, and exact limit normals."""
+"""Normals: unit length, outward, close to a sphere's, exact limit normals (against the
+reference's limit tangents and against finite differences of limit positions), for loop and
+catmark, and finite unit normals for any finite float32 input scale."""
 
 from __future__ import annotations
 
@@ -6,8 +8,14 @@ import numpy as np
 import pytest
 
 import jaxrtg
-from reference.subdiv import limit_masks, loop
+from reference import subdiv as ref
 from tests.subdiv.util import diagonal, match, mesh
+
+QUADS = {"cube": lambda: jaxrtg.mesh.cube(quads=True)}
+
+
+def _mesh(name):
+    return QUADS[name]() if name in QUADS else mesh(name)
 
 
 def _angle_deg(a, b):
@@ -16,18 +24,24 @@ def _angle_deg(a, b):
     return np.degrees(np.arccos(np.clip(np.sum(a * b, -1), -1, 1)))
 
 
+def _face_normals(P, F):
+    if F.shape[1] == 3:
+        return np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    return np.cross(P[F[:, 2]] - P[F[:, 0]], P[F[:, 3]] - P[F[:, 1]])
+
+
 @pytest.mark.parametrize("normals", ["shading", "limit"])
-def test_normals_unit_and_outward_on_closed_meshes(normals):
-    for name in ("ico4.obj", "irregular", "tetrahedron"):
-        m = mesh(name)
-        p = jaxrtg.subdiv.plan(m.faces, level=2, normals=normals)
-        out = jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices, np.float32))
-        N, P = np.asarray(out.normals, np.float64), np.asarray(out.positions, np.float64)
-        assert np.abs(np.linalg.norm(N, axis=1) - 1).max() < 1e-5
-        # Outward: the normals agree with the output faces' orientation (closed, outward input).
-        F = p.faces
-        fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-        assert np.all(np.einsum("ij,ij->i", fn, N[F[:, 0]]) > 0)
+@pytest.mark.parametrize("name,scheme", [("ico4.obj", "loop"), ("irregular", "loop"),
+                                         ("tetrahedron", "loop"), ("cube", "catmark"),
+                                         ("irregular", "catmark")])
+def test_normals_unit_and_outward_on_closed_meshes(normals, name, scheme):
+    m = _mesh(name)
+    p = jaxrtg.subdiv.plan(m.faces, level=2, normals=normals, scheme=scheme)
+    out = jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices, np.float32))
+    N, P = np.asarray(out.normals, np.float64), np.asarray(out.positions, np.float64)
+    assert np.abs(np.linalg.norm(N, axis=1) - 1).max() < 1e-5
+    fn = _face_normals(P, p.faces)   # outward: the normals agree with the faces' orientation
+    assert np.all(np.einsum("ij,ij->i", fn, N[p.faces[:, 0]]) > 0)
 
 
 @pytest.mark.parametrize("normals,tol", [("shading", 2.0), ("limit", 2.0)])
@@ -35,8 +49,7 @@ def test_normals_near_sphere_normals(normals, tol):
     """ico4's vertices lie on a sphere; its Loop surface is a slightly shrunk sphere, so the
     surface normal is within a couple of degrees of the radial direction."""
     m = mesh("ico4.obj")
-    c = np.asarray(m.vertices).mean(0)
-    V = np.asarray(m.vertices) - c
+    V = np.asarray(m.vertices) - np.asarray(m.vertices).mean(0)
     r = np.linalg.norm(V, axis=1)
     assert r.std() < 1e-3 * r.mean()
     p = jaxrtg.subdiv.plan(m.faces, level=3, normals=normals, limit=normals == "limit")
@@ -45,29 +58,64 @@ def test_normals_near_sphere_normals(normals, tol):
     assert ang.max() < tol, ang.max()
 
 
-@pytest.mark.parametrize("name", ["irregular", "hemisphere.off", "vertex_onering.off"])
-def test_limit_normals_orthogonal_to_reference_limit_tangents(name, x64):
-    """normals="limit" against the reference's L steps followed by the limit tangent masks."""
-    m = mesh(name)
+@pytest.mark.parametrize("name,scheme,opts", [
+    ("irregular", "loop", {}), ("sphere_low.off", "loop", {"beta": "loop"}),
+    ("vertex_onering.off", "loop", {}), ("irregular", "catmark", {}),
+    ("cube", "catmark", {"creases": ([[0, 2], [2, 3]], 10.0)}), ("grid", "catmark", {"boundary": "edgecorner"}),
+])
+def test_limit_normals_orthogonal_to_reference_limit_tangents(name, scheme, opts, x64):
+    """normals="limit" against the reference's L steps followed by its limit tangent masks."""
+    m = _mesh(name)
     level = 2
-    p = jaxrtg.subdiv.plan(m.faces, level=level, limit=True, normals="limit")
+    p = jaxrtg.subdiv.plan(m.faces, level=level, limit=True, normals="limit", scheme=scheme, **opts)
     out = jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices))
-    Vr, Fr = loop(m.vertices, m.faces, level)
-    pos, t1, t2 = limit_masks(Vr, Fr)
-    idx = match(np.asarray(out.positions), pos, 1e-12 * diagonal(m.vertices))
+    r = ref.plan(m.faces, level=level, limit=True, normals="limit", scheme=scheme, **opts)
+    V = np.asarray(m.vertices)
+    used = np.unique(r.faces)
+    pos = (r.matrix @ V)[used]
+    t1, t2 = (t @ V for t in r.tangents)
+    idx = used[match(np.asarray(out.positions), pos, 1e-12 * diagonal(V))]
     N = np.asarray(out.normals)
     for t in (t1[idx], t2[idx]):
         t = t / np.linalg.norm(t, axis=1, keepdims=True)
         assert np.abs(np.sum(N * t, 1)).max() < 1e-9
-    # And they point to the same side as the faces.
-    F = p.faces
-    P = np.asarray(out.positions)
-    fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-    assert np.mean(np.einsum("ij,ij->i", fn, N[F[:, 0]]) > 0) > 0.99
+    assert np.mean(np.einsum("ij,ij->i", np.cross(t1[idx], t2[idx]), N) > 0) > 0.99
+
+
+@pytest.mark.parametrize("name,scheme", [("irregular", "loop"), ("irregular", "catmark")])
+def test_limit_normals_against_finite_differences_of_limit_positions(name, scheme, x64):
+    """At the interior dyadic points of every patch the cross product of central differences of
+    the limit positions along the two grid directions converges to the limit normal: the median
+    angle falls about 4x per level (second-order differences; measured 3.9-4.0x), the 99th
+    percentile (points next to extraordinary vertices) stays under a degree at level 4."""
+    m = _mesh(name)
+    worst = []
+    for level in (3, 4):
+        p = jaxrtg.subdiv.plan(m.faces, level=level, limit=True, normals="limit", scheme=scheme)
+        out = jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices))
+        P, N = np.asarray(out.positions), np.asarray(out.normals)
+        pts, _ = p.tessellation
+        n = p.segments
+        ij = {tuple(x): k for k, x in enumerate(pts.tolist())}
+        rows, du, dv = [], [], []
+        for (i, j), k in ij.items():
+            if (i + 1, j) in ij and (i - 1, j) in ij and (i, j + 1) in ij and (i, j - 1) in ij:
+                rows.append(k)
+                du.append((ij[(i + 1, j)], ij[(i - 1, j)]))
+                dv.append((ij[(i, j + 1)], ij[(i, j - 1)]))
+        assert rows and n >= 4
+        live = ~p.coarse_hole
+        W = p.weld[live]
+        du, dv = np.array(du), np.array(dv)
+        fd = np.cross(P[W[:, du[:, 0]]] - P[W[:, du[:, 1]]], P[W[:, dv[:, 0]]] - P[W[:, dv[:, 1]]])
+        ang = _angle_deg(fd.reshape(-1, 3), N[W[:, rows]].reshape(-1, 3))
+        worst.append((np.median(ang), np.percentile(ang, 99)))
+    (m3, _), (m4, p99) = worst
+    assert 3.0 < m3 / m4 < 5.0 and m4 < 0.1 and p99 < 1.0, worst
 
 
 def test_shading_normals_stay_close_to_limit_normals(x64):
-    """Subdivision shading subdivides the M1 normal field, which converges to a smooth field
+    """Subdivision shading subdivides the coarse normal field, which converges to a smooth field
     close to (not equal to) the limit surface's normals: a degree or so on average, up to ~10
     degrees next to the valence-3 and valence-8 vertices of this mesh."""
     m = mesh("irregular")
@@ -76,3 +124,20 @@ def test_shading_normals_stay_close_to_limit_normals(x64):
         b = jaxrtg.subdiv.evaluate(jaxrtg.subdiv.plan(m.faces, level=level, normals="limit"), m.vertices).normals
         ang = _angle_deg(np.asarray(a), np.asarray(b))
         assert ang.mean() < 2.0 and ang.max() < 15.0, (level, ang.mean(), ang.max())
+
+
+@pytest.mark.parametrize("normals", ["shading", "limit"])
+@pytest.mark.parametrize("scale", [1e-20, 1e-10, 1.0, 1e10, 1e20, 1e30])
+def test_unit_normals_at_any_finite_float32_scale(normals, scale):
+    """Cross products of float32 coordinates over- or underflow at 1e20 or 1e-20: the normals are
+    computed from positions scaled by 1 / max |coordinate| (the bug: all-zero normals at 1e10
+    and 1e-20, NaN at 1e20)."""
+    m = mesh("irregular")
+    p = jaxrtg.subdiv.plan(m.faces, level=2, normals=normals)
+    V = np.asarray(m.vertices, np.float64)
+    base = np.asarray(jaxrtg.subdiv.evaluate(p, V.astype(np.float32)).normals)
+    out = jaxrtg.subdiv.evaluate(p, (V * scale).astype(np.float32))
+    N = np.asarray(out.normals)
+    assert np.all(np.isfinite(N)) and np.abs(np.linalg.norm(N, axis=1) - 1).max() < 1e-5
+    assert _angle_deg(N, base).max() < 0.1
+    assert np.all(np.isfinite(np.asarray(out.positions)))

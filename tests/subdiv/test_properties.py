@@ -14,8 +14,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 import jaxrtg
 from tests.helpers import assert_close
-from tests.strategies import closed_triangle_meshes, open_meshes
-from tests.subdiv.util import diagonal, igl_matrix, match, mesh
+from tests.strategies import closed_triangle_meshes, manifold_meshes, open_meshes
+from tests.subdiv.util import diagonal, igl_matrix, match, mesh, reference_subdivide
 
 triangle_meshes = st.one_of(closed_triangle_meshes(), open_meshes().filter(lambda m: m.faces.shape[1] == 3))
 # x64 is a fixture that stays on for the whole test, which is what these tests want.
@@ -29,17 +29,16 @@ options = st.fixed_dictionaries({"beta": st.sampled_from(["warren", "loop"]),
 @given(m=triangle_meshes, level=st.integers(1, 3), opts=options)
 def test_partition_of_unity_of_every_table_row_and_stencil(m, level, opts):
     p = jaxrtg.subdiv.plan(m.faces, level=level, **opts)
-    sums = np.add.reduceat(p.stencil.weights, p.stencil.offsets[:-1])
-    assert np.abs(sums - 1).max() < 1e-12
+    for stencil in (p.stencil, p.vertex_stencil):   # the initial steps, the coarse vertices' points
+        sums = np.add.reduceat(stencil.weights, stencil.offsets[:-1])
+        assert np.abs(sums - 1).max() < 1e-12
     for t in p.tables:
         assert np.abs(t.weights.sum(1) - 1).max() < 1e-12
-    for g in p.groups:
-        assert np.abs(g.weights.sum(1) - 1).max() < 1e-12
-    for _, w in p.vertex_taps:        # the M1 vertices' own points: rows sum to 1 too
-        assert np.abs(w[0].sum(0) - 1).max() < 1e-12
-    # Every output vertex is written exactly once: the M1 vertices, then the groups.
-    counts = len(np.unique(p.m1_faces)) + sum(len(g.rows) * len(g.patches) for g in p.groups)
+    assert np.abs(p.to_scipy().sum(1) - 1).max() < 1e-12
+    # Every output vertex is written exactly once: the coarse vertices, then the groups.
+    counts = len(p.vertices) + sum(g.size for g in p.groups)
     assert counts == p.num_vertices == len(np.unique(p.faces))
+    assert len(np.unique(p.coarse_faces)) == len(p.vertices)
 
 
 def _random_affine(seed):
@@ -117,34 +116,30 @@ def test_grad_of_normals_is_finite(x64):
 
 @settings(max_examples=6, suppress_health_check=X64)
 @given(m=triangle_meshes, level=st.integers(1, 2), opts=options)
-def test_random_meshes_match_reference(m, level, opts, x64):
+def test_random_meshes_match_reference(m, level, opts):
     """Random closed and open meshes, every option: evaluate == reference.subdiv.loop."""
-    from reference.subdiv import loop
-
     p = jaxrtg.subdiv.plan(m.faces, level=level, **opts)
-    P = np.asarray(jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices)).positions)
-    Vr, Fr = loop(m.vertices, m.faces, level, **opts)
+    P = p.to_scipy() @ np.asarray(m.vertices)
+    Vr, Fr = reference_subdivide(m.faces, m.vertices, level, **opts)
     match(P, Vr, 1e-12 * diagonal(m.vertices))
 
 
 def test_pinned_flipped_octahedron_with_coincident_points(x64):
     """Hypothesis found it: an octahedron after two edge flips whose level-1 mesh has two
     coincident vertices (a matching by position alone is then ambiguous, see util.match)."""
-    from reference.subdiv import loop
-
     F = np.array([[1, 4, 0], [0, 4, 2], [4, 3, 2], [3, 5, 2], [0, 2, 5], [1, 0, 5], [1, 5, 4], [5, 3, 4]])
     V = np.asarray(jaxrtg.mesh.octahedron().vertices)
     for level, opts in ((1, {"limit": True}), (2, {"beta": "loop"})):
         p = jaxrtg.subdiv.plan(F, level=level, **opts)
         P = np.asarray(jaxrtg.subdiv.evaluate(p, V).positions)
-        Vr, _ = loop(V, F, level, **opts)
+        Vr, _ = reference_subdivide(F, V, level, **opts)
         match(P, Vr, 1e-12 * diagonal(V))
 
 
 def test_pinned_unused_input_vertex_is_dropped(x64):
     """Hypothesis found it: a hull whose vertex array has a vertex no face uses. The output
     holds only vertices that faces use (libigl and the reference carry it along unchanged)."""
-    from reference.subdiv import loop
+    from reference import subdiv as ref
 
     m = mesh("tetrahedron")
     V = np.concatenate([[[9.0, 9.0, 9.0]], np.asarray(m.vertices)])
@@ -152,7 +147,23 @@ def test_pinned_unused_input_vertex_is_dropped(x64):
     for level in (1, 2):
         p = jaxrtg.subdiv.plan(F, level=level)
         P = np.asarray(jaxrtg.subdiv.evaluate(p, V).positions)
-        Vr, _ = loop(V, F, level)
-        assert np.allclose(Vr[0], V[0])
-        match(P, Vr[1:], 1e-12 * diagonal(V[1:]))
+        r = ref.plan(F, level=level)
+        assert np.allclose(ref.evaluate(r, V).positions[0], V[0])   # carried along, unused
+        Vr, _ = reference_subdivide(F, V, level)
+        match(P, Vr, 1e-12 * diagonal(V[1:]))
         assert len(np.unique(p.faces)) == p.num_vertices
+
+
+@settings(max_examples=8)
+@given(m=manifold_meshes(), level=st.integers(1, 2),
+       boundary=st.sampled_from(["edge", "edgecorner"]), limit=st.booleans())
+def test_catmark_on_random_meshes_matches_reference(m, level, boundary, limit):
+    """Catmull-Clark of random closed and open triangle, quad and mixed polygon meshes: the plan
+    (host twin) equals the reference twin; partition of unity."""
+    p = jaxrtg.subdiv.plan(m, level=level, scheme="catmark", boundary=boundary, limit=limit)
+    S = p.to_scipy()
+    assert np.abs(S.sum(1) - 1).max() < 1e-12
+    Vr, Fr = reference_subdivide(m, m.vertices, level, scheme="catmark", boundary=boundary,
+                                 limit=limit)
+    match(S @ np.asarray(m.vertices), Vr, 1e-12 * diagonal(m.vertices))
+    assert p.faces.shape == Fr.shape

@@ -213,9 +213,10 @@ def np_vertex_normals(V, F):
 def np_qas_nodes(V, F):
     """Independent QAS data: the reference's one Loop step and limit masks; the edge vertex of
     input edge (a, b) is the one level-1 vertex adjacent to both a and b."""
-    V1, F1 = ref.loop(V, F, 1)
-    P, t1, t2 = ref.limit_masks(V1, F1)
-    N = np_unit(np.cross(t1, t2))
+    p1 = ref.plan(F, level=1, limit=True, normals="limit")
+    out = ref.evaluate(p1, V)
+    F1, P, N = p1.faces, out.positions, out.normals
+    V1 = P
     nb = [set() for _ in range(len(V1))]
     for f in F1:
         for i in range(3):
@@ -325,8 +326,8 @@ def test_jit_and_vmap_equal_a_loop(irregular, method):
 def sphere():
     """A smooth closed mesh: the icosahedron refined twice (reference Loop), projected to the sphere."""
     m = jaxrtg.mesh.icosahedron()
-    V, F = ref.loop(np.asarray(m.vertices), np.asarray(m.faces), 2)
-    return np_unit(V), F.astype(np.int32)
+    p2 = ref.plan(np.asarray(m.faces), level=2)
+    return np_unit(ref.evaluate(p2, np.asarray(m.vertices)).positions), p2.faces.astype(np.int32)
 
 
 def test_errors_to_the_limit_surface(sphere):

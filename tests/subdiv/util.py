@@ -10,6 +10,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 import jaxrtg
+from reference import subdiv as ref_subdiv
 from tests.conftest import shared_path
 
 FULL = os.environ.get("JAXRTG_SLOW") == "full"
@@ -49,10 +50,7 @@ def match(ours, theirs, tol: float) -> np.ndarray:
     assert dist[worst] <= tol, f"vertex {worst} is {dist[worst]:.3e} from the oracle (tol {tol:.1e})"
     if len(np.unique(idx)) == len(idx):
         return idx
-    rep = np.arange(len(theirs))
-    for a, b in sorted(tree.query_pairs(max(tol, 1e-300))):
-        ra, rb = rep[a], rep[b]
-        rep[rep == max(ra, rb)] = min(ra, rb)
+    rep = clusters(theirs, tol)
     group = rep[idx]
     out = idx.copy()
     for g in np.unique(group):
@@ -65,11 +63,52 @@ def match(ours, theirs, tol: float) -> np.ndarray:
 
 
 def canonical_faces(F) -> np.ndarray:
-    """Faces rotated to start at their smallest index, rows sorted (orientation kept)."""
+    """Faces rotated to their lexicographically smallest rotation (well defined when an index
+    repeats), rows sorted (orientation kept)."""
     F = np.asarray(F, np.int64)
-    r = np.argmin(F, axis=1)
-    F = np.stack([F[np.arange(len(F)), (r + k) % 3] for k in range(3)], 1)
+    d = F.shape[1]
+    rots = np.stack([np.roll(F, -k, axis=1) for k in range(d)], 1)       # (F, d, d)
+    best = np.zeros(len(F), np.int64)
+    for k in range(1, d):
+        a, b = rots[np.arange(len(F)), best], rots[:, k]
+        diff = a != b
+        first = np.argmax(diff, axis=1)
+        less = diff.any(1) & (b[np.arange(len(F)), first] < a[np.arange(len(F)), first])
+        best = np.where(less, k, best)
+    F = rots[np.arange(len(F)), best]
     return F[np.lexsort(F.T[::-1])]
+
+
+def clusters(points, tol: float) -> np.ndarray:
+    """(N,) id of each point's cluster of points closer than ``tol`` (the smallest member)."""
+    points = np.asarray(points, np.float64)
+    rep = np.arange(len(points))
+    for a, b in sorted(cKDTree(points).query_pairs(max(tol, 1e-300))):
+        ra, rb = rep[a], rep[b]
+        rep[rep == max(ra, rb)] = min(ra, rb)
+    return rep
+
+
+def assert_same_faces(ours_faces, ours_points, their_faces, their_points, tol: float) -> None:
+    """Faces equal as vertex cycles after matching vertices by position (orientation kept);
+    coincident vertices are compared by their cluster, so the matching may pick either."""
+    idx = match(ours_points, their_points, tol)
+    rep = clusters(their_points, tol)
+    a = canonical_faces(rep[idx[np.asarray(ours_faces)]])
+    b = canonical_faces(rep[np.asarray(their_faces)])
+    assert a.shape == b.shape, f"face count {len(a)} != {len(b)}"
+    diff = np.flatnonzero(np.any(a != b, axis=1))
+    assert not len(diff), f"{len(diff)} faces differ, first {a[diff[0]].tolist()} vs {b[diff[0]].tolist()}"
+
+
+def reference_subdivide(faces, vertices, level, **options):
+    """(positions, faces) of the reference twin restricted to the vertices its faces use."""
+    p = ref_subdiv.plan(faces, level=level, **options)
+    P = ref_subdiv.evaluate(p, vertices).positions
+    used = np.unique(p.faces)
+    remap = np.full(p.num_vertices, -1)
+    remap[used] = np.arange(len(used))
+    return P[used], remap[p.faces]
 
 
 def igl_matrix(faces, num_vertices: int, level: int) -> sp.csr_matrix:
@@ -83,3 +122,19 @@ def igl_matrix(faces, num_vertices: int, level: int) -> sp.csr_matrix:
         Sk, F = r if isinstance(r, tuple) else (r, None)
         S = (sp.csr_matrix(Sk) @ S).tocsr()
     return S
+
+
+GOLDEN_DIR = ("golden", "opensubdiv")
+
+
+@functools.lru_cache(maxsize=None)
+def golden_names() -> tuple[str, ...]:
+    """Shapes of ../shared/data/golden/opensubdiv/MANIFEST.tsv."""
+    rows = shared_path(*GOLDEN_DIR, "MANIFEST.tsv").read_text().splitlines()[1:]
+    return tuple(r.split("\t")[0] for r in rows if r.strip())
+
+
+def golden(name: str):
+    """(mesh with its tags, OpenSubdiv's results) of a golden shape."""
+    m = jaxrtg.mesh.load(shared_path("meshes", "creases", "opensubdiv", f"{name}.obj"))
+    return m, np.load(shared_path(*GOLDEN_DIR, f"{name}.npz"))
