@@ -217,7 +217,14 @@ def _beta(n: np.ndarray, beta: str) -> np.ndarray:
 
 
 def refine(level: Level, rules: Rules) -> tuple[Level, Stencil]:
-    """One uniform subdivision step: (child level, stencil of its vertices over ``level``'s)."""
+    """One uniform subdivision step: (child level, stencil of its vertices over ``level``'s).
+
+    Example:
+        >>> lev = level_from_faces([0, 1, 2, 3], [0, 4], 4)        # one quad, all boundary
+        >>> child, stencil = refine(lev, Rules(scheme="catmark"))
+        >>> child.num_faces, stencil.num_rows, stencil.to_scipy()[4].toarray().tolist()
+        (4, 9, [[0.25, 0.25, 0.25, 0.25]])
+    """
     V, F, E = level.num_vertices, level.num_faces, len(level.edges)
     scheme = rules.scheme
     loop = scheme == "loop"

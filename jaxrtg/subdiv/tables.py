@@ -86,11 +86,11 @@ class BasisTable:
         limit: whether weights are limit positions.
 
     Example:
-        >>> import numpy as np
-        >>> from jaxrtg.subdiv.refine import Rules
-        >>> key = np.array([0, 1, 2, 3])            # hypothetical: see build_tables
-        >>> dyadic_points(2, 4).shape
-        (9, 2)
+        >>> import jaxrtg
+        >>> p = jaxrtg.subdiv.plan(jaxrtg.mesh.cube(quads=True), level=3, scheme="catmark")
+        >>> t = p.tables[0]     # a quad next to a valence-3 corner: 2 * 3 + 8 control points
+        >>> t.weights.shape, t.segments, bool(abs(t.weights.sum(1) - 1).max() < 1e-12)
+        ((25, 14), 4, True)
     """
 
     key: np.ndarray
