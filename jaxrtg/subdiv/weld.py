@@ -149,33 +149,43 @@ def vertex_stage(faces, hole, patches, tables, corner_rows, num_vertices: int):
     out_order = np.lexsort((verts, size))
     verts, owner, slot = verts[out_order], owner[out_order], slot[out_order]
     k = 1 if tables[0].tangent_u is None else 3
-    rows_r, rows_c, rows_w = ([[] for _ in range(k)] for _ in range(3))
-    for r, (v, t, c) in enumerate(zip(verts.tolist(), owner.tolist(), slot.tolist())):
-        tab = tables[patches.config[t]]
+    n = len(verts)
+    cfg = patches.config[owner].astype(np.int64)
+    Smax = max(t.weights.shape[1] for t in tables)
+    W = np.zeros((k, n, Smax))
+    for c in np.unique(cfg):                       # each owner's table row at its corner
+        sel = np.flatnonzero(cfg == c)
+        tab = tables[c]
         S = tab.weights.shape[1]
-        row = corner_rows[c]
-        ctrl = patches.controls[t, :S]
-        cols = star[s_off[v]:s_off[v + 1]]
-        at = np.minimum(np.searchsorted(cols, ctrl), len(cols) - 1)
-        inside = cols[at] == ctrl
-        ws = [tab.weights[row]] + ([tab.tangent_u[row], tab.tangent_v[row]] if k == 3 else [])
-        for j, w in enumerate(ws):
-            if np.any(w[~inside] != 0):
-                raise AssertionError(f"coarse vertex {v}: table row reaches outside its star")
-            rows_r[j].append(np.full(len(cols), r))
-            rows_c[j].append(cols)
-            acc = np.zeros(len(cols))
-            np.add.at(acc, at[inside], w[inside])       # wrap-around: repeated points merge
-            rows_w[j].append(acc)
-    nrow = len(verts)
+        r = corner_rows[slot[sel]]
+        for j, t in enumerate([tab.weights, tab.tangent_u, tab.tangent_v][:k]):
+            W[j, sel, :S] = t[r]
+    ctrl = patches.controls[owner, :Smax]          # (n, Smax), -1 padded
+    # Every (row, star vertex) pair gets the weight of that vertex in the owner's row, or 0.
+    sizes = np.diff(s_off)[verts]
+    row_of = np.repeat(np.arange(n), sizes)
+    start = np.repeat(s_off[verts], sizes)
+    cols = star[start + np.arange(len(row_of)) - np.repeat(np.cumsum(sizes) - sizes, sizes)]
+    have = ctrl >= 0
+    ck = (np.arange(n)[:, None] * V + ctrl)[have]
+    order = np.argsort(ck)
+    at = np.minimum(np.searchsorted(ck[order], row_of * V + cols), len(ck) - 1)
+    found = ck[order][at] == row_of * V + cols
+    flat = np.flatnonzero(have.ravel())[order][at]          # index into (n, Smax)
+    vals = np.where(found[None, :], W.reshape(k, -1)[:, flat], 0.0)
+    # The rows' weights outside the star must vanish (a vertex point depends on its star only).
+    in_star = np.zeros(n * Smax, bool)
+    in_star[flat[found]] = True
+    if np.any(W.reshape(k, -1)[:, ~in_star] != 0):
+        raise AssertionError("coarse vertex: table row reaches outside its star")
+    rows_r = [row_of] * k
+    rows_c = [cols] * k
+    rows_w = [vals[j] for j in range(k)]
+    nrow = n
 
     def make(j, row_sum):
-        r = np.concatenate(rows_r[j]) if nrow else np.zeros(0, np.int64)
-        c = np.concatenate(rows_c[j]) if nrow else np.zeros(0, np.int64)
-        w = np.concatenate(rows_w[j]) if nrow else np.zeros(0)
-        # Keep explicit zeros: every row of a star size has the same taps (one tap group).
-        return Stencil.from_triplets(r, c, w, num_rows=nrow, num_controls=V, row_sum=row_sum,
-                                     keep_zeros=True)
+        return Stencil.from_triplets(rows_r[j], rows_c[j], rows_w[j], num_rows=nrow,
+                                     num_controls=V, row_sum=row_sum, keep_zeros=True)
 
     pos = make(0, 1.0)
     tan = (make(1, 0.0), make(2, 0.0)) if k == 3 else None
