@@ -141,3 +141,31 @@ def test_unit_normals_at_any_finite_float32_scale(normals, scale):
     assert np.all(np.isfinite(N)) and np.abs(np.linalg.norm(N, axis=1) - 1).max() < 1e-5
     assert _angle_deg(N, base).max() < 0.1
     assert np.all(np.isfinite(np.asarray(out.positions)))
+
+
+OSD_TANGENTS = {"catmark_cube": ("creases", "opensubdiv", "catmark_cube.obj"),
+                "loop_icosahedron": ("creases", "opensubdiv", "loop_icosahedron.obj"),
+                "spot_control_mesh": ("quad", "spot_control_mesh.obj"), "irregular": None}
+
+
+@pytest.mark.parametrize("name", sorted(OSD_TANGENTS))
+def test_limit_normals_equal_opensubdiv_limit_tangents(name, x64):
+    """normals="limit" against OpenSubdiv's own limit tangents (``PrimvarRefiner::Limit``, level 2;
+    tests/subdiv/data/osd_tangents.npz, written by make_osd_tangents.py): the normal is the
+    normalized cross product of the same two tangents, to float64 rounding."""
+    from pathlib import Path
+
+    from tests.conftest import shared_path
+
+    z = np.load(Path(__file__).parent / "data" / "osd_tangents.npz")
+    rel = OSD_TANGENTS[name]
+    m = jaxrtg.mesh.irregular() if rel is None else jaxrtg.mesh.load(shared_path("meshes", *rel))
+    scheme = str(z[f"{name}_scheme"])
+    p = jaxrtg.subdiv.plan(m, level=int(z["level"]), scheme=scheme, limit=True, normals="limit",
+                           **({"beta": "loop"} if scheme == "loop" else {}))
+    out = jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices))
+    P = z[f"{name}_positions"]
+    used = np.unique(z[f"{name}_faces"])
+    idx = used[match(np.asarray(out.positions), P[used], 1e-12 * diagonal(P[used]))]
+    n = np.cross(z[f"{name}_t1"], z[f"{name}_t2"])[idx]
+    assert _angle_deg(n, np.asarray(out.normals)).max() < 1e-5
