@@ -107,7 +107,7 @@ class Stencil:
         """Rows grouped by tap count: [(rows (n,), indices (K, n), weights (K, n))], K ascending.
 
         This is the layout of the fused gather: per group, ``sum_t w[t] * x[idx[t]]`` unrolls
-        into K row gathers that XLA fuses into one loop (see PERFORMANCE.md).
+        into K row gathers that XLA fuses into one loop (docs/subdivision.md, "Evaluate").
         """
         groups = []
         for k in np.unique(self.sizes):
