@@ -243,3 +243,16 @@ def test_tessellation_and_weld_give_the_faces():
         n = p.segments
         assert pts.shape == ((15, 2) if p.face_size == 3 else ((n + 1) ** 2, 2))
         np.testing.assert_array_equal(p.weld[:, faces].reshape(-1, p.face_size), p.faces)
+
+
+def test_face_indices_beyond_int32_are_refused_before_any_cast():
+    """The bug: int64 face indices >= 2**32 wrapped silently to int32 in Mesh and plan (the
+    error then blamed the wrong element). Every reader checks the range first and names the
+    input's own face and corner."""
+    big = np.array([[0, 1, 2], [0, 2, 2**32 + 1]], np.int64)
+    with pytest.raises(jaxrtg.InputError, match=r"face 1 corner 2 has index 4294967297, beyond the int32"):
+        jaxrtg.mesh.Mesh(vertices=np.zeros((4, 3)), faces=big)
+    with pytest.raises(jaxrtg.InputError, match=r"faces\[1, 2\] = 4294967297 is beyond the int32"):
+        plan(big, level=1)
+    with pytest.raises(jaxrtg.InputError, match=r"face 1 corner 2 has index 4294967297"):
+        jaxrtg.subdiv.substitute(np.zeros((4, 3), np.float32), big, method="linear", level=1)
