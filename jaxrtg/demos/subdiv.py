@@ -41,9 +41,17 @@ def shade(positions, normals, triangles, cam, *, colours=None, edge_mask=None, s
     """
     import jaxrtg
 
+    import jax
+
     P = np.asarray(positions, np.float32)
     T = np.asarray(triangles, np.int32)
-    g = jaxrtg.raster.rasterize(P, T, cam, spp=spp)
+    try:
+        g = jaxrtg.raster.rasterize(P, T, cam, spp=spp)
+    except jaxrtg.InputError:
+        # Among hundreds of thousands of triangles one may have its plane through the eye,
+        # which float32 cannot resolve (docs/raster.md): rasterize that picture in float64.
+        with jax.enable_x64(True):
+            g = jaxrtg.raster.rasterize(P.astype(np.float64), T, cam, spp=spp)
     tri = np.asarray(g.tri_id)
     hit = tri >= 0
     t = np.maximum(tri, 0)

@@ -1,6 +1,6 @@
 """Demo part: adaptive tessellation of the BigGuy quad mesh from a close-up camera.
 
-Writes ``subdiv_adaptive.png``: the adaptive mesh (``edge_pixels=8``) with every triangle
+Writes ``subdiv_adaptive.png``: the adaptive mesh (``edge_pixels=4``) with every triangle
 coloured by its level and its edges drawn, the uniform level-4 mesh from the same camera, and
 the shaded adaptive surface; the legend gives the colour of each level, the titles the triangle
 counts. Reads ``../shared/data/meshes`` (skipped with a note when missing).
@@ -18,7 +18,7 @@ ORDER = 33
 SIZE = 340
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "meshes"
 LEVEL = 4
-EDGE_PIXELS = 8.0
+EDGE_PIXELS = 4.0
 
 
 def run(out: Path) -> list[dict]:
@@ -33,7 +33,7 @@ def run(out: Path) -> list[dict]:
     V = np.asarray(m.vertices, np.float32)
     c = V.mean(0)
     r = float(np.ptp(V, axis=0).max())
-    cam = Camera.look_at(c + np.array([0.6 * r, -0.95 * r, 0.45 * r]), c + np.array([0.05 * r, 0, 0.15 * r]),
+    cam = Camera.look_at(c + np.array([0.61 * r, -0.93 * r, 0.47 * r]), c + np.array([0.05 * r, 0, 0.15 * r]),
                          [0, 0, 1], 45.0, SIZE, SIZE)
     p = jaxrtg.subdiv.plan(m, level=LEVEL, scheme="catmark")
     t = jaxrtg.subdiv.adaptive(p, V, camera=cam, edge_pixels=EDGE_PIXELS)
