@@ -69,8 +69,11 @@ def time_donated(plan, V, **timing):
     from jaxrtg.subdiv.evaluate import program
 
     fn = program(jax.default_backend())
+    shape = V.shape[:-2] + (plan.num_vertices, 3)
+    zeros = jaxrtg.subdiv.Subdivided(jax.numpy.zeros(shape, V.dtype),
+                                     None if plan.normals == "none" else jax.numpy.zeros(shape, V.dtype))
     t0 = time.perf_counter()
-    fn.lower(plan, V, None).compile()
+    fn.lower(plan, V, zeros).compile()
     compile_s = time.perf_counter() - t0
     state = [block(jaxrtg.subdiv.evaluate(plan, V))]
 

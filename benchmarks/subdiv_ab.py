@@ -1,109 +1,118 @@
 """Same-run A/B of the subdivision evaluation against an earlier commit (no speed loss check).
 
-The earlier commit's ``jaxrtg`` is checked out into a temporary git worktree; rounds alternate
-between a process importing it (A) and one importing this checkout (B), each timing the same
-Loop cases on BigGuy (one frame and 16 frames, float32), so machine load hits both alike.
-Per case, B/A of the medians over rounds; within 10 % is the target.
+The earlier commit's ``jaxrtg`` package is exported (``git archive``) into a temporary folder and
+renamed ``jaxrtg_old`` (its imports rewritten), so both implementations live in one process. For
+every case the two are timed in alternating short rounds (A, B, A, B, ...), so the machine's
+load, which moves a lot on this shared 2-core host, hits both alike; the result is the median
+of the per-round ratios B/A, next to the median times. Within 10 % is the target.
 
-A's frame loop is its pooled ``evaluate(plan, V)`` (results recycled by reference count) and
-its donated ``evaluate_into``; B's is ``evaluate(plan, V, out=previous)`` (explicit donation);
-"fresh" is A's ``recycle=False`` and B's ``evaluate`` without ``out``. The substitutes (linear,
-QAS) are timed the same way on both sides.
+A's frame loop is its pooled ``evaluate(plan, V)`` (results recycled by reference count) and its
+``evaluate_into``; B's is ``evaluate(plan, V, out=previous)`` (explicit donation); "fresh" is A's
+``recycle=False`` and B's ``evaluate`` without ``out``. The substitutes (linear, QAS) are timed
+the same way on both sides. Loop on BigGuy, float32, one frame and 16 frames.
 
-Run: ``flock /work/locks/heavy .venv/bin/python benchmarks/subdiv_ab.py [COMMIT]`` (default:
-the commit before the explicit-donation API, 9007eb9). Writes
-``benchmarks/results/subdiv_ab.{md,json}``.
+Run: ``flock /work/locks/heavy .venv/bin/python benchmarks/subdiv_ab.py [COMMIT]`` (default: the
+commit before the explicit-donation API, 9007eb9). Writes ``benchmarks/results/subdiv_ab.{md,json}``.
 """
 
 from __future__ import annotations
 
-import json
+import io
+import re
 import statistics
 import subprocess
 import sys
+import tarfile
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.harness import SHARED_DATA, Report  # noqa: E402
+from benchmarks.harness import SHARED_DATA, Report, block  # noqa: E402
 
 BASE = "9007eb9"
-ROUNDS = 3
+ROUNDS = 9
 CASES = [(3, 1), (4, 1), (5, 1), (3, 16), (4, 16)]
 
-CHILD = r"""
-import json, sys, time
-import numpy as np, jax, jax.numpy as jnp
-sys.path.insert(0, sys.argv[1])
-import jaxrtg
-from benchmarks.harness import time_call, block
-side = sys.argv[2]
-m = jaxrtg.mesh.load(sys.argv[3])
-V0 = np.asarray(m.vertices, np.float32)
-out = {}
-for L, T in json.loads(sys.argv[4]):
-    p = jaxrtg.subdiv.plan(m.faces, level=L)
-    rng = np.random.default_rng(0)
-    V = jnp.asarray(V0 if T == 1 else V0[None] + rng.normal(scale=1e-3, size=(T,) + V0.shape).astype(np.float32))
-    kw = dict(warmup=3, repeat=9, min_time=0.3)
-    if side == "A":
-        loop = time_call(lambda: jaxrtg.subdiv.evaluate(p, V), **kw).median
-        state = [jaxrtg.subdiv.empty_output(p, V)]
-        def step():
-            state[0] = jaxrtg.subdiv.evaluate_into(p, V, state[0])
-            return state[0]
-        donated = time_call(step, **kw).median
-        fresh = time_call(lambda: jaxrtg.subdiv.evaluate(p, V, recycle=False), **kw).median
-    else:
-        state = [block(jaxrtg.subdiv.evaluate(p, V))]
-        def step():
-            state[0] = jaxrtg.subdiv.evaluate(p, V, out=state[0])
-            return state[0]
-        loop = donated = time_call(step, **kw).median
-        fresh = time_call(lambda: jaxrtg.subdiv.evaluate(p, V), **kw).median
-    out[f"L{L} T{T}"] = dict(loop=loop * 1e3 / T, donated=donated * 1e3 / T, fresh=fresh * 1e3 / T)
-    if T == 1 and L == 4:
-        for meth in ("linear", "qas"):
-            f = jax.jit(lambda v, meth=meth: jaxrtg.subdiv.substitute(v, m.faces, method=meth, level=L))
-            out[f"L{L} T{T}"][meth] = time_call(f, V, **kw).median * 1e3
-print(json.dumps(out))
-"""
+
+def export_old(commit: str, folder: Path) -> None:
+    """``jaxrtg`` of ``commit`` as the package ``jaxrtg_old`` in ``folder``."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "jaxrtg"], check=True,
+                          capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(folder)
+    (folder / "jaxrtg").rename(folder / "jaxrtg_old")
+    for path in (folder / "jaxrtg_old").rglob("*.py"):
+        path.write_text(re.sub(r"\bjaxrtg\b(?!_old)", "jaxrtg_old", path.read_text()))
+
+
+def rounds(fa, fb, n=ROUNDS, calls=5):
+    """Alternating rounds of ``calls`` calls each: (median ms A, median ms B, median ratio B/A)."""
+    ta, tb = [], []
+    for f in (fa, fb, fa, fb):      # warm-up
+        block(f())
+    for _ in range(n):
+        for f, out in ((fa, ta), (fb, tb)):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                block(f())
+            out.append((time.perf_counter() - t0) / calls * 1e3)
+    return statistics.median(ta), statistics.median(tb), statistics.median(b / a for a, b in zip(ta, tb))
 
 
 def main(argv=None) -> None:
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
     argv = sys.argv[1:] if argv is None else argv
     base = argv[0] if argv else BASE
-    mesh = SHARED_DATA / "meshes" / "loop" / "bigguy_tri.obj"
     with tempfile.TemporaryDirectory() as tmp:
-        old = Path(tmp) / "old"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(old), base],
-                       check=True, capture_output=True)
-        try:
-            runs = {"A": [], "B": []}
-            for _ in range(ROUNDS):
-                for side, path in (("A", old), ("B", ROOT)):
-                    r = subprocess.run([sys.executable, "-c", CHILD, str(path), side, str(mesh),
-                                        json.dumps(CASES)], capture_output=True, text=True,
-                                       check=True, cwd=str(path))
-                    runs[side].append(json.loads(r.stdout.strip().splitlines()[-1]))
-                    print(side, runs[side][-1], flush=True)
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)],
-                           capture_output=True)
-    rep = Report("subdiv_ab", f"Subdivision evaluate: this checkout (B) vs {base} (A), same run, BigGuy Loop",
-                 ["case", "row", "A_ms", "B_ms", "B_over_A"])
-    for case in runs["A"][0]:
-        for row in runs["A"][0][case]:
-            a = statistics.median(r[case][row] for r in runs["A"])
-            b = statistics.median(r[case][row] for r in runs["B"])
-            rep.add(case=case, row=row, A_ms=a, B_ms=b, B_over_A=b / a)
-    rep.note(f"Medians over {ROUNDS} alternating rounds (A, B, A, B, ...), each a fresh process; "
-             "ms per frame, float32.")
-    rep.note("loop: A's pooled evaluate (recycled results) vs B's evaluate(out=previous); donated: "
-             "A's evaluate_into vs B's evaluate(out=); fresh: A's recycle=False vs B's evaluate "
-             "without out; linear, qas: the substitutes under jax.jit, one frame.")
+        export_old(base, Path(tmp))
+        sys.path.insert(0, tmp)
+        import jaxrtg
+        import jaxrtg_old
+
+        m = jaxrtg.mesh.load(SHARED_DATA / "meshes" / "loop" / "bigguy_tri.obj")
+        V0 = np.asarray(m.vertices, np.float32)
+        rep = Report("subdiv_ab", f"Subdivision evaluate: this checkout (B) vs {base} (A), same "
+                     "process, alternating rounds, BigGuy Loop, float32",
+                     ["case", "row", "A_ms", "B_ms", "B_over_A"])
+        for L, T in CASES:
+            pa = jaxrtg_old.subdiv.plan(m.faces, level=L)
+            pb = jaxrtg.subdiv.plan(m.faces, level=L)
+            rng = np.random.default_rng(0)
+            V = jnp.asarray(V0 if T == 1 else V0[None] + rng.normal(scale=1e-3, size=(T,) + V0.shape)
+                            .astype(np.float32))
+            sa = [jaxrtg_old.subdiv.empty_output(pa, V)]
+            sb = [block(jaxrtg.subdiv.evaluate(pb, V))]
+
+            def a_donated():
+                sa[0] = jaxrtg_old.subdiv.evaluate_into(pa, V, sa[0])
+                return sa[0]
+
+            def b_donated():
+                sb[0] = jaxrtg.subdiv.evaluate(pb, V, out=sb[0])
+                return sb[0]
+
+            pairs = {"frame loop (A pool, B out=)": (lambda: jaxrtg_old.subdiv.evaluate(pa, V), b_donated),
+                     "donated (A evaluate_into, B out=)": (a_donated, b_donated),
+                     "fresh output": (lambda: jaxrtg_old.subdiv.evaluate(pa, V, recycle=False),
+                                      lambda: jaxrtg.subdiv.evaluate(pb, V))}
+            if T == 1 and L == 4:
+                for meth in ("linear", "qas"):
+                    fa = jax.jit(lambda v, m_=meth: jaxrtg_old.subdiv.substitute(v, m.faces, method=m_, level=L))
+                    fb = jax.jit(lambda v, m_=meth: jaxrtg.subdiv.substitute(v, m.faces, method=m_, level=L))
+                    pairs[f"substitute {meth}"] = (lambda f=fa: f(V), lambda f=fb: f(V))
+            for row, (fa, fb) in pairs.items():
+                a, b, ratio = rounds(fa, fb)
+                rep.add(case=f"L={L}, {T} frame{'s' if T > 1 else ''}", row=row, A_ms=a / T,
+                        B_ms=b / T, B_over_A=ratio)
+                print(rep.rows[-1], flush=True)
+    rep.note(f"ms per frame: medians of {ROUNDS} rounds of 5 calls, A and B alternating in one "
+             "process; B_over_A: median of the per-round ratios (< 1.1: within 10 %).")
     rep.write()
 
 

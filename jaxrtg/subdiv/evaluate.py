@@ -362,7 +362,14 @@ def evaluate(plan: Plan, vertices, *, out: Subdivided | None = None) -> Subdivid
             raise InputError("out= donates memory, which a traced call (inside jit, vmap or "
                              "grad) cannot: call evaluate without out= there")
         return _frames(plan, v, None)
+    shape = v.shape[:-2] + (plan.num_vertices, 3)
     if out is not None:
-        _check_out(out, v.shape[:-2] + (plan.num_vertices, 3), v.dtype, plan.normals)
+        _check_out(out, shape, v.dtype, plan.normals)
+    else:
+        # Fresh zeros, donated like a previous result: the same compiled program serves the
+        # first frame and the frame loop (one compile, not two).
+        dev = v.sharding
+        out = Subdivided(jnp.zeros(shape, v.dtype, device=dev),
+                         None if plan.normals == "none" else jnp.zeros(shape, v.dtype, device=dev))
     platform = next(iter(v.devices())).platform
     return program(platform)(plan, v, out)

@@ -68,8 +68,9 @@ def test_separate_matmuls_equal_the_shared_one(x64, monkeypatch, name, level, sc
     tol = 1e-12 * diagonal(m.vertices)
     assert_close(apart.positions, shared.positions, atol=tol, name="positions")
     assert_close(apart.normals, shared.normals, atol=1e-12, name="normals")
-    # The two traces really differ: one matmul per group, or two.
-    dots = [str(jax.make_jaxpr(run)(V)).count("dot_general")]
+    # The two traces really differ: one matmul per group, or two (fresh functions: a traced
+    # function's jaxpr is cached by identity).
+    dots = [str(jax.make_jaxpr(lambda v: E._frames(p, v, None))(V)).count("dot_general")]
     monkeypatch.setattr(E, "SHARED_MATMUL_BYTES", 1 << 40)
-    dots.append(str(jax.make_jaxpr(run)(V)).count("dot_general"))
+    dots.append(str(jax.make_jaxpr(lambda v: E._frames(p, v, None))(V)).count("dot_general"))
     assert dots[0] == 2 * dots[1] > 0
