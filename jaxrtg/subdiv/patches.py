@@ -207,14 +207,13 @@ def build_patches(faces: np.ndarray, num_vertices: int, *, natural: int, edge_sh
         edge_bits = np.asarray(edge_sharpness, np.float32).view(np.int32).astype(np.int64)[side_edge]
         vertex_bits = np.asarray(vertex_sharpness, np.float32).view(np.int32).astype(np.int64)
     valence = np.bincount(F.ravel(), minlength=num_vertices)
-    # Patches are walked in buckets of similar corner valence (keys as wide as the bucket needs).
-    vmax = valence[F].max(1) + 1
-    bucket = np.ceil(np.log2(np.maximum(vmax, 2))).astype(np.int64)
+    # Patches are walked in buckets of equal largest corner valence (keys as wide as needed).
+    bucket = valence[F].max(1) + 1       # walk slots: the face's largest corner valence + 1
     rotation = np.zeros(nf, np.int64)
     parts = []                                   # (faces, keys, controls, hashes) per bucket
     for b in np.unique(bucket):
         sel = np.flatnonzero(bucket == b)
-        slots = int(2 ** b)
+        slots = int(b)
         nat, other = sel[sel < natural], sel[sel >= natural]
         got = []
         if len(nat):
