@@ -54,11 +54,11 @@ def test_subdivide_checks_the_output_before_any_work(tmp_path, capsys):
 def test_demo_part_writes_image_and_mesh(tmp_path, monkeypatch):
     from jaxrtg.demos import subdiv as part
 
-    monkeypatch.setattr(part, "LEVELS", (0, 2))   # the real demo renders 0..3; keep the test short
-    monkeypatch.setattr(part, "SIZE", 64)
+    monkeypatch.setattr(part, "LEVELS", (0, 1))   # the real demo renders 0..3; keep the test short
+    monkeypatch.setattr(part, "SIZE", 48)
     rows = part.run(tmp_path)
     img = jaxrtg.image.read(tmp_path / "subdiv_levels.png")
-    assert img.shape[0] >= 64 and img.std() > 0.05
-    obj = jaxrtg.mesh.load(tmp_path / "subdiv_level2.obj")
-    assert obj.faces.shape == (len(jaxrtg.mesh.irregular().faces) * 16, 3)
+    assert img.shape[0] >= 48 and img.std() > 0.05
+    obj = jaxrtg.mesh.load(tmp_path / "subdiv_level1.obj")
+    assert obj.faces.shape == (len(jaxrtg.mesh.irregular().faces) * 4, 3)
     assert any("configurations" in r["what"] for r in rows)

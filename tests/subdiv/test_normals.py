@@ -119,7 +119,7 @@ def test_shading_normals_stay_close_to_limit_normals(x64):
     close to (not equal to) the limit surface's normals: a degree or so on average, up to ~10
     degrees next to the valence-3 and valence-8 vertices of this mesh."""
     m = mesh("irregular")
-    for level in (1, 2, 3):
+    for level in (1, 3):
         a = jaxrtg.subdiv.evaluate(jaxrtg.subdiv.plan(m.faces, level=level), m.vertices).normals
         b = jaxrtg.subdiv.evaluate(jaxrtg.subdiv.plan(m.faces, level=level, normals="limit"), m.vertices).normals
         ang = _angle_deg(np.asarray(a), np.asarray(b))

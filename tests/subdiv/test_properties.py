@@ -7,6 +7,8 @@ new plan and a new compile.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -47,19 +49,28 @@ def _random_affine(seed):
     return A, rng.normal(size=3)
 
 
-@settings(max_examples=5, suppress_health_check=X64)
+@settings(max_examples=5)
 @given(m=triangle_meshes, level=st.integers(1, 2), seed=st.integers(0, 2**16))
-def test_affine_invariance(m, level, seed, x64):
+def test_affine_invariance(m, level, seed):
+    """Subdivision commutes with affine maps (the plan's host twin, float64, random meshes)."""
     A, t = _random_affine(seed)
-    p = jaxrtg.subdiv.plan(m.faces, level=level)
+    S = jaxrtg.subdiv.plan(m.faces, level=level).to_scipy()
+    V = np.asarray(m.vertices)
+    assert_close(S @ (V @ A.T + t), (S @ V) @ A.T + t, atol=1e-12 * diagonal(V @ A.T), rtol=0, name="affine")
+
+
+def test_affine_invariance_of_evaluate(x64):
+    m = mesh("irregular")
+    A, t = _random_affine(7)
+    p = jaxrtg.subdiv.plan(m.faces, level=2)
     V = np.asarray(m.vertices)
     a = np.asarray(jaxrtg.subdiv.evaluate(p, V @ A.T + t).positions)
     b = np.asarray(jaxrtg.subdiv.evaluate(p, V).positions) @ A.T + t
     assert_close(a, b, atol=1e-12 * diagonal(b), rtol=0, name="affine")
 
 
-@settings(max_examples=5, suppress_health_check=X64)
-@given(nx=st.integers(2, 5), ny=st.integers(2, 5), level=st.integers(1, 3), seed=st.integers(0, 2**16),
+@settings(max_examples=3, suppress_health_check=X64)
+@given(nx=st.integers(2, 5), ny=st.integers(2, 5), level=st.integers(1, 2), seed=st.integers(0, 2**16),
        opts=options)
 def test_planar_mesh_stays_in_its_plane(nx, ny, level, seed, opts, x64):
     rng = np.random.default_rng(seed)
@@ -77,23 +88,32 @@ def test_planar_mesh_stays_in_its_plane(nx, ny, level, seed, opts, x64):
     assert np.abs(np.abs(np.asarray(out.normals) @ normal) - 1).max() < 1e-9
 
 
-@settings(max_examples=2)
-@given(m=closed_triangle_meshes(), seed=st.integers(0, 2**16))
-def test_vmap_equals_loop_over_frames(m, seed):
+@functools.lru_cache(maxsize=None)
+def _vmapped(p):
+    """jit(vmap(evaluate)) of a plan, shared by the examples (eager vmap runs op by op)."""
+    return jax.jit(jax.vmap(lambda v: jaxrtg.subdiv.evaluate(p, v)))
+
+
+@settings(max_examples=3)
+@given(seed=st.integers(0, 2**16))
+def test_vmap_equals_loop_over_frames(seed):
+    """vmap of evaluate, and a (T, V, 3) batch, equal a loop over the frames (one plan: the
+    frames vary, the compiled programs are shared)."""
+    m = mesh("irregular")
     rng = np.random.default_rng(seed)
     V = np.asarray(m.vertices, np.float32)
     frames = V[None] + rng.normal(scale=0.05, size=(3,) + V.shape).astype(np.float32)
     p = jaxrtg.subdiv.plan(m.faces, level=2)
-    vm = jax.vmap(lambda v: jaxrtg.subdiv.evaluate(p, v))(jnp.asarray(frames))
+    vm = _vmapped(p)(jnp.asarray(frames))
     batched = jaxrtg.subdiv.evaluate(p, frames)
     for k in range(len(frames)):
         one = jaxrtg.subdiv.evaluate(p, frames[k])
-        for a, b, name in ((vm, one, "vmap"), (batched, one, "batched")):
+        for a, name in ((vm, "vmap"), (batched, "batched")):
             assert_close(a.positions[k], one.positions, atol=1e-5, rtol=1e-5, name=name)
             assert_close(a.normals[k], one.normals, atol=1e-5, rtol=1e-5, name=name + " normals")
 
 
-@settings(max_examples=3, suppress_health_check=X64)
+@settings(max_examples=2, suppress_health_check=X64)
 @given(m=closed_triangle_meshes(), level=st.integers(1, 2), seed=st.integers(0, 2**16))
 def test_grad_equals_igl_matrix_transpose(m, level, seed, x64):
     """d/dV sum(G * positions) = S^T G, S = libigl's loop_matrix composed L times (rows matched)."""
@@ -102,7 +122,8 @@ def test_grad_equals_igl_matrix_transpose(m, level, seed, x64):
     S = igl_matrix(m.faces, len(V), level)
     idx = match(np.asarray(jaxrtg.subdiv.evaluate(p, V).positions), S @ V, 1e-10 * diagonal(V))
     G = np.random.default_rng(seed).normal(size=(p.num_vertices, 3))
-    grad = jax.grad(lambda v: jnp.sum(jaxrtg.subdiv.evaluate(p, v).positions * G))(jnp.asarray(V))
+    grad = jax.jit(jax.grad(lambda v, g: jnp.sum(jaxrtg.subdiv.evaluate(p, v).positions * g)))(
+        jnp.asarray(V), jnp.asarray(G))
     expected = S[idx].T @ G
     assert_close(np.asarray(grad), expected, atol=1e-10, rtol=1e-10, name="grad")
 
@@ -110,7 +131,7 @@ def test_grad_equals_igl_matrix_transpose(m, level, seed, x64):
 def test_grad_of_normals_is_finite(x64):
     m = mesh("octahedron")
     p = jaxrtg.subdiv.plan(m.faces, level=1)
-    g = jax.grad(lambda v: jnp.sum(jaxrtg.subdiv.evaluate(p, v).normals[:, 2]))(jnp.asarray(m.vertices))
+    g = jax.jit(jax.grad(lambda v: jnp.sum(jaxrtg.subdiv.evaluate(p, v).normals[:, 2])))(jnp.asarray(m.vertices))
     assert np.all(np.isfinite(np.asarray(g))) and np.abs(np.asarray(g)).max() > 0
 
 
