@@ -1,6 +1,7 @@
 """Catmull-Clark and bilinear on the shared quad meshes (../shared/data/meshes/quad: BigGuy,
-MonsterFrog, Spot, ...) against the reference twin, levels 1-3 (1-2 by default; 1-3 with
-``JAXRTG_SLOW=full``), through the plan's host twin, plus the jit evaluation on two meshes."""
+MonsterFrog, Spot, ...) against the reference twin, levels 1-3 (every mesh and level in the
+exhaustive sweep, ``slow``, ``JAXRTG_SLOW=full``; in every run the small meshes at levels 1-2 and
+the others at level 1), through the plan's host twin, plus the jit evaluation on two meshes."""
 
 from __future__ import annotations
 
@@ -9,15 +10,16 @@ import pytest
 
 import jaxrtg
 from tests.conftest import shared_path
-from tests.subdiv.util import FULL, assert_same_faces, diagonal, reference_subdivide
+from tests.subdiv.util import assert_same_faces, diagonal, reference_subdivide
 
 QUAD = ["bigguy.obj", "chamfer-cube.off", "fandisk_quads.off", "hole_capsule.off", "horse_quad.obj",
         "monsterfrog.obj", "quadknot.obj", "rabbit_wings3d.obj", "spot_control_mesh.obj",
         "spot_quadrangulated.obj", "suzanne_pmp.obj"]
-#: The reference is plain Python: by default the small meshes go to level 2, the large to 1.
+#: The reference is plain Python: in every run the small meshes go to level 2, the large to 1.
 SMALL = {"chamfer-cube.off", "hole_capsule.off", "spot_control_mesh.obj", "suzanne_pmp.obj",
          "rabbit_wings3d.obj"}
-CASES = [(n, L) for n in QUAD for L in ((1, 2, 3) if FULL else ((1, 2) if n in SMALL else (1,)))]
+EVERY = [(n, L) for n in QUAD for L in (1, 2, 3)]
+BOUNDED = [(n, L) for n in QUAD for L in ((1, 2) if n in SMALL else (1,))]
 
 
 def _mesh(name):
@@ -25,7 +27,12 @@ def _mesh(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,level", CASES)
+@pytest.mark.parametrize("name,level", EVERY)
+def test_catmark_equals_reference_every_level(name, level):
+    test_catmark_equals_reference(name, level)
+
+
+@pytest.mark.parametrize("name,level", BOUNDED)
 def test_catmark_equals_reference(name, level):
     m = _mesh(name)
     p = jaxrtg.subdiv.plan(m, level=level, scheme="catmark")

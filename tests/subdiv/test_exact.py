@@ -17,8 +17,10 @@ from jaxrtg.mesh.topology import edges
 from tests.subdiv.util import (BUILTINS, FULL, LARGE, SMALL, canonical_faces, diagonal, match, mesh,
                                reference_subdivide)
 
-CASES = [(m, L) for m in SMALL + BUILTINS for L in (1, 2, 3, 4)]
-CASES += [(m, L) for m in LARGE for L in ((1, 2, 3, 4) if FULL else (1, 2))]
+#: Every mesh at L = 1..4 (the exhaustive sweep, ``slow``); in every run, every mesh at L = 1 and
+#: the small ones (and the built-ins) at L = 2..3.
+EVERY = [(m, L) for m in SMALL + BUILTINS + LARGE for L in (1, 2, 3, 4)]
+BOUNDED = [(m, L) for m in SMALL + BUILTINS for L in (1, 2, 3)] + [(m, 1) for m in LARGE]
 
 
 def _subdivide(m, level, **kw):
@@ -30,7 +32,12 @@ def _subdivide(m, level, **kw):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,level", CASES)
+@pytest.mark.parametrize("name,level", EVERY)
+def test_matches_igl_loop_float64_every_level(name, level):
+    test_matches_igl_loop_float64(name, level)
+
+
+@pytest.mark.parametrize("name,level", BOUNDED)
 def test_matches_igl_loop_float64(name, level):
     m = mesh(name)
     p, P = _subdivide(m, level)

@@ -4,9 +4,10 @@ Every shape the plan accepts (every manifold one) equals OpenSubdiv's uniform re
 levels 1-3, interpolated and limit positions, within 1e-12 of the bounding-box diagonal in
 float64, with the same vertex and face counts and the same faces as vertex cycles after matching
 vertices (the vertex order differs: see docs/subdivision.md). The plan is checked through its
-host twin ``Plan.to_scipy()`` on every shape (levels 1-2 by default, 1-3 with
-``JAXRTG_SLOW=full``); the jit evaluation equals the host twin on a representative set. The
-non-manifold shapes are refused with an InputError naming the element.
+host twin ``Plan.to_scipy()``: on every shape at levels 1-3 by the exhaustive sweep (``slow``,
+``JAXRTG_SLOW=full``), and on a representative set (one shape per feature, levels 1-2) in every
+run; the jit evaluation equals the host twin on that set. The non-manifold shapes are refused
+with an InputError naming the element.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 
 import jaxrtg
-from tests.subdiv.util import FULL, assert_same_faces, golden, golden_names, match
+from tests.subdiv.util import assert_same_faces, golden, golden_names, match
 
 #: Shapes OpenSubdiv refines that the plan refuses: non-manifold edges or vertices, faces that
 #: repeat a vertex (OpenSubdiv's degenerate non-manifold faces).
@@ -34,7 +35,6 @@ REFUSED = {
     "loop_nonman_verts": "vertex 1 is non-manifold",
     "loop_val2_interior": r"edge \(10, 11\) is non-manifold",
 }
-LEVELS = (1, 2, 3) if FULL else (1, 2)
 ACCEPTED = [n for n in golden_names() if n not in REFUSED]
 
 
@@ -58,14 +58,6 @@ def _check(name, level, limit):
     return p, m, ours
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("limit", [False, True], ids=["points", "limit"])
-@pytest.mark.parametrize("level", LEVELS)
-@pytest.mark.parametrize("name", ACCEPTED)
-def test_equals_opensubdiv(name, level, limit):
-    _check(name, level, limit)
-
-
 @pytest.mark.parametrize("name", sorted(REFUSED))
 def test_nonmanifold_shapes_are_refused_naming_the_element(name):
     m, z = golden(name)
@@ -83,6 +75,21 @@ DEVICE = [("catmark_cube_creases1", 2), ("catmark_chaikin1", 2), ("catmark_cube_
           ("catmark_hole_test2", 2), ("catmark_edgenone", 2), ("catmark_nonquads", 2),
           ("catmark_smoothtris1", 2), ("bilinear_nonquads1", 2), ("loop_icos_semisharp", 2),
           ("loop_pole360", 1), ("catmark_dart_edgecorner", 3)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("limit", [False, True], ids=["points", "limit"])
+@pytest.mark.parametrize("level", (1, 2, 3))
+@pytest.mark.parametrize("name", ACCEPTED)
+def test_equals_opensubdiv_every_shape(name, level, limit):
+    _check(name, level, limit)
+
+
+@pytest.mark.parametrize("limit", [False, True], ids=["points", "limit"])
+@pytest.mark.parametrize("level", (1, 2))
+@pytest.mark.parametrize("name", sorted({n for n, _ in DEVICE}))
+def test_equals_opensubdiv(name, level, limit):
+    _check(name, level, limit)
 
 
 @pytest.mark.parametrize("name,level", DEVICE)
