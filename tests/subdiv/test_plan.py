@@ -29,6 +29,7 @@ QUAD = np.array([[0, 1, 2, 3]])
     (np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]), {}, r"edge \(0, 1\) is non-manifold: shared by 3 faces"),
     (np.array([[0, 1, 2], [0, 1, 3]]), {}, r"half-edge \(0 -> 1\) is used by faces 0 and 1"),
     (np.array([[0, 1, 2], [0, 3, 4]]), {}, "vertex 0 is non-manifold"),
+    # The bug: this reported "half-edge (3 -> 4) is used twice" (indices of an internal mesh).
     (np.array([[0, 1, 2], [0, 2, 1]]), {"level": 2}, r"vertex 0 is interior with only 2 faces \[0, 1\]"),
     (TET, {"level": 0}, "level must be >= 1"),
     (TET, {"level": -2}, "level must be >= 1"),
@@ -256,3 +257,22 @@ def test_face_indices_beyond_int32_are_refused_before_any_cast():
         plan(big, level=1)
     with pytest.raises(jaxrtg.InputError, match=r"face 1 corner 2 has index 4294967297"):
         jaxrtg.subdiv.substitute(np.zeros((4, 3), np.float32), big, method="linear", level=1)
+
+
+def test_memory_estimate_refuses_the_levels_that_ran_out_of_memory(monkeypatch):
+    """The bug: with JAXRTG_MEMORY_BUDGET=1GiB BigGuy level 6 was accepted (estimate 0.63 GiB)
+    while the process grew by 1.6 GB, and level 8 under the default budget (estimate 9.9 GiB)
+    died allocating 4.25 GiB in the plan. The estimate now bounds the measured peak
+    (benchmarks/results/subdiv_memory.md); both are refused before any work, and the estimate
+    grows with the output like the measured bytes per vertex and face."""
+    from jaxrtg.subdiv.memory import BYTES_PER_FACE, BYTES_PER_VERTEX, estimate
+
+    faces = mesh("bigguy_tri.obj").faces
+    monkeypatch.setenv("JAXRTG_MEMORY_BUDGET", "1GiB")
+    with pytest.raises(jaxrtg.InputError, match=r"level 6 output would need about 3\.98 GiB"):
+        plan(faces, level=6)
+    monkeypatch.delenv("JAXRTG_MEMORY_BUDGET")
+    monkeypatch.setattr("jaxrtg.subdiv.memory.memory_budget", lambda: 12 << 30)
+    with pytest.raises(jaxrtg.InputError, match=r"level 8 output would need about 63\.72 GiB"):
+        plan(faces, level=8)
+    assert estimate(10, 20) == 10 * BYTES_PER_VERTEX + 20 * BYTES_PER_FACE
