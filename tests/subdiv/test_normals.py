@@ -30,6 +30,14 @@ def _face_normals(P, F):
     return np.cross(P[F[:, 2]] - P[F[:, 0]], P[F[:, 3]] - P[F[:, 1]])
 
 
+def _host_limit(p, vertices):
+    """(positions, unit limit normals) of a ``normals="limit"`` plan through its host twin,
+    float64: the normalized cross product of the two limit tangents, as evaluate computes it."""
+    V = np.asarray(vertices, np.float64)
+    n = np.cross(p.to_scipy("tangent_u") @ V, p.to_scipy("tangent_v") @ V)
+    return p.to_scipy() @ V, n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
 @pytest.mark.parametrize("normals", ["shading", "limit"])
 @pytest.mark.parametrize("name,scheme", [("ico4.obj", "loop"), ("irregular", "loop"),
                                          ("tetrahedron", "loop"), ("cube", "catmark"),
@@ -63,19 +71,21 @@ def test_normals_near_sphere_normals(normals, tol):
     ("vertex_onering.off", "loop", {}), ("irregular", "catmark", {}),
     ("cube", "catmark", {"creases": ([[0, 2], [2, 3]], 10.0)}), ("grid", "catmark", {"boundary": "edgecorner"}),
 ])
-def test_limit_normals_orthogonal_to_reference_limit_tangents(name, scheme, opts, x64):
-    """normals="limit" against the reference's L steps followed by its limit tangent masks."""
+def test_limit_normals_orthogonal_to_reference_limit_tangents(name, scheme, opts):
+    """normals="limit" tables (through the host twin; the jit program's limit normals are
+    checked against OpenSubdiv's tangents below) against the reference's L steps followed by
+    its limit tangent masks."""
     m = _mesh(name)
     level = 2
     p = jaxrtg.subdiv.plan(m.faces, level=level, limit=True, normals="limit", scheme=scheme, **opts)
-    out = jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices))
+    positions, normals = _host_limit(p, m.vertices)
     r = ref.plan(m.faces, level=level, limit=True, normals="limit", scheme=scheme, **opts)
     V = np.asarray(m.vertices)
     used = np.unique(r.faces)
     pos = (r.matrix @ V)[used]
     t1, t2 = (t @ V for t in r.tangents)
-    idx = used[match(np.asarray(out.positions), pos, 1e-12 * diagonal(V))]
-    N = np.asarray(out.normals)
+    idx = used[match(positions, pos, 1e-12 * diagonal(V))]
+    N = normals
     for t in (t1[idx], t2[idx]):
         t = t / np.linalg.norm(t, axis=1, keepdims=True)
         assert np.abs(np.sum(N * t, 1)).max() < 1e-9
@@ -83,8 +93,9 @@ def test_limit_normals_orthogonal_to_reference_limit_tangents(name, scheme, opts
 
 
 @pytest.mark.parametrize("name,scheme", [("irregular", "loop"), ("irregular", "catmark")])
-def test_limit_normals_against_finite_differences_of_limit_positions(name, scheme, x64):
-    """At the interior dyadic points of every patch the cross product of central differences of
+def test_limit_normals_against_finite_differences_of_limit_positions(name, scheme):
+    """The plan's tables through its host twin (the jit normals equal the same tangents' cross
+    product: the OpenSubdiv and reference tangent tests above and below). At the interior dyadic points of every patch the cross product of central differences of
     the limit positions along the two grid directions converges to the limit normal: the median
     angle falls about 4x per level (second-order differences; measured 3.9-4.0x), the 99th
     percentile (points next to extraordinary vertices) stays under a degree at level 4."""
@@ -92,8 +103,7 @@ def test_limit_normals_against_finite_differences_of_limit_positions(name, schem
     worst = []
     for level in (3, 4):
         p = jaxrtg.subdiv.plan(m.faces, level=level, limit=True, normals="limit", scheme=scheme)
-        out = jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices))
-        P, N = np.asarray(out.positions), np.asarray(out.normals)
+        P, N = _host_limit(p, m.vertices)
         pts, _ = p.tessellation
         n = p.segments
         ij = {tuple(x): k for k, x in enumerate(pts.tolist())}
@@ -121,8 +131,8 @@ def test_shading_normals_stay_close_to_limit_normals(x64):
     m = mesh("irregular")
     for level in (1, 3):
         a = jaxrtg.subdiv.evaluate(jaxrtg.subdiv.plan(m.faces, level=level), m.vertices).normals
-        b = jaxrtg.subdiv.evaluate(jaxrtg.subdiv.plan(m.faces, level=level, normals="limit"), m.vertices).normals
-        ang = _angle_deg(np.asarray(a), np.asarray(b))
+        b = _host_limit(jaxrtg.subdiv.plan(m.faces, level=level, normals="limit"), m.vertices)[1]
+        ang = _angle_deg(np.asarray(a), b)
         assert ang.mean() < 2.0 and ang.max() < 15.0, (level, ang.mean(), ang.max())
 
 
