@@ -48,7 +48,7 @@ def test_matches_igl_loop_float64(name, level):
     np.testing.assert_array_equal(canonical_faces(idx[p.faces]), canonical_faces(Fi))
 
 
-@pytest.mark.parametrize("name,level", [("bigguy_tri.obj", 2), ("hemisphere.off", 3), ("irregular", 4)])
+@pytest.mark.parametrize("name,level", [("bigguy_tri.obj", 2), ("irregular", 4)])   # boundaries: below
 def test_matches_igl_loop_float32(name, level):
     m = mesh(name)
     p = jaxrtg.subdiv.plan(m.faces, level=level)
@@ -65,7 +65,7 @@ OPTIONS = [dict(beta="loop"), dict(boundary="corner"), dict(beta="loop", boundar
 @pytest.mark.parametrize("options", OPTIONS, ids=lambda o: "-".join(o.values()))
 def test_matches_reference_options(name, options):
     m = mesh(name)
-    for level in ((1, 3) if FULL or name != "hemisphere.off" else (1, 2)):
+    for level in ((1, 3) if FULL or name != "hemisphere.off" else (1,)):   # the reference is slow
         p, P = _subdivide(m, level, **options)
         Vr, Fr = reference_subdivide(m.faces, m.vertices, level, **options)
         idx = match(P, Vr, 1e-12 * diagonal(m.vertices))
@@ -87,7 +87,7 @@ def test_corner_option_pins_corners(x64):
 @pytest.mark.parametrize("options", [dict(), dict(beta="loop", boundary="corner")], ids=["warren-edge", "loop-corner"])
 def test_limit_matches_reference_steps_then_masks(name, options):
     m = mesh(name)
-    for level in ((1, 2) if name == "hemisphere.off" else (1, 2, 3)):
+    for level in ((1, 2) if FULL else (1,)) if name == "hemisphere.off" else (1, 2, 3):
         p, P = _subdivide(m, level, limit=True, **options)
         Vr, Fr = reference_subdivide(m.faces, m.vertices, level, limit=True, **options)
         idx = match(P, Vr, 1e-12 * diagonal(m.vertices))
