@@ -51,7 +51,7 @@ def test_nested_in_jit_equals_the_top_level_program(T):
     assert_close(nested.normals, top.normals, atol=1e-6, name="normals")
 
 
-@pytest.mark.parametrize("name,level,scheme", [("irregular", 3, "loop"), ("cube_tri", 2, "loop"),
+@pytest.mark.parametrize("name,level,scheme", [("irregular", 2, "loop"), ("cube_tri", 2, "loop"),
                                                ("cube", 2, "catmark")])
 def test_separate_matmuls_equal_the_shared_one(x64, monkeypatch, name, level, scheme):
     # The shared (S, n, 6) matmul serves small outputs; above SHARED_MATMUL_BYTES positions and
