@@ -105,3 +105,23 @@ def test_adaptive_errors():
         adaptive(p, V, max_error=1.0, max_level=3)
     with pytest.raises(jaxrtg.InputError, match="one frame"):
         adaptive(p, np.stack([V, V]), levels=np.ones(E, int))
+
+
+def test_frames_with_one_level_pattern_share_one_program():
+    """Shapes are static under jit: the faces are bucketed by (configuration, level) with
+    power-of-two capacities, so moving vertices (same levels) never compiles again, and the
+    result follows the vertices."""
+    import importlib
+
+    A = importlib.import_module("jaxrtg.subdiv.adaptive")
+    m = mesh("irregular")
+    p = jaxrtg.subdiv.plan(m.faces, level=2)
+    lev = np.where(np.arange(len(p.coarse_edges)) % 2 == 0, 2, 1)
+    V = np.asarray(m.vertices, np.float32)
+    first = adaptive(p, V, levels=lev)
+    size = A._buckets_jit._cache_size()
+    moved = adaptive(p, 2.0 * V + 1.0, levels=lev)
+    assert A._buckets_jit._cache_size() == size
+    np.testing.assert_array_equal(first.faces, moved.faces)
+    np.testing.assert_allclose(np.asarray(moved.positions), 2.0 * np.asarray(first.positions) + 1.0,
+                               rtol=1e-5, atol=1e-5)
