@@ -19,6 +19,9 @@ from jaxrtg.errors import InputError
 #: upper bounds of the measurements in ``benchmarks/results/subdiv_memory.md``.
 BYTES_PER_VERTEX = 400
 BYTES_PER_FACE = 160
+#: Bytes independent of the output size: the first evaluate's compile and runtime buffers (the
+#: small cases of the measurements grow by up to ~150 MB more than their per-output terms).
+BASE_BYTES = 256 << 20
 
 
 def output_size(num_vertices: int, num_edges: int, num_faces: int, num_corners: int,
@@ -60,7 +63,7 @@ def memory_budget() -> int:
 
 def estimate(num_out_vertices: int, num_out_faces: int) -> int:
     """Upper bound of the peak memory growth of planning and evaluating one float32 frame."""
-    return int(BYTES_PER_VERTEX * num_out_vertices + BYTES_PER_FACE * num_out_faces)
+    return int(BASE_BYTES + BYTES_PER_VERTEX * num_out_vertices + BYTES_PER_FACE * num_out_faces)
 
 
 def check_memory(f: np.ndarray, sizes: np.ndarray, nv: int, *, scheme: str, level: int,

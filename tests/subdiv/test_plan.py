@@ -265,14 +265,14 @@ def test_memory_estimate_refuses_the_levels_that_ran_out_of_memory(monkeypatch):
     died allocating 4.25 GiB in the plan. The estimate now bounds the measured peak
     (benchmarks/results/subdiv_memory.md); both are refused before any work, and the estimate
     grows with the output like the measured bytes per vertex and face."""
-    from jaxrtg.subdiv.memory import BYTES_PER_FACE, BYTES_PER_VERTEX, estimate
+    from jaxrtg.subdiv.memory import BASE_BYTES, BYTES_PER_FACE, BYTES_PER_VERTEX, estimate
 
     faces = mesh("bigguy_tri.obj").faces
     monkeypatch.setenv("JAXRTG_MEMORY_BUDGET", "1GiB")
-    with pytest.raises(jaxrtg.InputError, match=r"level 6 output would need about 3\.98 GiB"):
+    with pytest.raises(jaxrtg.InputError, match=r"level 6 output would need about 4\.23 GiB"):
         plan(faces, level=6)
     monkeypatch.delenv("JAXRTG_MEMORY_BUDGET")
     monkeypatch.setattr("jaxrtg.subdiv.memory.memory_budget", lambda: 12 << 30)
-    with pytest.raises(jaxrtg.InputError, match=r"level 8 output would need about 63\.72 GiB"):
+    with pytest.raises(jaxrtg.InputError, match=r"level 8 output would need about 63\.97 GiB"):
         plan(faces, level=8)
-    assert estimate(10, 20) == 10 * BYTES_PER_VERTEX + 20 * BYTES_PER_FACE
+    assert estimate(10, 20) == BASE_BYTES + 10 * BYTES_PER_VERTEX + 20 * BYTES_PER_FACE
