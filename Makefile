@@ -19,6 +19,7 @@ demo: $(STAMP)
 	$(VENV)/bin/jaxrtg demo --out out
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check --quiet .
 	$(PY) -m pytest -n $(JOBS) -q
 
 bench: $(STAMP)

@@ -5,6 +5,8 @@
 - ``x64``: a fixture that turns on ``jax_enable_x64`` for the duration of one test.
 - ``shared_data``: the ``../shared/data`` folder beside the repository; a test that needs it fails
   with a clear message when it is missing (it never skips).
+- Tests marked ``slow`` (exhaustive sweeps; each has a bounded, unmarked form) are deselected
+  unless ``JAXRTG_SLOW=full``; pytest reports them as deselected.
 """
 
 from __future__ import annotations
@@ -40,6 +42,15 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev"))
+
+
+def pytest_collection_modifyitems(config, items):
+    if os.environ.get("JAXRTG_SLOW") == "full":
+        return
+    slow = [item for item in items if item.get_closest_marker("slow")]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = [item for item in items if not item.get_closest_marker("slow")]
 
 
 def shared_path(*parts: str) -> Path:

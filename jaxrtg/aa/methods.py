@@ -31,6 +31,7 @@ from jaxrtg.aa.tables import scene_tables
 from jaxrtg.aa.validate import as_arrays, check_gbuffer
 from jaxrtg.errors import InputError
 from jaxrtg.scene.lights import LightArrays, pack_lights
+from jaxrtg.scene.scene import warn_if_unlit
 
 METHODS = ("ssaa", "single", "msaa", "fxaa", "adaptive")
 
@@ -137,6 +138,7 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
     if camera is None:
         raise InputError(f"scene {scene.name!r} has no camera; pass one")
     packed = _lights(scene, lights)
+    warn_if_unlit(scene, packed, renderer="aa.render")
     light = light_arrays(packed)
     bg = jnp.asarray(np.broadcast_to(np.asarray(background, np.float32), (3,)))
     eye = jnp.asarray(camera.eye, jnp.float32)

@@ -3,8 +3,6 @@ gives the exact cut, and nothing is ever silently truncated."""
 
 from __future__ import annotations
 
-import os
-
 import jax
 import pytest
 
@@ -50,8 +48,6 @@ def test_undersized_capacities_are_flagged_and_valid(exact):
 @pytest.mark.slow
 def test_every_undersized_capacity_is_flagged_and_valid(exact):
     """The exhaustive form: every even capacity up to the need (``JAXRTG_SLOW=full``)."""
-    if os.environ.get("JAXRTG_SLOW") != "full":
-        pytest.skip("exhaustive sweep: JAXRTG_SLOW=full runs it (the bounded form always runs)")
     _check_capacities(exact, lambda r: range(K, r + 1, 2))
 
 
