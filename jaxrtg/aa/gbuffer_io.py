@@ -51,7 +51,8 @@ def channel_names(spp: int) -> list[str]:
 
 
 def write_gbuffer(path, g) -> None:
-    """Write a G-buffer (``SceneGBuffer`` or any object with its fields) to an EXR file.
+    """Write the G-buffer ``g`` (``SceneGBuffer`` or any object with its fields) to the EXR
+    file ``path``.
 
     Raises:
         InputError: malformed G-buffer, ids that float32 cannot hold exactly, or a write failure.
@@ -87,7 +88,8 @@ def write_gbuffer(path, g) -> None:
 
 
 def read_gbuffer(path):
-    """Read a G-buffer EXR (see the module docstring) as a ``jaxrtg.raster.SceneGBuffer``.
+    """Read the G-buffer EXR at ``path`` (see the module docstring) as a
+    ``jaxrtg.raster.SceneGBuffer``.
 
     Raises:
         InputError: unreadable file; missing channels (named); samples with different channel

@@ -55,7 +55,8 @@ class ShadeList:
 
 
 def allocate(num_pixels: int, spp: int, *, expected: float = 1.2, capacity_multiplier: float = 1.25) -> int:
-    """Host-side capacity for a list: ``expected`` shaded samples per pixel times the multiplier,
+    """Host-side capacity for a list over ``num_pixels`` pixels of ``spp`` samples:
+    ``expected`` shaded samples per pixel times ``capacity_multiplier``,
     at least one slot per pixel, at most every sample; rounded up to a bucket of pixels/8 so that
     frame-to-frame changes reuse the compiled kernels."""
     if not (capacity_multiplier >= 1.0):

@@ -58,7 +58,8 @@ _CACHE: dict = {}  # (id(scene), mode) -> (weakref to scene, tables); Scenes are
 
 
 def scene_tables(scene, *, mode: str = "aniso") -> SceneTables:
-    """Material table and mip pyramids of a ``jaxrtg.scene.Scene`` (host precompute, cached).
+    """Material table and mip pyramids of ``scene``, a ``jaxrtg.scene.Scene`` (host
+    precompute), for the texture filter ``mode`` (``"aniso"``, ``"trilinear"``, ...).
 
     Example:
         >>> from jaxrtg.scene import cornell_box

@@ -60,7 +60,8 @@ def gbuffer_shape(g) -> tuple[int, int, int]:
 
 
 def check_gbuffer(g, *, values: bool = True) -> tuple[int, int, int]:
-    """Check fields and shapes (see :func:`gbuffer_shape`) and, with ``values``, that covered samples
+    """Check the G-buffer ``g``'s fields and shapes (see :func:`gbuffer_shape`) and, with
+    ``values``, that covered samples
     have finite depth, positions and non-zero finite normals.
 
     Returns:

@@ -131,7 +131,7 @@ def cube_lookup(v, resolution: int):
 
 
 def cube_visibility(maps: CubeShadowMaps, points, normals):
-    """(L, N) float32 in {0, 1}: whether each point (N, 3) is lit by each light according to
+    """(L, N) float32 in {0, 1}: whether each of the ``points`` (N, 3) is lit by each light of ``maps`` according to
     the shadow maps, with the slope-scaled bias of the module docstring (``normals`` (N, 3)
     unit). Traceable."""
     s = maps.resolution
@@ -150,7 +150,8 @@ def cube_visibility(maps: CubeShadowMaps, points, normals):
 
 
 def texel_solid_angles(resolution: int) -> np.ndarray:
-    """(S, S) float64 exact solid angle of each texel of a cube face (steradians; the six faces
+    """(S, S) float64 exact solid angle of each texel of a cube face of S = ``resolution``
+    texels a side (steradians; the six faces
     sum to 4 pi): for a texel [x0, x1] x [y0, y1] of the face at unit distance,
     F(x1, y1) - F(x0, y1) - F(x1, y0) + F(x0, y0), F(x, y) = atan2(x y, sqrt(x^2 + y^2 + 1))."""
     e = np.linspace(-1.0, 1.0, resolution + 1)

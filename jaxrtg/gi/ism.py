@@ -89,7 +89,8 @@ class ISM:
 
 
 def hemisphere_views(vpls: VPLs, resolution: int) -> lod.Views:
-    """The ``lod.Views`` of VPLs: hemispheres about their normals, R x R maps."""
+    """The ``lod.Views`` of ``vpls``: hemispheres about their normals, R x R maps
+    (R = ``resolution``)."""
     return lod.Views(np.asarray(vpls.position, np.float64), np.asarray(vpls.normal, np.float64),
                      int(resolution), kind="hemisphere")
 

@@ -235,6 +235,17 @@ def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibili
     of a fresh :class:`Renderer` (``options``: its other fields, e.g. ``points``,
     ``surfels``, ``interleave``, ``devices``).
 
+    Args:
+        method: ``"ir"`` (instant radiosity; the only method of part 1).
+        vpls: number of virtual point lights.
+        visibility: ``"ism"`` (shadow maps for direct light, imperfect shadow maps from the
+            VPLs' cuts for indirect) or ``"exact"`` (Embree shadow rays for both).
+        ism_resolution: R of the R x R paraboloid ISM per VPL, a power of two.
+        tau: the cut's threshold in ISM pixels (see ``jaxrtg.gi.TAU``).
+        clamp: distance clamp of the gather (None: the scene's default).
+        spp: G-buffer samples per pixel.
+        seed: seed of the VPL and surfel sampling.
+
     Returns:
         :class:`GIResult`: direct, indirect, image (H, W, 3) float32 linear radiance, stats.
 

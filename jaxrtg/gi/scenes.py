@@ -16,6 +16,7 @@ def gi_cornell_box(*, width: int = 64, height: int = 64, light_intensity: float 
                    floor_texture=None):
     """``cornell_box(light_position=GI_LIGHT_POSITION, lamp=False)``: the Cornell box lit by one
     point light (radiant intensity ``light_intensity`` W/sr, colour (1, 0.9, 0.75)), without the
-    emissive lamp quad, seen through the published camera at ``width`` x ``height`` pixels."""
+    emissive lamp quad, seen through the published camera at ``width`` x ``height`` pixels;
+    ``floor_texture`` as in ``cornell_box``."""
     return cornell_box(light_position=GI_LIGHT_POSITION, lamp=False, width=width, height=height,
                        light_intensity=light_intensity, floor_texture=floor_texture)

@@ -67,7 +67,7 @@ def _place(v, f, face, bary):
 
 
 def face_allocation(areas, n: int) -> np.ndarray:
-    """Surfels per face (F,) int64 summing to ``n``: proportional to area by largest
+    """Surfels per face (F,) int64 summing to ``n``, for face ``areas`` (F,): proportional to area by largest
     remainders; when ``n`` >= the number of faces with area > 0, each of them gets at least
     one (taken from the most over-served faces)."""
     a = np.asarray(areas, np.float64)
@@ -148,7 +148,8 @@ def _permuted_strata(rng, count) -> np.ndarray:
 
 
 def surfel_tree(s: Surfels, *, leaf_size: int = 1):
-    """The ManyLoDs tree of surfels (``jaxrtg.lod.build_tree`` with albedo)."""
+    """The ManyLoDs tree of the surfels ``s`` (``jaxrtg.lod.build_tree`` with their albedo;
+    ``leaf_size`` surfels per leaf)."""
     from jaxrtg.lod import build_tree
 
     return build_tree(s.position, s.normal, s.area, albedo=s.albedo, leaf_size=leaf_size)

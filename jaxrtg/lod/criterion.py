@@ -128,6 +128,7 @@ def classify(tree, views, tau, nodes, view_ids, *, cull_backfaces: bool = False)
         tau: threshold multiplier (> 0): a node is small when its angular size is at most tau
             pixels.
         nodes, view_ids: int arrays of one shape, node ids and view indices.
+        cull_backfaces: also cull nodes whose normal cone faces away from the view.
 
     Returns:
         int32 codes of that shape: ``REFINE`` (0), ``EMIT`` (1: small or a leaf, not culled),

@@ -267,8 +267,9 @@ def build_tree(points, normals, areas, *, albedo=None, radiosity=None, leaf_size
 def refit(tree: Tree, points, normals, areas, *, albedo=None, radiosity=None) -> Tree:
     """Recompute node data bottom-up for moved surfels, keeping the topology (jit-compiled).
 
-    Args: as :func:`build_tree`, with the same number of surfels as ``tree`` (surfel i of the
-    new arrays is surfel i of the tree's).
+    Args: ``points``, ``normals``, ``areas`` (and ``albedo``, ``radiosity``) as in
+    :func:`build_tree`, with the same number of surfels as ``tree`` (surfel i of the new
+    arrays is surfel i of the tree's).
 
     Returns:
         A new :class:`Tree` with the same topology (and ``fingerprint.topology``) and refitted

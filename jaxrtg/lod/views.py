@@ -127,7 +127,8 @@ class Views:
 
 def round_robin(num_views: int, per_frame: int, frame: int) -> np.ndarray:
     """Indices of the views to update at ``frame`` when ``per_frame`` views are updated each frame
-    in turn (wrapping), so every view is refreshed every ceil(K / per_frame) frames.
+    in turn (wrapping), so every one of the K = ``num_views`` views is refreshed every
+    ceil(K / per_frame) frames.
 
     Example:
         >>> round_robin(5, 2, 2).tolist()

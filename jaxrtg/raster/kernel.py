@@ -260,7 +260,8 @@ def _raster_jit(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfac
 
 
 def rasterize_planned(plan: RasterPlan, vertices, faces, camera, offsets, *, cull_backfaces=False):
-    """Traceable rasterization with fixed shapes from ``plan``; returns (GBuffer, overflow).
+    """Traceable rasterization through ``camera`` with fixed shapes from ``plan``; returns
+    (GBuffer, overflow).
 
     ``offsets`` is the (plan.spp, 2) sample pattern (:func:`~jaxrtg.raster.sample_offsets`).
     ``vertices`` (plan.num_vertices, 3) and ``faces`` (plan.num_faces, 3) must already be padded

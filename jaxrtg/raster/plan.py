@@ -195,7 +195,8 @@ def _unresolved_error(v, f, camera, where, dtype) -> InputError:
 
 
 def pad_mesh(vertices: np.ndarray, faces: np.ndarray, num_vertices: int, num_faces: int):
-    """Pad with zero vertices and degenerate faces [0, 0, 0] (culled: zero area)."""
+    """Pad ``vertices`` to ``num_vertices`` rows with zeros and ``faces`` to ``num_faces``
+    rows with degenerate faces [0, 0, 0] (culled: zero area)."""
     v = np.zeros((num_vertices, 3), vertices.dtype)
     v[: len(vertices)] = vertices
     f = np.zeros((num_faces, 3), np.int32)
@@ -210,7 +211,9 @@ def plan_raster(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
     ``camera`` may be stacked (:func:`jaxrtg.scene.stack_cameras`): capacities are then the
     maximum over the cameras. ``min_capacity`` gives the pair list at least that capacity and
     ``min_faces`` pads the mesh to at least that many faces and vertices: many small inputs
-    then share one compiled kernel (used by the tests).
+    then share one compiled kernel (used by the tests). ``pattern`` names the sample pattern
+    (:func:`~jaxrtg.raster.sample_offsets`); ``cull_backfaces`` sizes the lists for a kernel
+    that culls back faces.
 
     Example:
         >>> import numpy as np
