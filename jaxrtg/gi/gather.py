@@ -174,9 +174,9 @@ def gather(points, normals, albedo, vpls, *, visibility: str = "ism", data=None,
 
 @functools.partial(jax.jit, static_argnames=("resolution",))
 def pair_mask(points, normals, vpl_position, vpl_normal, *, resolution: int = 1):
-    """(N, M) bool: pairs of receivers (``points``, ``normals`` (N, 3)) and VPLs
-    (``vpl_position``, ``vpl_normal`` (M, 3)) where both cosines are > 0 (the only pairs that
-    carry light). ``resolution``: the ISM resolution the shared geometry helper is built for
+    """(M, N) bool: pairs of VPLs (``vpl_position``, ``vpl_normal`` (M, 3)) and receivers
+    (``points``, ``normals`` (N, 3)) where both cosines are > 0 (the only pairs that carry
+    light). ``resolution``: the ISM resolution the shared geometry helper is built for
     (it does not change the mask)."""
     t, b = frame(vpl_normal)
     cos_x, cos_y, *_ = _geometry(points, normals, vpl_position, vpl_normal, t, b, resolution)
@@ -194,8 +194,8 @@ def ism_pair_visibility(depth_maps, vpl_position, vpl_normal, points, normals, r
 
 
 def exact_visibility(caster, vpls, points, normals) -> np.ndarray:
-    """(N, M) uint8 exact visibility of every pair of a receiver (``points``, ``normals``
-    (N, 3)) and one of the M ``vpls`` that carries light (both cosines > 0; the other pairs
+    """(M, N) uint8 exact visibility of every pair of one of the M ``vpls`` and a receiver
+    (``points``, ``normals`` (N, 3)) that carries light (both cosines > 0; the other pairs
     are 0): one Embree shadow ray each through ``caster`` (:class:`~jaxrtg.gi.RayCaster`,
     host)."""
     mask = np.asarray(pair_mask(jnp.asarray(points, jnp.float32), jnp.asarray(normals, jnp.float32),
