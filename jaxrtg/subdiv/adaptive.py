@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
-from jaxrtg.subdiv.evaluate import _coarse, _device, _tap_sum, _unit, check_vertex_frames
+from jaxrtg.subdiv.evaluate import _coarse, _device, _shading_normals, _unit, check_vertex_frames
 from jaxrtg.subdiv.plan import Plan
 from jaxrtg.subdiv.tables import dyadic_faces, dyadic_points, point_rows
 from jaxrtg.subdiv.weld import point_classes
@@ -178,13 +178,7 @@ def _subset(plan: Plan, v, face, row):
     if plan.normals == "limit":
         o = [weighted(p1, k) for k in range(3)]
         return o[0], _unit(jnp.cross(o[1] * inv_s, o[2] * inv_s))
-    f = dev.faces
-    q = p1 * inv_s
-    fn = jnp.cross(q[f[:, 1]] - q[f[:, 0]], q[f[:, 2]] - q[f[:, 0]]) if f.shape[1] == 3 else \
-        jnp.cross(q[f[:, 2]] - q[f[:, 0]], q[f[:, 3]] - q[f[:, 1]])
-    fn = jnp.concatenate([fn, jnp.zeros((1, 3), v.dtype)])
-    n1 = _unit(jnp.concatenate([_tap_sum(fn, idx_, None) for idx_ in dev.normal_taps]))
-    o = weighted(jnp.concatenate([p1, n1], axis=1), 0)
+    o = weighted(jnp.concatenate([p1, _shading_normals(dev, p1, inv_s)], axis=1), 0)
     return o[:, :3], _unit(o[:, 3:])
 
 
@@ -232,13 +226,7 @@ def _buckets(plan: Plan, v, layout, faces, select):
     p1, inv_s = _coarse(dev, v)
     limit = plan.normals == "limit"
     if plan.normals == "shading":
-        f = dev.faces
-        q = p1 * inv_s
-        fn = jnp.cross(q[f[:, 1]] - q[f[:, 0]], q[f[:, 2]] - q[f[:, 0]]) if f.shape[1] == 3 else \
-            jnp.cross(q[f[:, 2]] - q[f[:, 0]], q[f[:, 3]] - q[f[:, 1]])
-        fn = jnp.concatenate([fn, jnp.zeros((1, 3), v.dtype)])
-        n1 = _unit(jnp.concatenate([_tap_sum(fn, idx_, None) for idx_ in dev.normal_taps]))
-        x_all = jnp.concatenate([p1, n1], axis=1)
+        x_all = jnp.concatenate([p1, _shading_normals(dev, p1, inv_s)], axis=1)
     else:
         x_all = p1
     controls = plan.patches.controls

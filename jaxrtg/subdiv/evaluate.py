@@ -48,6 +48,19 @@ def _unit(x):
     return x * jax.lax.rsqrt(jnp.maximum(sq, jnp.finfo(x.dtype).tiny))[..., None]
 
 
+def _shading_normals(dev, p1, inv_s):
+    """(V_k, 3) unit vertex normals of the initial-steps mesh ``p1`` (scaled by ``inv_s``):
+    the sum of its incident faces' normals (triangles: edge cross product; quads: diagonals)."""
+    f = dev.faces
+    q = p1 * inv_s
+    if f.shape[1] == 3:
+        fn = jnp.cross(q[f[:, 1]] - q[f[:, 0]], q[f[:, 2]] - q[f[:, 0]])
+    else:
+        fn = jnp.cross(q[f[:, 2]] - q[f[:, 0]], q[f[:, 3]] - q[f[:, 1]])
+    fn = jnp.concatenate([fn, jnp.zeros((1, 3), p1.dtype)])          # padding face
+    return _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in dev.normal_taps]))
+
+
 def _tap_sum(x, idx: np.ndarray, w: np.ndarray | None):
     acc = None
     for t in range(idx.shape[0]):
@@ -167,14 +180,7 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
             pos, tu, tv = (_tap_sum(p1, idx, w[j]) for j in range(3))
             verts.append((pos, _unit(jnp.cross(tu * inv_s, tv * inv_s))))
         return verts, limit_group
-    f = dev.faces
-    q = p1 * inv_s
-    if f.shape[1] == 3:
-        fn = jnp.cross(q[f[:, 1]] - q[f[:, 0]], q[f[:, 2]] - q[f[:, 0]])
-    else:
-        fn = jnp.cross(q[f[:, 2]] - q[f[:, 0]], q[f[:, 3]] - q[f[:, 1]])
-    fn = jnp.concatenate([fn, jnp.zeros((1, 3), v.dtype)])          # padding face
-    n1 = _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in dev.normal_taps]))
+    n1 = _shading_normals(dev, p1, inv_s)
     pn = jnp.concatenate([p1, n1], axis=1)   # (V_k, 6)
     rows = plan.num_vertices - (plan.groups[0].offset if plan.groups else 0)
     shared = rows * 6 * v.dtype.itemsize <= SHARED_MATMUL_BYTES

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import jaxrtg
-from tests.subdiv.util import assert_same_faces, golden, golden_names, match
+from tests.subdiv.util import assert_same_faces, golden, golden_levels, golden_names, match
 
 #: Shapes OpenSubdiv refines that the plan refuses: non-manifold edges or vertices, faces that
 #: repeat a vertex (OpenSubdiv's degenerate non-manifold faces).
@@ -40,8 +40,7 @@ ACCEPTED = [n for n in golden_names() if n not in REFUSED]
 
 def _check(name, level, limit):
     m, z = golden(name)
-    if f"vertices_{level}" not in z.files:
-        pytest.skip(f"OpenSubdiv's golden data stops before level {level} for {name}")
+    assert f"vertices_{level}" in z.files, f"no level {level} in {name}'s golden data"
     p = jaxrtg.subdiv.plan(m, level=level, scheme=str(z["scheme"]), beta="loop", limit=limit)
     assert p.boundary == str(z["boundary"])
     ours = p.to_scipy() @ np.asarray(m.vertices)
@@ -77,10 +76,14 @@ DEVICE = [("catmark_cube_creases1", 2), ("catmark_chaikin1", 2), ("catmark_cube_
           ("loop_pole360", 1), ("catmark_dart_edgecorner", 3)]
 
 
+#: Every level 1-3 that OpenSubdiv's golden data holds (7 shapes stop at level 2).
+EVERY = [(n, lv) for n, levels in golden_levels().items() if n not in REFUSED
+         for lv in levels if lv <= 3]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("limit", [False, True], ids=["points", "limit"])
-@pytest.mark.parametrize("level", (1, 2, 3))
-@pytest.mark.parametrize("name", ACCEPTED)
+@pytest.mark.parametrize("name,level", EVERY)
 def test_equals_opensubdiv_every_shape(name, level, limit):
     _check(name, level, limit)
 

@@ -128,10 +128,17 @@ GOLDEN_DIR = ("golden", "opensubdiv")
 
 
 @functools.lru_cache(maxsize=None)
+def golden_levels() -> dict[str, tuple[int, ...]]:
+    """{shape: the levels OpenSubdiv's golden data holds} from
+    ../shared/data/golden/opensubdiv/MANIFEST.tsv."""
+    rows = shared_path(*GOLDEN_DIR, "MANIFEST.tsv").read_text().splitlines()[1:]
+    cols = [r.split("\t") for r in rows if r.strip()]
+    return {c[0]: tuple(int(x) for x in c[3].split()) for c in cols}
+
+
 def golden_names() -> tuple[str, ...]:
     """Shapes of ../shared/data/golden/opensubdiv/MANIFEST.tsv."""
-    rows = shared_path(*GOLDEN_DIR, "MANIFEST.tsv").read_text().splitlines()[1:]
-    return tuple(r.split("\t")[0] for r in rows if r.strip())
+    return tuple(golden_levels())
 
 
 def golden(name: str):
