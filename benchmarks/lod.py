@@ -88,7 +88,7 @@ def compile_seconds(tree, views, tau, capacity) -> tuple[dict, object]:
     """({program: seconds of XLA lower + compile} for the cut and both update programs (without
     and with certificates), the cut's config), from shapes alone."""
     from jaxrtg.lod.state import Lists
-    from jaxrtg.lod.update_kernel import update_jit
+    from jaxrtg.lod.update_kernel import seed_rows, update_jit
     from jaxrtg.lod.updates import _scratch
 
     def spec(x):
@@ -103,28 +103,28 @@ def compile_seconds(tree, views, tau, capacity) -> tuple[dict, object]:
     s = jax.ShapeDtypeStruct((), fdt)
     ws = tuple(jax.ShapeDtypeStruct((buffer_rows(cfg), 2), i32) for _ in range(2))
 
-    def lists(margins):
+    def lists():
         ints = [jax.ShapeDtypeStruct((n,), i32) for n in (E, E, C, C)]
-        return Lists(*ints, *([jax.ShapeDtypeStruct((n,), fdt) for n in (E, C)] if margins
-                              else [None, None]))
+        return Lists(*ints, *[jax.ShapeDtypeStruct((n,), fdt) for n in (E, C)])
 
     out = {}
     t0 = time.perf_counter()
     cuts_mod._cut_jit.lower(tree.arrays, va, s, jax.ShapeDtypeStruct((), i32), cfg=cfg, ws=ws,
-                            outs=lists(False)).compile()
+                            outs=lists()).compile()
     out["cut"] = time.perf_counter() - t0
-    for certified in (False, True):
-        prev = dict(lists=lists(certified), count_e=jax.ShapeDtypeStruct((), i32),
-                    count_c=jax.ShapeDtypeStruct((), i32),
-                    offsets=jax.ShapeDtypeStruct((K + 1,), i32),
-                    culled_offsets=jax.ShapeDtypeStruct((K + 1,), i32))
-        scratch = jax.tree.map(spec, jax.eval_shape(lambda: _scratch(cfg, certified, fdt)))
-        t0 = time.perf_counter()
-        update_jit.lower(tree.arrays, va, s, prev, jax.ShapeDtypeStruct((K,), jnp.bool_),
-                         jax.ShapeDtypeStruct((K, 2), fdt), jax.ShapeDtypeStruct((), fdt),
-                         cfg=cfg, certified=certified, ws=ws, outs=lists(True),
-                         scratch=scratch).compile()
-        out["update, certified" if certified else "update"] = time.perf_counter() - t0
+    # one update program, certified or not (a traced flag); the wide one (x_rows = the
+    # frontier) only runs when an update expands more items than the frame loop's seed buffer
+    prev = dict(lists=lists(), count_e=jax.ShapeDtypeStruct((), i32),
+                count_c=jax.ShapeDtypeStruct((), i32),
+                offsets=jax.ShapeDtypeStruct((K + 1,), i32),
+                culled_offsets=jax.ShapeDtypeStruct((K + 1,), i32))
+    scratch = jax.tree.map(spec, jax.eval_shape(lambda: _scratch(cfg, fdt)))
+    t0 = time.perf_counter()
+    update_jit.lower(tree.arrays, va, s, prev, jax.ShapeDtypeStruct((K,), jnp.bool_),
+                     jax.ShapeDtypeStruct((K, 2), fdt), jax.ShapeDtypeStruct((), fdt),
+                     jax.ShapeDtypeStruct((), jnp.bool_), cfg=cfg, x_rows=seed_rows(cfg), ws=ws,
+                     outs=lists(), scratch=scratch).compile()
+    out["update"] = time.perf_counter() - t0
     return out, cfg
 
 
@@ -217,7 +217,7 @@ def main():
             compile=compile_s["update"], mem=jax_memory_mb(cfg))
         rows["jaxrtg update, steady state (certified)"] = dict(
             t=t_cert.median, tests=u2.stats["tests"], passes=u2.stats["passes"],
-            compile=compile_s["update, certified"], mem=jax_memory_mb(cfg))
+            compile=compile_s["update"], mem=jax_memory_mb(cfg))
         rows[f"jaxrtg update, {LOOP_FRAMES}-frame loop"] = dict(
             t=t_loop.median, tests=float("nan"), passes=float("nan"), compile=float("nan"),
             mem=jax_memory_mb(cfg))
@@ -298,8 +298,8 @@ def main():
              "three such medians, the two measured in alternating rounds); each timed update "
              "starts from a fresh copy of its previous cut (update consumes it), made outside "
              "the timing; a cut is timed as a frame loop c = cut(..., out=c). `compile s` is XLA "
-             "lower+compile of the program from shapes: the cut, the update (first after a cut: "
-             "without certificates), the certified update (numba: first call incl. compile). "
+             "lower+compile of the program from shapes: the cut, the update (one program, "
+             "certified or not: both update rows show it) (numba: first call incl. compile). "
              "'tests' are the (view, node) tests of a breadth-first traversal. The 2 cores are "
              "shared with other processes during the run: ratios are from the same run, "
              "absolute times are noisy.")

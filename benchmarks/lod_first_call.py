@@ -4,8 +4,9 @@ Sizes: ``demo`` (the demo part's: the Cornell box, 2^16 surfels, two pinhole vie
 320, tau = 4) and ``command`` (``jaxrtg lod-cut``'s defaults: 2^16 surfels, 256 hemisphere
 views at R = 64, tau = 1). Steps, each timed alone, results blocked on: importing jaxrtg.lod;
 sampling surfels and building the tree; the first cut (the count that sizes its buffers, the
-compiles, the call); a second cut (steady); the first update (its program compiles); the
-first certified update (the other update program compiles); a steady update.
+compiles, the call); a second cut (steady); the first update (the update program compiles);
+the second update (for hemisphere views the first certified one: the same program, nothing
+compiles); a steady update.
 
     .venv/bin/python -m benchmarks.lod_first_call demo
 
@@ -23,9 +24,9 @@ SIZES = ("demo", "command")
 NOTES = ["Each size in a fresh process (no compiled program and no persistent compilation "
          "cache), steps in order; 'first cut' includes the stackless count that sizes the "
          "cut's buffers and the compiles of the count and of the cut; 'first update' the "
-         "compile of the update program, 'second update' for hemisphere views that of the "
-         "certified one (a second program: margins in, suspects only; pinhole views, the "
-         "demo's, are never certified, so it compiles nothing there)."]
+         "compile of the update program; 'second update' is for hemisphere views the first "
+         "certified one (one program, certified or not: it compiles nothing; pinhole views, "
+         "the demo's, are never certified)."]
 
 
 def run(name: str) -> dict:

@@ -16,7 +16,7 @@ from jaxrtg.lod.criterion import check_tau, sin_half_angle
 from jaxrtg.lod.engine import MIN_CHUNK, Config, bfs, roots, workspace
 from jaxrtg.lod.resources import ROOM, SCRATCH
 from jaxrtg.lod.sizing import needed_capacity, walk_counts
-from jaxrtg.lod.state import Cut, CutState, Lists
+from jaxrtg.lod.state import Cut, CutState, Lists, no_buffers
 from jaxrtg.lod.tree import check_points_range
 from jaxrtg.lod.views import Views
 
@@ -64,21 +64,20 @@ def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
                   cull_backfaces=bool(cull_backfaces))
 
 
-def fresh_lists(cfg: Config, device=None, margin_dtype=None) -> Lists:
-    """New :class:`~jaxrtg.lod.state.Lists` for ``cfg`` (-1, margins 0; with margins when
-    ``margin_dtype`` is given)."""
+def fresh_lists(cfg: Config, margin_dtype, device=None) -> Lists:
+    """New :class:`~jaxrtg.lod.state.Lists` for ``cfg`` (-1, margins 0 of ``margin_dtype``)."""
     E, C = cfg.emit_capacity, cfg.cull_capacity
 
     def ints(n):
         return jnp.full(n, -1, jnp.int32, device=device)
 
-    margins = (None, None) if margin_dtype is None else \
-        tuple(jnp.zeros(n, margin_dtype, device=device) for n in (E, C))
+    margins = tuple(jnp.zeros(n, margin_dtype, device=device) for n in (E, C))
     return Lists(ints(E), ints(E), ints(C), ints(C), *margins)
 
 
 def _finish(st, cfg: Config, tr, outs: Lists):
-    """Place emitted, pending (on overflow) and culled pairs view-major, into ``outs``."""
+    """Place emitted, pending (on overflow) and culled pairs view-major, into ``outs`` (its
+    margins are handed back as they are: a cut computes none)."""
     K = cfg.num_views
     # a pending (view, row) pair stands for the row's node itself (the virtual root's: the root)
     pend = st.pending(cfg, tr.inner_node)
@@ -89,7 +88,7 @@ def _finish(st, cfg: Config, tr, outs: Lists):
     cv, cn, co, cc = place(st.sources(cfg, culled=True), K, (outs.culled_view, outs.culled_node),
                            short=False)
     stats = dict(tests=st.tests, passes=st.passes, max_live=st.max_live, pending=pend_count)
-    return dict(lists=Lists(ev, en, cv, cn), offsets=eo, count=ec, culled_offsets=co,
+    return dict(lists=Lists(ev, en, cv, cn, outs.margin, outs.culled_margin), offsets=eo, count=ec, culled_offsets=co,
                 culled_count=cc, overflow=st.over, stats=stats)
 
 
@@ -127,19 +126,21 @@ def check_unconsumed(c: Cut, name: str) -> CutState:
         raise InputError(f"{name} has no state (a multi-device cut): it cannot be updated or "
                          "reused; recompute it with cut")
     st = c.state
-    if st.lists.consumed() or (st.spare is not None and st.spare.consumed()):
+    if st.lists.consumed() or st.spare.consumed():
         raise InputError(f"{name} was consumed by an earlier update or cut(out=...): pass the "
                          "cut that call returned")
     return st
 
 
-def state_of(cfg: Config, lists: Lists, spare: Lists | None, tree, views, kappa=None):
-    """The :class:`~jaxrtg.lod.state.CutState` of a one-device result."""
-    if spare is not None and not spare.matches(cfg):
-        spare = None
+def state_of(cfg: Config, lists: Lists, spare: Lists | None, tree, views, kappa: float = 1.0,
+             has_margins: bool = False):
+    """The :class:`~jaxrtg.lod.state.CutState` of a one-device result (``spare``: the buffers
+    it may write over next, kept where they have ``cfg``'s shapes)."""
+    if spare is None or not spare.matches(cfg):
+        spare = no_buffers(tree.dtype)
     pose = np.concatenate([views.positions, views.directions], 1)
-    return CutState(cfg, lists, spare, pose, kappa, tree.fingerprint, views.kind,
-                    views.resolution)
+    return CutState(cfg, lists, spare, pose, float(kappa), np.bool_(has_margins),
+                    tree.fingerprint, views.kind, views.resolution)
 
 
 def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
@@ -196,11 +197,10 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
     while True:
         cfg = make_config(tree, k_local, cap, cbf, chunk)
         if devices is None:
-            if out is not None and ost.spare is not None and ost.spare.matches(cfg):
-                # (a cut writes no margins: those of an update's spare are left out)
-                outs = ost.spare._replace(margin=None, culled_margin=None)
+            if out is not None and ost.spare.matches(cfg):
+                outs = ost.spare
             else:
-                outs = fresh_lists(cfg)
+                outs = fresh_lists(cfg, tree.dtype)
             va = views.arrays(tree.dtype)
             res = run_cut(tree.arrays, va, jnp.asarray(s), jnp.int32(K), cfg, outs)
             del outs
@@ -258,7 +258,7 @@ def _multi_device(tree, views: Views, s, cfg: Config, devices, k_local: int) -> 
         va = {k: v[idx] for k, v in va_all.items()}
         key = ("device outputs", cfg, dev)
         inputs.append((_on_device(tree.arrays, dev), jax.device_put((va, s, real), dev), key,
-                       SCRATCH.take(key, lambda dev=dev: fresh_lists(cfg, dev))))
+                       SCRATCH.take(key, lambda dev=dev: fresh_lists(cfg, tree.dtype, dev))))
     parts = [run_cut(tr, va, s_d, real, cfg, outs, dev)
              for dev, (tr, (va, s_d, real), _, outs) in zip(devices, inputs)]
     # the small per-device results in one batched transfer (each int() or asarray of a device

@@ -25,7 +25,7 @@ import numpy as np
 from jaxrtg.lod.engine import Config
 from jaxrtg.lod.tree import TreeFingerprint
 
-__all__ = ["Cut", "CutState", "Lists", "Pairs"]
+__all__ = ["Cut", "CutState", "Lists", "Pairs", "no_buffers"]
 
 
 @jax.tree_util.register_dataclass
@@ -47,14 +47,18 @@ class Lists(NamedTuple):
     """Capacity-sized buffers of a result's two lists (a pytree): emitted ``view``, ``node``
     (E,) int32, culled markers ``culled_view``, ``culled_node`` (Cc,) int32, and the items'
     certificates ``margin`` (E,), ``culled_margin`` (Cc,) in the tree's float dtype (scene
-    units; None where not computed: a cut's). Rows past a result's counts are garbage."""
+    units). Every result has all six (a cut's margins are not computed: its state says so,
+    :attr:`CutState.has_margins`), so every state has one pytree structure and the update
+    program compiles once. Rows past a result's counts are garbage.
+
+    :func:`no_buffers` is the spare of a state that has none yet (six empty NumPy arrays)."""
 
     view: jax.Array
     node: jax.Array
     culled_view: jax.Array
     culled_node: jax.Array
-    margin: jax.Array | None = None
-    culled_margin: jax.Array | None = None
+    margin: jax.Array
+    culled_margin: jax.Array
 
     def matches(self, cfg: Config) -> bool:
         """Whether the buffers have the shapes of ``cfg``'s lists."""
@@ -63,11 +67,20 @@ class Lists(NamedTuple):
 
     def consumed(self) -> bool:
         """Whether any buffer was donated to a later call (and deleted)."""
-        return any(a.is_deleted() for a in self if a is not None)
+        return any(isinstance(a, jax.Array) and a.is_deleted() for a in self)
+
+
+def no_buffers(dtype) -> Lists:
+    """The spare :class:`Lists` of a state without spare buffers (a fresh cut's): empty NumPy
+    arrays of the lists' dtypes (they match no config, so the next update allocates its
+    outputs), the structure of every other state's spare."""
+    ints = np.zeros(0, np.int32)
+    floats = np.zeros(0, dtype)
+    return Lists(ints, ints, ints, ints, floats, floats)
 
 
 @partial(jax.tree_util.register_dataclass,
-          data_fields=["lists", "spare", "pose", "kappa"],
+          data_fields=["lists", "spare", "pose", "kappa", "has_margins"],
           meta_fields=["config", "tree", "kind", "resolution"])
 @dataclass(frozen=True, eq=False)
 class CutState:
@@ -77,20 +90,25 @@ class CutState:
         config: the static :class:`~jaxrtg.lod.engine.Config` its buffers were made for.
         lists: :class:`Lists`, the buffers the cut's pairs are prefixes of.
         spare: :class:`Lists` of the result this one consumed, written over by the next
-            update, or None.
+            update (:func:`no_buffers` where there is none: a fresh cut's).
         pose: (K, 6) float64 NumPy positions and unit axes of its views (an update bounds the
             views' motion from it).
         kappa: the weight of the distance tests in ``lists.margin`` (see
-            :func:`~jaxrtg.lod.certify.view_motion`), None without margins.
+            :func:`~jaxrtg.lod.certify.view_motion`; 1.0 without margins).
+        has_margins: () NumPy bool: whether ``lists.margin`` / ``culled_margin`` hold the items'
+            certificates (an update's) or nothing (a cut's); the update program reads it as a
+            traced flag (with the other conditions of
+            :func:`~jaxrtg.lod.updates._certifiable`), so certified or not it is one program.
         tree: the :class:`~jaxrtg.lod.tree.TreeFingerprint` of the tree it was computed on.
         kind, resolution: its views' kind and resolution.
     """
 
     config: Config
     lists: Lists
-    spare: Lists | None
+    spare: Lists
     pose: np.ndarray
-    kappa: float | None
+    kappa: float
+    has_margins: np.ndarray
     tree: TreeFingerprint
     kind: str
     resolution: int

@@ -37,10 +37,11 @@ from jaxrtg.lod.state import Lists
 __all__ = ["bits_before", "merge_jit", "seed_rows", "update_jit"]
 
 
-def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Config, group,
+def _outcomes(tr, va, s, items, suspects, certified, count, status, active, cfg: Config, group,
               appended, bits, dm, kappa):
-    """Settle the items ``nodes[:count]`` (all of one ``status``, rows ``positions`` of their
-    list, None: rows 0, 1, ...), chunk by chunk.
+    """Settle ``count`` items (all of one ``status``), chunk by chunk: with ``certified`` (a
+    traced bool) the suspects ``suspects`` = (view, node, row in their list), else the whole
+    list ``items`` = (view, node) (rows 0, 1, ...).
 
     An item stays where it is (same node, same list: its margin, the smaller of its own and its
     parent's, goes to ``dm`` at its row), or it moves: its row's bit is set in ``bits`` (one bit
@@ -64,12 +65,20 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         return node_codes(tr, va, s, jnp.maximum(n, 0), v, cull_backfaces=cfg.cull_backfaces,
                           with_margin=with_margin, kappa=kappa)
 
+    def read(off, cp):
+        """(view, node, row) of the items off, off + 1, ... (the chunk of one source: a
+        conditional, not a read of both)."""
+        return lax.cond(certified,
+                        lambda: tuple(chunk_of(x, off, cp) for x in suspects),
+                        lambda: tuple(chunk_of(x, off, cp) for x in items)
+                        + (off + jnp.arange(cp, dtype=i32),))
+
     def body(c, cp):
         off, appended, bits, dm = c
         i = off + jnp.arange(cp, dtype=i32)
         ok = i < count
-        v = jnp.where(ok, chunk_of(views, off, cp), 0)
-        n = jnp.where(ok, chunk_of(nodes, off, cp), 0)
+        v, n, row = read(off, cp)
+        v, n, row = (jnp.where(ok, x, 0) for x in (v, n, row))
         act = active[v]
         p = tr.parent[n]
         code_n, m_n = codes(n, v, True)
@@ -79,13 +88,10 @@ def _outcomes(tr, va, s, views, nodes, positions, count, status, active, cfg: Co
         code_n, m_n, code_p, m_p, p = computed_once((code_n, m_n, code_p, m_p, p), v)
         stay = (p < 0) | (code_p == REFINE) | ~act
         keep = stay & (jnp.where(act, code_n, status) == status)
-        row = i if positions is None else jnp.where(ok, chunk_of(positions, off, cp), 0)
         out_m = jnp.where(act, jnp.minimum(m_n, m_p), 0).astype(dm.dtype)
-        if positions is None:
-            dm = lax.dynamic_update_slice(dm, out_m, (off,))
-        else:
-            dm = dm.at[jnp.where(ok & keep, row, dm.shape[0])].set(out_m, mode="drop",
-                                                                     unique_indices=True)
+        # (the kept items' rows: the moved ones' are never read)
+        dm = dm.at[jnp.where(ok & keep, row, dm.shape[0])].set(out_m, mode="drop",
+                                                                 unique_indices=True)
         # the moved items (a few of the suspects) are settled on a compacted list, a round of
         # cp / 4 at a time
         words = pack_bits(ok & ~keep)
@@ -234,28 +240,32 @@ def seed_rows(cfg: Config) -> int:
     return min(cfg.frontier_capacity, max(cfg.emit_capacity // 32, ITEM_CHUNK))
 
 
-@partial(jax.jit, static_argnames=("cfg", "certified"),
+@partial(jax.jit, static_argnames=("cfg", "x_rows"),
          donate_argnames=("ws", "outs", "scratch"))
-def update_jit(tr, va, s, prev, active, motion, kappa, cfg: Config, certified: bool, ws,
+def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x_rows: int, ws,
                outs: Lists, scratch):
     """The update program (see :mod:`jaxrtg.lod.update_kernel`).
 
     ``prev``: the previous lists (:class:`~jaxrtg.lod.state.Lists`, margins read only when
     ``certified``) as ``lists``, their counts ``count_e``, ``count_c`` and offsets ``offsets``,
     ``culled_offsets``; ``active`` (K,) bool: the views to update (the others' items stay);
-    ``motion`` (K, 2): :func:`~jaxrtg.lod.certify.view_motion`; ``kappa``: the margins' weight.
-    ``ws``, ``outs``, ``scratch`` are donated: the pass workspace, the output lists, the
-    update's temporaries (handed back as the third result).
+    ``motion`` (K, 2): :func:`~jaxrtg.lod.certify.view_motion`; ``kappa``: the margins' weight;
+    ``certified``: () bool, traced (certified or not, one program): whether the margins
+    apply (only the suspects are tested) or every item is tested. ``x_rows`` (static): rows
+    of each appended region (new emitted items, new culled markers, items to expand):
+    :func:`seed_rows` in the frame loop's program; more are an overflow with
+    ``retry_wide`` set, redone by the host without certificates in a program with
+    ``x_rows = cfg.frontier_capacity``. ``ws``, ``outs``, ``scratch`` are donated: the pass
+    workspace, the output lists, the update's temporaries (handed back as the third result).
     """
     pl = prev["lists"]
     outs = ((outs.view, outs.node, outs.margin), (outs.culled_view, outs.culled_node,
                                                   outs.culled_margin))
     K = cfg.num_views
     i32 = jnp.int32
-    # the items to expand: at most the frontier; a certified update expands a few suspects
-    # only, so a small buffer (more: overflow, redone without certificates) spares a fresh
+    # the items to expand: at most the frontier; an update after small motion expands a few
+    # items only, so a small buffer (more: overflow, redone in the wide program) spares a
     # frontier-sized buffer, its zeroing, a full-size seed buffer and the copy into the bfs
-    x_rows = seed_rows(cfg) if certified else cfg.frontier_capacity
     # appended rows: new emitted items, new culled markers, items to expand
     appended = (jnp.zeros((3 * x_rows + ITEM_CHUNK, 2), i32), jnp.zeros(3, i32))
     lists = [(pl.view, pl.node, pl.margin, prev["count_e"], EMIT, prev["offsets"]),
@@ -263,23 +273,21 @@ def update_jit(tr, va, s, prev, active, motion, kappa, cfg: Config, certified: b
               prev["culled_offsets"])]
     kept, back = [], {}
     n_tested = i32(0)
-    over = jnp.bool_(False)
+    narrow = jnp.bool_(False)  # (more suspects or appended items than their buffers)
     for g, (lv, ln, lm, cnt, status, offs) in enumerate(lists):
         pre = ("", "culled_")[g]
         bits = jnp.zeros(lv.shape[0] // 32 + ITEM_CHUNK // 32 + 2, jnp.uint32)
-        if certified:
-            # kept items need no test; the suspects are settled by the full rules below
-            dm, sus, scnt, sus_over = certify(lv, ln, lm, cnt, motion,
-                                              (scratch[pre + "dm"], scratch[pre + "sus_view"],
-                                               scratch[pre + "sus_node"],
-                                               scratch[pre + "sus_pos"]))
-            back.update({pre + "sus_view": sus[0], pre + "sus_node": sus[1],
-                         pre + "sus_pos": sus[2]})
-            over |= sus_over
-        else:
-            dm, sus, scnt = scratch[pre + "dm"], (lv, ln, None), cnt
-        appended, bits, dm = _outcomes(tr, va, s, *sus, scnt, status, active, cfg, g, appended,
-                                       bits, dm, kappa)
+        # with certificates kept items need no test; the suspects are settled by the full rules
+        # below (without, certify's loop runs no chunk and every item is settled)
+        dm, sus, n_sus, sus_over = certify(lv, ln, lm, jnp.where(certified, cnt, 0), motion,
+                                           (scratch[pre + "dm"], scratch[pre + "sus_view"],
+                                            scratch[pre + "sus_node"], scratch[pre + "sus_pos"]))
+        back.update({pre + "sus_view": sus[0], pre + "sus_node": sus[1],
+                     pre + "sus_pos": sus[2]})
+        narrow |= sus_over
+        scnt = jnp.where(certified, n_sus, cnt)
+        appended, bits, dm = _outcomes(tr, va, s, (lv, ln), sus, certified, scnt, status, active,
+                                       cfg, g, appended, bits, dm, kappa)
         back[pre + "dm"] = dm
         # items of each view that stay: its previous ones less the moved ones
         moved = bits_before(bits, offs)
@@ -287,7 +295,8 @@ def update_jit(tr, va, s, prev, active, motion, kappa, cfg: Config, certified: b
                      (offs[1:] - offs[:-1]) - (moved[1:] - moved[:-1])))
         n_tested += scnt
     rows, (n_ne, n_nc, nx) = appended
-    over |= jnp.any(appended[1] > x_rows)
+    narrow |= jnp.any(appended[1] > x_rows)
+    over = narrow
     # the items to expand, view-sorted, become the first frontier
     x_src = [(rows, 2 * x_rows, nx, 2)]
     x_counts, x_starts = source_counts(x_src, K)
@@ -321,7 +330,7 @@ def update_jit(tr, va, s, prev, active, motion, kappa, cfg: Config, certified: b
                  certified=n_prev - n_tested)
     lists = Lists(out_e[0], out_e[1], out_c[0], out_c[1], out_e[2], out_c[2])
     return dict(lists=lists, offsets=eo, count=tot_e, culled_offsets=co, culled_count=tot_c,
-                overflow=over, stats=stats), (st.y0, st.y1), back
+                overflow=over, retry_wide=narrow, stats=stats), (st.y0, st.y1), back
 
 
 @jax.jit

@@ -21,8 +21,8 @@ from jaxrtg.lod.cuts import check_unconsumed, check_views, cut, fresh_lists, mak
 from jaxrtg.lod.engine import Config, workspace
 from jaxrtg.lod.resources import ROOM, SCRATCH
 from jaxrtg.lod.sizing import needed_capacity, walk_counts
-from jaxrtg.lod.state import Cut, CutState, Lists, Pairs
-from jaxrtg.lod.update_kernel import merge_jit, update_jit
+from jaxrtg.lod.state import Cut, CutState, Lists, Pairs, no_buffers
+from jaxrtg.lod.update_kernel import merge_jit, seed_rows, update_jit
 
 __all__ = ["update"]
 
@@ -108,7 +108,7 @@ def _update(tree, previous: Cut, st: CutState, views, tau: float, cbf: bool,
     pose = np.concatenate([views.positions, views.directions], 1)
     root = tree.root_sphere
     spare = st.spare  # (donated to the first call)
-    allow_certified, counted, retries = True, False, 0
+    wide, counted, retries = False, False, 0
     while True:
         cfg = make_config(tree, K, cap, cbf)
         # seeds to expand fit the frontier buffer: it holds as many pairs as the previous cut
@@ -116,32 +116,31 @@ def _update(tree, previous: Cut, st: CutState, views, tau: float, cbf: bool,
                                                  st.config.frontier_capacity))
         if len(previous) <= cfg.emit_capacity and len(previous.culled) <= cfg.cull_capacity:
             same_shape = st.lists.matches(cfg)
-            certified = allow_certified and _certifiable(st, previous, tree, views, tau, cbf,
-                                                         active, same_shape)
+            certified = not wide and _certifiable(st, previous, tree, views, tau, cbf, active,
+                                                  same_shape)
             if certified:
                 kappa = st.kappa
                 motion = view_motion(st.pose, pose, root[:3], root[3], kappa)
-                lists = st.lists
             else:
                 motion = np.zeros((K, 2))
                 # fresh margins: weighted for motion like this frame's (any weight is valid)
                 kappa = choose_kappa(st.pose, pose, root[:3], root[3])
-                lists = (st.lists if same_shape else _resized(previous, cfg))._replace(
-                    margin=None, culled_margin=None)
+            lists = st.lists if same_shape else _resized(previous, cfg)
             outs = _outputs(spare, cfg, tree.dtype)
             spare = None
             out = _run(tree, views, s, lists, previous, active, motion, kappa, cfg, certified,
-                       outs)
+                       cfg.frontier_capacity if wide else seed_rows(cfg), outs)
             del outs
-            small = jax.device_get({k: out[k] for k in SMALL})
+            small = jax.device_get({k: out[k] for k in SMALL + ("retry_wide",)})
             if not bool(small["overflow"]):
-                state = state_of(cfg, out["lists"], st.lists, tree, views, kappa)
+                state = state_of(cfg, out["lists"], st.lists, tree, views, kappa, True)
                 return assemble(out, small, cfg, tau, cbf, retries, state,
                                 {"certified_update": certified, **(extra_stats or {})})
             spare = out["lists"]  # (nobody else holds them: the next try writes over them)
-            if certified:
-                # too many suspects (or a real overflow): the same capacity without certificates
-                allow_certified = False
+            if not wide and bool(small["retry_wide"]):
+                # too many suspects or items to expand for the frame loop's program: the same
+                # capacity without certificates in the wide one (a second compiled program)
+                wide = True
                 continue
         if not strict:
             return cut(tree, views, tau, capacity=cap, cull_backfaces=cbf, strict=False)
@@ -156,20 +155,21 @@ def _update(tree, previous: Cut, st: CutState, views, tau: float, cbf: bool,
 
 
 def _run(tree, views, s, lists: Lists, previous: Cut, active, motion, kappa, cfg: Config,
-         certified: bool, outs: Lists) -> dict:
+         certified: bool, x_rows: int, outs: Lists) -> dict:
     """One update program call, its workspace and temporaries from the scratch arena."""
     fdt = tree.dtype
-    wkey, skey = ("workspace", cfg, None), ("update scratch", cfg, certified, fdt.name)
+    wkey, skey = ("workspace", cfg, None), ("update scratch", cfg, fdt.name)
     ws = SCRATCH.take(wkey, lambda: workspace(cfg))
-    scratch = SCRATCH.take(skey, lambda: _scratch(cfg, certified, fdt))
+    scratch = SCRATCH.take(skey, lambda: _scratch(cfg, fdt))
     # the host inputs in one transfer (each transfer has a fixed cost; the device arrays are
     # passed as they are)
     va = {k: np.asarray(v, fdt) for k, v in views.arrays_host().items()}
-    va, small = jax.device_put((va, (s, active, motion.astype(fdt), np.asarray(kappa, fdt))))
+    va, small = jax.device_put((va, (s, active, motion.astype(fdt), np.asarray(kappa, fdt),
+                                     np.bool_(certified))))
     prev = dict(lists=lists, count_e=jnp.int32(len(previous)),
                 count_c=jnp.int32(len(previous.culled)), offsets=previous.offsets,
                 culled_offsets=previous.culled.offsets)
-    out, ws, scratch = update_jit(tree.arrays, va, small[0], prev, *small[1:], cfg, certified,
+    out, ws, scratch = update_jit(tree.arrays, va, small[0], prev, *small[1:], cfg, x_rows,
                                   ws, outs, scratch)
     ROOM.after_call()
     SCRATCH.give(wkey, ws)
@@ -178,26 +178,22 @@ def _run(tree, views, s, lists: Lists, previous: Cut, active, motion, kappa, cfg
 
 
 def _outputs(spare: Lists | None, cfg: Config, dtype) -> Lists:
-    """The update's output lists: ``spare``'s buffers where they have ``cfg``'s shapes (a cut's
-    spare has no margins: those are made), else new ones."""
+    """The update's output lists: ``spare``'s buffers where they have ``cfg``'s shapes, else
+    new ones."""
     if spare is None or not spare.matches(cfg):
-        return fresh_lists(cfg, margin_dtype=dtype)
-    margins = (spare.margin, spare.culled_margin)
-    if any(m is None for m in margins):
-        margins = fresh_lists(cfg, margin_dtype=dtype)[4:]
-    return spare._replace(margin=margins[0], culled_margin=margins[1])
+        return fresh_lists(cfg, dtype)
+    return spare
 
 
-def _scratch(cfg: Config, certified: bool, dtype) -> dict:
-    """The update's capacity-sized temporaries for ``cfg`` (contents ignored): margins by row,
-    and with certificates the suspects' view, node and row."""
+def _scratch(cfg: Config, dtype) -> dict:
+    """The update's capacity-sized temporaries for ``cfg`` (contents ignored): margins by row
+    and the suspects' view, node and row (certified or not: one program's inputs)."""
     specs = {}
     for pre, rows in (("", cfg.emit_capacity), ("culled_", cfg.cull_capacity)):
         specs[pre + "dm"] = (rows + ITEM_CHUNK, dtype)
-        if certified:
-            n = suspect_capacity(rows)
-            specs.update({pre + "sus_view": (n, jnp.int32), pre + "sus_node": (n, jnp.int32),
-                          pre + "sus_pos": (n, jnp.int32)})
+        n = suspect_capacity(rows)
+        specs.update({pre + "sus_view": (n, jnp.int32), pre + "sus_node": (n, jnp.int32),
+                      pre + "sus_pos": (n, jnp.int32)})
     return {k: jnp.zeros(n, dt) for k, (n, dt) in specs.items()}
 
 
@@ -207,7 +203,7 @@ def _certifiable(st: CutState, previous: Cut, tree, views, tau: float, cull_back
     an update of hemisphere views of the same resolution, tau and tree (its fingerprint: a
     refit has other node data), without back-face culling, all views updated, buffers of the
     same shape."""
-    return (st.lists.margin is not None and same_shape and bool(active.all())
+    return (bool(st.has_margins) and same_shape and bool(active.all())
             and not cull_backfaces and not previous.cull_backfaces and tau == previous.tau
             and st.tree == tree.fingerprint and views.kind == "hemisphere"
             and st.kind == "hemisphere" and views.resolution == st.resolution)
@@ -220,8 +216,10 @@ def _resized(previous: Cut, cfg: Config) -> Lists:
         return jnp.concatenate([x, jnp.full(n - x.shape[0], -1, jnp.int32)])
 
     e, c = cfg.emit_capacity, cfg.cull_capacity
+    # (margins are not read: the previous ones do not apply to other shapes)
     return Lists(fit(previous.view, e), fit(previous.node, e), fit(previous.culled.view, c),
-                 fit(previous.culled.node, c))
+                 fit(previous.culled.node, c), jnp.zeros(e, previous.state.lists.margin.dtype),
+                 jnp.zeros(c, previous.state.lists.margin.dtype))
 
 
 # ----------------------------------------------------------------------------- amortized
@@ -263,12 +261,18 @@ def _amortized(tree, previous: Cut, st: CutState, views, tau, sub, capacity, cbf
     (ev, en, ne, eo, ec), (cv, cn, nc, co, cc) = parts
     # the subset problem's outputs are scratch (merged into new arrays below)
     okey = ("subset outputs", scfg)
-    sub_state = CutState(scfg, Lists(ev, en, cv, cn), SCRATCH.take(okey, lambda: None),
-                         st.pose[sub], None, st.tree, st.kind, st.resolution)
+    # (its margins are not read, has_margins is False: zeros of their shapes, kept for reuse)
+    mkey = ("subset margins", scfg, tree.dtype.name)
+    zeros = SCRATCH.take(mkey, lambda: tuple(jnp.zeros(n, tree.dtype) for n in
+                                             (scfg.emit_capacity, scfg.cull_capacity)))
+    sub_state = CutState(scfg, Lists(ev, en, cv, cn, *zeros),
+                         SCRATCH.take(okey, lambda: no_buffers(tree.dtype)), st.pose[sub], 1.0,
+                         np.bool_(False), st.tree, st.kind, st.resolution)
     sub_prev = Cut(ev[:ne], en[:ne], eo, ec, Pairs(cv[:nc], cn[:nc], co, cc), False, {},
                    previous.tau, previous.cull_backfaces, sub_state)
     new = _update(tree, sub_prev, sub_state, views.take(sub), tau, cbf, np.ones(sub.size, bool),
                   cap_sub, strict, retry, {"updated_views": int(sub.size)})
+    SCRATCH.give(mkey, zeros)
     keep = np.ones(K, bool)
     keep[sub] = False
     out = {}
@@ -290,8 +294,12 @@ def _amortized(tree, previous: Cut, st: CutState, views, tau, sub, capacity, cbf
     (v, n, o, c), (cv2, cn2, co2, cc2) = out[""], out["culled_"]
     pose = st.pose.copy()
     pose[sub] = np.concatenate([views.positions[sub], views.directions[sub]], 1)
-    state = CutState(st.config, Lists(v, n, cv2, cn2), st.lists, pose, None,
-                     tree.fingerprint, views.kind, views.resolution)
+    # no margins (the kept views' items have none for this frame's pose): the buffers of the
+    # margins of the cut two frames back (nobody holds them), else new ones
+    margins = (st.spare.margin, st.spare.culled_margin) if st.spare.matches(st.config) else \
+        fresh_lists(st.config, tree.dtype)[4:]
+    state = CutState(st.config, Lists(v, n, cv2, cn2, *margins), st.lists,
+                     pose, 1.0, np.bool_(False), tree.fingerprint, views.kind, views.resolution)
     total = int(o[-1]), int(co2[-1])
     return Cut(v[:total[0]], n[:total[0]], jnp.asarray(o), jnp.asarray(c),
                Pairs(cv2[:total[1]], cn2[:total[1]], jnp.asarray(co2), jnp.asarray(cc2)),

@@ -92,7 +92,8 @@ def test_cut_is_a_pytree_with_a_typed_state(scene):
     st = c.state
     assert isinstance(st, CutState) and isinstance(st.lists, Lists)
     assert st.lists.view.shape == (st.config.emit_capacity,)
-    assert st.lists.margin is not None and st.kappa >= 1 and st.tree == tree.fingerprint
+    assert st.lists.margin.shape == st.lists.view.shape and bool(st.has_margins)
+    assert st.kappa >= 1 and st.tree == tree.fingerprint
     assert st.pose.shape == (6, 6) and st.kind == "hemisphere" and st.resolution == 32
     leaves, treedef = jax.tree.flatten(c)
     assert any(x is st.lists.view for x in leaves) and any(x is c.node for x in leaves)
@@ -100,6 +101,53 @@ def test_cut_is_a_pytree_with_a_typed_state(scene):
     assert back.tau == c.tau and back.state.config == st.config and back.stats == c.stats
     with pytest.raises(dataclasses.FrozenInstanceError):
         c.stats = {}
+
+
+def _dtype(x):
+    return getattr(x, "dtype", type(x))
+
+
+def _signature(args, kwargs):
+    """What the jit cache keys a call on: the arguments' pytree structure, every array leaf's
+    shape and dtype, and the static arguments (``cfg``, ``x_rows``)."""
+    dyn = (args, {k: v for k, v in kwargs.items() if k not in ("cfg", "x_rows")})
+    leaves, treedef = jax.tree.flatten(dyn)
+    return (treedef, tuple((np.shape(x), _dtype(x)) for x in leaves),
+            kwargs.get("cfg", args[8] if len(args) > 8 else None),
+            kwargs.get("x_rows", args[9] if len(args) > 9 else None))
+
+
+def test_update_is_one_program_from_a_fresh_cut_on(scene, monkeypatch):
+    """The first update after a cut (every item tested) and the certified ones after it call the
+    update program with one signature (one compile): a fresh cut's state has the structure of
+    an updated one's (margins as arrays, a has_margins flag, a spare set), and certified or not
+    is a traced flag. (The old code compiled two programs: 20 s each on a 2-core CPU.)"""
+    from jaxrtg.lod import update_kernel, updates
+
+    calls = []
+
+    def recording(*args, **kwargs):
+        calls.append(_signature(args, kwargs))
+        return update_kernel.update_jit(*args, **kwargs)
+
+    monkeypatch.setattr(updates, "update_jit", recording)
+    tree, frames, _, _ = scene
+    c = lod.cut(tree, frames[0], 1.0, capacity=CAPACITY)
+    states, certified = [c.state], []
+    for v in frames[1:]:
+        c = lod.update(tree, c, v)
+        states.append(c.state)
+        certified.append(c.stats["certified_update"])
+        if len(states) == 2:
+            compiled = update_kernel.update_jit._cache_size()
+    assert certified == [False, True, True, True]
+    assert [bool(s.has_margins) for s in states] == [False, True, True, True, True]
+    assert len(calls) == 4 and all(sig == calls[0] for sig in calls), calls
+    # (the structure of every state: one treedef, leaves of the same dtypes)
+    structure = {(jax.tree.structure(s), tuple(map(_dtype, jax.tree.leaves(s))))
+                 for s in states}
+    assert len(structure) == 1, structure
+    assert update_kernel.update_jit._cache_size() == compiled
 
 
 def test_tree_is_frozen_and_its_arrays_are_made_once(scene):

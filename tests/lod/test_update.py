@@ -245,11 +245,12 @@ def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypat
     """More items to expand than a certified update's seed buffer holds: the update is redone
     without certificates and still equals a fresh cut; the loop recycles dropped results'
     buffers (the cut from two frames back) as outputs."""
-    from jaxrtg.lod import update_kernel
+    from jaxrtg.lod import updates
 
-    # a capacity no other test compiles, so the patched (one-row) seed buffer is traced here
-    cap = 2 * CAPACITY
-    monkeypatch.setattr(update_kernel, "seed_rows", lambda cfg: 1)
+    # (the frame loop's program with a one-row seed buffer: x_rows is static, its own program,
+    # so the shared capacity's other programs are not touched)
+    cap = CAPACITY
+    monkeypatch.setattr(updates, "seed_rows", lambda cfg: 1)
     tree, _ = tree257
     rng = np.random.default_rng(7)
     with jax.enable_x64(True):
@@ -266,4 +267,3 @@ def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypat
             assert_same_cut(c, lod.cut(tree, views, 1.0, capacity=CAPACITY), K,
                             what=f"frame {frame}")
             check_partition(tree, c, K)
-    jax.clear_caches()
