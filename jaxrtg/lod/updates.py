@@ -297,7 +297,8 @@ def _amortized(tree, previous: Cut, st: CutState, views, tau, sub, capacity, cbf
     # no margins (the kept views' items have none for this frame's pose): the buffers of the
     # margins of the cut two frames back (nobody holds them), else new ones
     margins = (st.spare.margin, st.spare.culled_margin) if st.spare.matches(st.config) else \
-        fresh_lists(st.config, tree.dtype)[4:]
+        tuple(jnp.zeros(n, tree.dtype) for n in (st.config.emit_capacity,
+                                                 st.config.cull_capacity))
     state = CutState(st.config, Lists(v, n, cv2, cn2, *margins), st.lists,
                      pose, 1.0, np.bool_(False), tree.fingerprint, views.kind, views.resolution)
     total = int(o[-1]), int(co2[-1])

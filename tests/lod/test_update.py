@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import jax
 import numpy as np
+import pytest
 from hypothesis import given, strategies as st
 
 import jaxrtg.lod as lod
@@ -92,8 +93,25 @@ def test_incremental_equals_fresh_after_refit(surf, vw, seed):
             assert_same_cut(c, fresh, K, what=f"refit frame {frame}")
 
 
+@pytest.mark.slow
 @given(surfel_sets(sizes=(257,)), view_sets(), st.sampled_from([2, K - 1]))
 def test_amortized_update(surf, vw, per_frame):
+    """Exhaustive form (JAXRTG_SLOW=full): every example's subset capacity (a power of 2 over
+    its own items) compiles an update program of its own."""
+    _amortized_update(surf, vw, per_frame)
+
+
+@pytest.mark.parametrize("per_frame", [2, K - 1])
+def test_amortized_update_bounded(tree257, per_frame):
+    """Bounded form of :func:`test_amortized_update`: one tree, views from seed 9."""
+    rng = np.random.default_rng(9)
+    pos = rng.uniform(-0.5, 1.5, (K, 3))
+    d = rng.normal(size=(K, 3))
+    _amortized_update(tree257[1], (pos, d / np.linalg.norm(d, axis=1, keepdims=True)),
+                      per_frame)
+
+
+def _amortized_update(surf, vw, per_frame):
     with jax.enable_x64(True):
         tree = lod.build_tree(*surf)
         pos, d = vw

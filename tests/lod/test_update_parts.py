@@ -16,6 +16,7 @@ from jaxrtg.lod import certify, compaction, update_kernel, updates
 from jaxrtg.lod.certify import ITEM_CHUNK, SELECT
 from jaxrtg.lod.compaction import bit_counts, pack_bits, select_bits
 from tests.lod.checks import CAPACITY, assert_same_cut, check_partition
+from tests.strategies import NUM_VIEWS
 
 _select = jax.jit(lambda mask, q0: _select_impl(mask, q0))
 
@@ -131,7 +132,7 @@ def test_certificates_hold_for_any_kappa(tree257, monkeypatch, kappa, motion):
     tree, _ = tree257
     monkeypatch.setattr(updates, "choose_kappa", lambda *a: kappa)
     rng = np.random.default_rng(int(kappa) + len(motion))
-    k = 8
+    k = NUM_VIEWS  # (the update tests' view count: their compiled programs are shared)
     with jax.enable_x64(True):
         pos, d = rng.uniform(-0.5, 1.5, (k, 3)), rng.normal(size=(k, 3))
         d /= np.linalg.norm(d, axis=1, keepdims=True)
