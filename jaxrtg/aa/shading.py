@@ -22,8 +22,8 @@ Radiometry (the same in ``reference/aa_shade.py``):
   facing the viewer); flipping back-facing normals is the caller's job.
 
 Cost is linear in the number of lights: samples are shaded ``sample_block`` at a time
-(``lax.map``) and lights ``light_block`` at a time (``lax.scan``), so memory stays bounded whatever
-the batch size and the light count.
+(``lax.map``) and lights ``light_block`` at a time (``lax.scan``, unrolled up to
+``MAX_UNROLLED_BLOCKS`` blocks), so memory stays bounded whatever the batch size and the light count.
 """
 
 from __future__ import annotations
@@ -38,6 +38,11 @@ from jaxrtg.aa.texture import MipMap, sample
 from jaxrtg.errors import InputError
 
 MODELS = ("blinn_phong", "ggx")
+#: Light blocks up to this many are unrolled in the light loop instead of run as a ``lax.scan`` while
+#: loop: on XLA:CPU the loop form costs about twice as much per (sample, light) pair (28 vs 14 ns,
+#: 100k samples x 256 lights in blocks of 64); a partial unroll does not help, only none of the loop.
+#: More blocks than this (over 1024 lights at the default block) keep the loop, to bound compile time.
+MAX_UNROLLED_BLOCKS = 16
 
 
 def _rank_as(x, other):
@@ -218,7 +223,9 @@ def _shade_chunk(model, blocks, p, n, v, albedo, specular, shininess):
         return tuple(a + _mm(t, lcol) for a, t in zip(acc, terms)), None
 
     zeros = jnp.zeros_like(p)
-    sums, _ = jax.lax.scan(step, (zeros,) * (2 if model == "blinn_phong" else 3), blocks)
+    k = blocks[0].shape[0]
+    sums, _ = jax.lax.scan(step, (zeros,) * (2 if model == "blinn_phong" else 3), blocks,
+                           unroll=k if k <= MAX_UNROLLED_BLOCKS else 1)
     out = albedo / np.pi * sums[0] + specular * sums[1]
     if model == "ggx":
         # A channel with F0 = 0 has no lobe (elementwise, so no reduction XLA might constant-fold).
