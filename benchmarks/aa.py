@@ -11,7 +11,14 @@ One run (``python -m benchmarks.aa``; ``--quick`` for a 160x120 smoke run):
 - classification also by the classifier before issue 16 (``benchmarks/aa_classify_v1.py``) on the
   same G-buffer in the same run (same-run ratio), whose clusters must equal today's;
 - quality (PSNR, SSIM, FLIP on display-encoded images) against a 64-spp SSAA ground truth of the
-  same size with 64 lights, beside the PSNR of the run before issue 16 (``PSNR_BEFORE``);
+  same size with 64 lights, beside the PSNR of the run before issue 16 (``PSNR_BEFORE``); the
+  truth is cached in ``out/aa_truth/`` under a key of the jaxrtg sources and the scene's inputs
+  (``--no-truth-cache`` recomputes it), so a rerun of the same code does not pay for it again;
+- ``--budget``: a configuration takes ``--repeat`` timed calls, or fewer (at least one) once its
+  timed calls add up to ``--budget`` seconds (SSAA at 256 lights, 1280x720: about a minute a call);
+  the ``timed calls`` column says how many the median is of;
+- where the run's time went: wall seconds per step (truth, v1 classifier, each method) and the
+  process's peak resident memory, in the notes;
 - first calls of every public aa / raster function at the demo's size, each in a fresh process
   (``benchmarks/aa_first_call.py``).
 
@@ -40,7 +47,9 @@ METHODS = ("ssaa", "adaptive", "msaa", "single", "fxaa")
 STAGES = ("raster", "classify", "schedule", "shade", "resolve", "post")
 COLUMNS = ["scene", "size", "lights", "method", "shaded %", "shaded/px", "PSNR dB", "SSIM", "FLIP",
            "raster s", "classify s", "classify v1 s", "schedule s", "shade s", "resolve s", "post s", "total s",
-           "compile s"]
+           "compile s", "timed calls"]
+#: Ground truths (64-spp SSAA, 64 lights) cached here, keyed by the source of jaxrtg and the scene inputs.
+TRUTH_CACHE = Path(__file__).resolve().parents[1] / "out" / "aa_truth"
 #: PSNR (dB, vs the 64-spp ground truth, 64 lights) of the run before issue 16 (benchmarks/results/aa.json
 #: at commit 9007eb9): quality must stay within 0.05 dB of it.
 PSNR_BEFORE = {("cornell", "640x480", "ssaa"): 60.85, ("cornell", "640x480", "adaptive"): 60.54,
@@ -70,23 +79,70 @@ def scenes(width, height):
             "spot": (spot, lambda n: light_grid(spot, n, height=1.6, spread=1.5))}
 
 
-def run_method(scene, lights, method, repeat):
-    """(image, stats with per-stage medians, median end-to-end seconds, compile seconds): the first
-    call compiles; then ``repeat`` timed calls."""
+def run_method(scene, lights, method, repeat, budget=float("inf")):
+    """(image, stats with per-stage medians, median end-to-end seconds, compile seconds, timed calls):
+    the first call compiles; then ``repeat`` timed calls, or fewer (at least one) once they add up to
+    ``budget`` seconds."""
     from jaxrtg.aa import render
 
     t0 = time.perf_counter()
     render(scene, lights=lights, spp=16, method=method)
     first = time.perf_counter() - t0
     totals, runs = [], []
-    for _ in range(repeat):
+    while len(totals) < repeat and (not totals or sum(totals) < budget):
         t0 = time.perf_counter()
         img, stats = render(scene, lights=lights, spp=16, method=method)
         totals.append(time.perf_counter() - t0)
         runs.append(stats.timings)
     medians = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
     total = statistics.median(totals)
-    return img, dataclasses.replace(stats, timings=medians), total, max(0.0, first - total)
+    return img, dataclasses.replace(stats, timings=medians), total, max(0.0, first - total), len(totals)
+
+
+def _source_key(scene_name, w, h, lights) -> str:
+    """Hash of every jaxrtg source file, the scene's input files and the lights: a cached truth is
+    reused only for the same code and inputs."""
+    import hashlib
+
+    import numpy as np
+
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256(f"{scene_name} {w}x{h} spp=64 ssaa".encode())
+    for path in sorted((root / "jaxrtg").rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode() + path.read_bytes())
+    if scene_name == "spot":
+        for path in sorted((SHARED_DATA / "scenes" / "textured" / "spot").glob("spot_*")):
+            digest.update(path.name.encode() + path.read_bytes())
+    for a in (lights.positions, lights.colors, lights.directional):
+        digest.update(np.ascontiguousarray(np.asarray(a)).tobytes())
+    return digest.hexdigest()[:16]
+
+
+def ground_truth(scene, scene_name, w, h, lights, use_cache=True):
+    """(64-spp SSAA image with these lights, seconds it took, whether it came from the cache)."""
+    import numpy as np
+
+    from jaxrtg.aa import render
+    from jaxrtg.scene import pack_lights
+
+    path = TRUTH_CACHE / f"{scene_name}_{w}x{h}_{len(lights)}l_64spp_{_source_key(scene_name, w, h, pack_lights(lights))}.npy"
+    t0 = time.perf_counter()
+    if use_cache and path.exists():
+        return np.load(path), time.perf_counter() - t0, True
+    truth, _ = render(scene, lights=lights, spp=64, method="ssaa")
+    seconds = time.perf_counter() - t0
+    if use_cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npy")
+        np.save(tmp, truth)
+        tmp.replace(path)
+    return truth, seconds, False
+
+
+def _peak_rss_gib() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
 
 
 def classify_v1(scene, lights, repeat):
@@ -125,6 +181,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="160x120, 8 and 64 lights (smoke run)")
     ap.add_argument("--repeat", type=int, default=3, help="timed calls per configuration (medians)")
+    ap.add_argument("--budget", type=float, default=60.0,
+                    help="seconds of timed calls per configuration after which no further call is taken "
+                         "(at least one is)")
+    ap.add_argument("--no-truth-cache", action="store_true",
+                    help="recompute the 64-spp ground truths instead of reading out/aa_truth/")
     ap.add_argument("--no-first-calls", action="store_true", help="skip the fresh-process first-call table")
     ap.add_argument("--only-first-calls", action="store_true",
                     help="measure the first calls alone and merge them with the saved grid parts")
@@ -135,7 +196,6 @@ def main(argv=None) -> int:
                     help="run only these scenes (merged like --sizes)")
     args = ap.parse_args(argv)
 
-    from jaxrtg.aa import render
     from jaxrtg.aa.figures import comparison_strip
     from jaxrtg.image import flip, psnr, ssim, to_display, write
 
@@ -150,23 +210,29 @@ def main(argv=None) -> int:
         scene, make_lights = scenes(w, h)[scene_name]
         for n in light_counts:
             lights = make_lights(n)
-            truth = None
+            truth, steps = None, []
             if n == 64:
-                t0 = time.perf_counter()
-                truth, _ = render(scene, lights=lights, spp=64, method="ssaa")
-                report.note(f"{scene_name} {w}x{h}: 64-spp SSAA ground truth with 64 lights took "
-                            f"{time.perf_counter() - t0:.1f} s (compile included)")
+                truth, seconds, cached = ground_truth(scene, scene_name, w, h, lights, not args.no_truth_cache)
+                report.note(f"{scene_name} {w}x{h}: 64-spp SSAA ground truth with 64 lights "
+                            + (f"read from {TRUTH_CACHE.relative_to(RESULTS.parents[1])}/ in {seconds:.1f} s"
+                               if cached else f"took {seconds:.1f} s (compile included)"))
+                steps.append(f"truth {seconds:.0f}")
                 ref = to_display(truth)
+            t0 = time.perf_counter()
             v1_s, same = classify_v1(scene, lights, args.repeat)
+            steps.append(f"v1 classifier {time.perf_counter() - t0:.0f}")
             if not same:
                 raise AssertionError(f"{scene_name} {w}x{h} {n} lights: clusters differ from the v1 classifier")
             images, heat, notes = {}, {}, {}
             for method in METHODS:
-                img, stats, total, compile_s = run_method(scene, lights, method, args.repeat)
+                t0 = time.perf_counter()
+                img, stats, total, compile_s, calls = run_method(scene, lights, method, args.repeat, args.budget)
+                steps.append(f"{method} {time.perf_counter() - t0:.0f}")
                 images[method], heat[method] = img, stats.shaded_per_pixel
                 row = {"scene": scene_name, "size": f"{w}x{h}", "lights": n, "method": method,
                        "shaded %": 100 * stats.shaded_fraction, "shaded/px": stats.shaded_samples / (w * h),
                        "PSNR dB": "", "SSIM": "", "FLIP": "", "total s": total, "compile s": compile_s,
+                       "timed calls": calls,
                        "classify v1 s": v1_s if method == "adaptive" else ""}
                 for stage in STAGES:
                     row[f"{stage} s"] = stats.timings.get(stage, "")
@@ -175,6 +241,8 @@ def main(argv=None) -> int:
                     row.update({"PSNR dB": psnr(ref, test), "SSIM": ssim(ref, test), "FLIP": flip(ref, test)})
                     notes[method] = f"{row['PSNR dB']:.1f} dB"
                 report.add(**row)
+            report.note(f"{scene_name} {w}x{h} {n} lights: wall seconds per step (first call + timed calls): "
+                        f"{', '.join(steps)}; peak resident memory so far {_peak_rss_gib():.1f} GiB")
             if truth is not None:
                 strip = comparison_strip(images, truth, heat, spp=16, crop=crop_of(scene_name, h, w),
                                          scale=2 if w <= 640 else 1, notes=notes,
@@ -199,6 +267,8 @@ def main(argv=None) -> int:
             path = RESULTS / f"{name}_rows_{w}x{h}_{scene_name}.json"
             if path.exists():
                 saved = json.loads(path.read_text())
+                for r in saved["rows"]:  # parts saved before the budget existed took --repeat calls (3)
+                    r.setdefault("timed calls", 3)
                 report.rows += saved["rows"]
                 report.notes += [n for n in saved["notes"] if n not in report.notes]
     report.note("Times: per-stage medians of the timed calls of render() after a compiling first call (how many: "

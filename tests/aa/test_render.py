@@ -172,3 +172,22 @@ def test_matches_reference_on_synthetic_gbuffers(synthetic_scene, g, method):
     img, _ = render(synthetic_scene, cam, g=g, method=method, normal_tol_deg=20.0)
     expected, _ = ref.render(synthetic_scene, cam, g=g, method=method, normal_tol_deg=20.0)
     assert_close(img, expected, atol=2e-6, rtol=1e-4, name=f"{method} vs reference")
+
+
+def test_warns_on_unlit_scene(plane_scene):
+    """aa.render calls scene.warn_if_unlit: no light and no emission -> UnlitSceneWarning naming the
+    renderer and the scene, and a black image; a lit scene renders without the warning."""
+    import warnings
+
+    from jaxrtg.scene import UnlitSceneWarning
+
+    dark = plane_scene.replace(lights=())
+    with pytest.warns(UnlitSceneWarning, match=r"scene 'plane' .*aa\.render renders it black"):
+        img, _ = render(dark, spp=1, method="single")
+    assert not np.any(img), "an unlit, non-emissive scene must render black"
+    with pytest.warns(UnlitSceneWarning, match=r"aa\.render"):
+        render(plane_scene, lights=[], spp=1, method="single")  # lights given explicitly: none
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnlitSceneWarning)
+        img, _ = render(plane_scene, spp=1, method="single")
+    assert np.any(img > 0)
