@@ -65,9 +65,10 @@ def run_jaxrtg(vertices, faces, cam, spp, pattern, cull):
 
 def stages(vertices, faces, cam, spp, pattern):
     """Steady ms of each stage of the kernel, each jitted alone on the previous stage's output:
-    setup (per-triangle edge functions, boxes, sizes), depth pass, id pass, barycentrics; and the
-    memory roofline of the output: an XLA program that only writes tri_id + depth + bary
-    (20 bytes per sample), and a NumPy copy of the same bytes."""
+    setup (per-triangle edge functions, boxes, sizes), depth pass, id pass, barycentrics; the depth
+    pass's (small triangle, pixel) part split into its coverage math alone and its scatter-min
+    alone; and the memory roofline of the output: an XLA program that only writes tri_id + depth +
+    bary (20 bytes per sample), and a NumPy copy of the same bytes."""
     from benchmarks.harness import memory_bandwidth_copy
 
     plan = plan_raster(vertices, faces, cam, spp=spp, pattern=pattern)
@@ -87,6 +88,31 @@ def stages(vertices, faces, cam, spp, pattern):
            "depth pass": time_call(run_depth, cls, cam, repeat=5).median,
            "id pass": time_call(run_ids, cls, cam, zbuf, repeat=5).median,
            "barycentrics": time_call(run_bary, cls["coef"], tri, repeat=5).median}
+    # The depth pass split in two: its (small triangle, pixel) fragments computed and reduced without
+    # any scatter (coverage math alone), and the scatter-min alone of the same fragments (same
+    # indices, same rows of S depths) into an empty z-buffer: what the pass would cost with free math.
+    n_chunks = plan.pairs // plan.chunk
+
+    def all_fragments(cls, c):
+        px, _, _ = K._fragments(plan, cls, c, off)
+        y, x, d, _ = jax.lax.map(px, jnp.arange(n_chunks))
+        return y.reshape(-1), x.reshape(-1), d.reshape(-1, spp)
+
+    run_frag = jax.jit(all_fragments)
+    coverage_only = jax.jit(lambda cls, c: jax.lax.fori_loop(
+        0, n_chunks, lambda i, acc: acc + jnp.sum(jnp.where(jnp.isfinite(pixels_of(cls, c, i)[2]), 1.0, 0.0)),
+        jnp.zeros((), jnp.float32)))
+
+    def pixels_of(cls, c, i):
+        px, _, _ = K._fragments(plan, cls, c, off)
+        return px(i)
+
+    fy, fx, fd = run_frag(cls, cam)
+    shape = K._buffer_shape(plan)
+    scatter_only = jax.jit(lambda y, x, d: jnp.full(shape, jnp.inf, d.dtype).at[y, x].min(d, mode="drop"))
+    out["depth pass: coverage math alone"] = time_call(coverage_only, cls, cam, repeat=5).median
+    out["depth pass: scatter-min alone"] = time_call(scatter_only, fy, fx, fd, repeat=5).median
+    del fy, fx, fd
     write = jax.jit(lambda t, z: (t + 1, z * 2.0, jnp.broadcast_to(z[..., None], z.shape + (3,)) * 3.0))
     out["write only (roofline)"] = time_call(write, tri, zbuf, repeat=5).median
     nbytes = W * H * spp * 20
