@@ -94,7 +94,7 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
            pattern: str = "rotated", model: str = "blinn_phong", texture_mode: str = "aniso",
            specular: bool = True, texture: bool = True, capacity: int | None = None,
            capacity_multiplier: float = 1.25, strict: bool = True, retry: bool = True,
-           background=(0.0, 0.0, 0.0), g=None, **thresholds):
+           background=(0.0, 0.0, 0.0), g=None, progress=None, **thresholds):
     """Render a scene with one anti-aliasing method.
 
     Args:
@@ -114,6 +114,10 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
             (see :func:`jaxrtg.aa.schedule`).
         background: RGB of samples that hit nothing.
         g: a precomputed G-buffer to use instead of rasterizing (its spp wins).
+        progress: optional callable, called with each stage's name (``"raster"``, ``"classify"``,
+            ``"schedule"``, ``"shade"``, ``"resolve"``, ``"post"``) as the stage starts: the first
+            call of a shape compiles every stage, several seconds in all at 640x480
+            (``benchmarks/aa_first_call.py``), which a caller can report as it goes.
         **thresholds: ``depth_tol``, ``normal_tol_deg``, ``specular_tol``, ``texture_tol``,
             ``light_tol`` (defaults in ``jaxrtg.aa.DEFAULTS``; ``math.inf`` turns a term off).
 
@@ -144,35 +148,41 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
     eye = jnp.asarray(camera.eye, jnp.float32)
     tables = scene_tables(scene, mode=texture_mode)
     timings: dict = {}
+
+    def timed(name, fn, *args, **kwargs):
+        if progress is not None:
+            progress(name)
+        return _timed(timings, name, fn, *args, **kwargs)
+
     one = method in ("single", "fxaa")
     given = g is not None
     if not given:
-        g = _timed(timings, "raster", _gbuffer, scene, camera, 1 if one else spp, "grid" if one else pattern)
+        g = timed("raster", _gbuffer, scene, camera, 1 if one else spp, "grid" if one else pattern)
     h, w, s = check_gbuffer(g, values=False)
     ga = as_arrays(g)
     nominal = s if given else spp
     total = h * w * nominal
 
     if method in ("ssaa", "single", "fxaa"):
-        colors = _timed(timings, "shade", shade_every_sample, ga, tables, light, eye, model=model)
-        img = _timed(timings, "resolve", resolve_samples, colors, ga.tri_id, background=bg)
+        colors = timed("shade", shade_every_sample, ga, tables, light, eye, model=model)
+        img = timed("resolve", resolve_samples, colors, ga.tri_id, background=bg)
         if method == "fxaa":
-            img = _timed(timings, "post", fxaa, img)
+            img = timed("post", fxaa, img)
         per_pixel = np.full((h, w), s, np.int32)
         hist = np.bincount(np.full(h * w, s), minlength=nominal + 1)
         stats = RenderStats(method, nominal, h * w * s, total, h * w * s / total, per_pixel, hist, timings)
         return np.asarray(img, np.float32), stats
 
     if method == "msaa":
-        plan = _timed(timings, "classify", classify, g, materials=scene, depth_tol=math.inf,
-                      normal_tol_deg=math.inf, specular=False, texture=False, validate=False)
+        plan = timed("classify", classify, g, materials=scene, depth_tol=math.inf,
+                     normal_tol_deg=math.inf, specular=False, texture=False, validate=False)
     else:
-        plan = _timed(timings, "classify", classify, g, materials=scene, specular=specular, texture=texture,
-                      textures=tables, lights=packed, validate=False, **th)
-    lst, tries = _timed(timings, "schedule", schedule, plan, capacity=capacity,
-                        capacity_multiplier=capacity_multiplier, strict=strict, retry=retry)
-    colors = _timed(timings, "shade", shade_list, ga, plan, lst, tables, light, eye, model=model)
-    img = _timed(timings, "resolve", resolve, plan, lst, colors, background=bg)
+        plan = timed("classify", classify, g, materials=scene, specular=specular, texture=texture,
+                     textures=tables, lights=packed, validate=False, **th)
+    lst, tries = timed("schedule", schedule, plan, capacity=capacity,
+                       capacity_multiplier=capacity_multiplier, strict=strict, retry=retry)
+    colors = timed("shade", shade_list, ga, plan, lst, tables, light, eye, model=model)
+    img = timed("resolve", resolve, plan, lst, colors, background=bg)
     per_pixel = shaded_per_pixel(plan)
     shaded = int(min(int(lst.count), lst.capacity))
     stats = RenderStats(method, nominal, shaded, total, shaded / total, per_pixel, plan.histogram(),

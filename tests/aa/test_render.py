@@ -191,3 +191,14 @@ def test_warns_on_unlit_scene(plane_scene):
         warnings.simplefilter("error", UnlitSceneWarning)
         img, _ = render(plane_scene, spp=1, method="single")
     assert np.any(img > 0)
+
+
+def test_progress_names_each_stage_as_it_starts(plane_scene):
+    """render(progress=f) calls f with each stage's name before the stage runs, in pipeline order."""
+    seen = []
+    _, stats = render(plane_scene, spp=16, method="adaptive", progress=seen.append)
+    assert seen == ["raster", "classify", "schedule", "shade", "resolve"]
+    assert list(stats.timings) == seen
+    seen.clear()
+    render(plane_scene, spp=16, method="fxaa", progress=seen.append)
+    assert seen == ["raster", "shade", "resolve", "post"]
