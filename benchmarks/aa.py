@@ -189,6 +189,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-first-calls", action="store_true", help="skip the fresh-process first-call table")
     ap.add_argument("--only-first-calls", action="store_true",
                     help="measure the first calls alone and merge them with the saved grid parts")
+    ap.add_argument("--merge-only", action="store_true",
+                    help="measure nothing: rewrite aa.md/.json, the summary and the plot from the saved parts")
     ap.add_argument("--sizes", nargs="+", default=None,
                     help="run only these sizes (e.g. 640x480), merging with the other sizes' rows saved by earlier "
                          "runs of this commit (a full grid takes longer than one lock hold)")
@@ -205,7 +207,7 @@ def main(argv=None) -> int:
     name = "aa_quick" if args.quick else "aa"
     report = Report(name, "Adaptive supersampling vs SSAA / single / MSAA / FXAA (16 spp)", COLUMNS)
     started = time.perf_counter()
-    plan = [] if args.only_first_calls else [(size, scene) for size in sizes for scene in args.scenes]
+    plan = [] if args.only_first_calls or args.merge_only else [(size, scene) for size in sizes for scene in args.scenes]
     for (w, h), scene_name in progress(plan, "configs"):
         scene, make_lights = scenes(w, h)[scene_name]
         for n in light_counts:
@@ -279,7 +281,7 @@ def main(argv=None) -> int:
                 "report times and shaded fractions only).")
     first, saved_first = None, RESULTS / f"{name}_first_calls.json"
     whole = not args.sizes and len(args.scenes) == 2
-    if not (args.no_first_calls or args.quick) and (whole or args.only_first_calls):
+    if not (args.no_first_calls or args.quick or args.merge_only) and (whole or args.only_first_calls):
         first = first_call_rows()
         saved_first.write_text(json.dumps(first, default=float))
     elif saved_first.exists():
