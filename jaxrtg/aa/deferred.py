@@ -113,53 +113,26 @@ def shade_list(g, plan: ClusterPlan, lst: ShadeList, tables: SceneTables, lights
     Each slot is shaded at the mean position and with the summed (then normalised) normal of
     its cluster's samples, with the material and uv of its representative, its texture filtered
     over the footprint the cluster covers. Sums run over the pixel's samples in sample order, so
-    a one-sample cluster holds exactly its G-buffer sample. The slots are shaded
-    :data:`LIST_CHUNK` at a time and chunks wholly past the list's count are skipped, so the
-    stage costs the clusters in use, not the capacity (at least one slot per pixel).
+    a one-sample cluster holds exactly its G-buffer sample.
     """
     h, w, s = g.tri_id.shape
+    idx = lst.sample
+    pixel = idx // s
+    members = plan.cluster.reshape(h * w, s)[pixel] == lst.cluster[:, None]  # (C, S)
+    offsets = jnp.broadcast_to(jnp.asarray(g.sample_offsets, jnp.float32), (idx.shape[0], s, 2))
+    centroid, spread = represented_footprint(offsets, members, idx % s)
+    take = lambda name, c: _flat(g, name, c)[idx]  # noqa: E731
     sw = float(1.0 / np.sqrt(s))
-    material = _material(g)
-    cluster = plan.cluster.reshape(h * w, s)
-    rows = {name: jnp.asarray(getattr(g, name)).reshape(h * w, s, 3) for name in ("position", "normal")}
-    flat = {name: _flat(g, name, 2) for name in ("uv", "duv_dx", "duv_dy")}
-    sample_offsets = jnp.asarray(g.sample_offsets, jnp.float32)
 
-    def one(idx, cid):
-        pixel = idx // s
-        members = cluster[pixel] == cid[:, None]  # (c, S)
-        offsets = jnp.broadcast_to(sample_offsets, (idx.shape[0], s, 2))
-        centroid, spread = represented_footprint(offsets, members, idx % s)
-        psum, nsum = (_member_sum(rows[name][pixel], members) for name in ("position", "normal"))
-        k = jnp.maximum(jnp.sum(members, axis=1, dtype=jnp.int32), 1).astype(psum.dtype)[:, None]
-        return shade_points(tables, lights, eye, material[idx], psum / k, nsum, flat["uv"][idx],
-                            flat["duv_dx"][idx], flat["duv_dy"][idx], centroid, spread, sw, model=model)
+    def one(mat, p, n, uv, dx, dy, c, sp):
+        return shade_points(tables, lights, eye, mat, p, n, uv, dx, dy, c, sp, sw, model=model)
 
-    used = jnp.minimum(lst.count, lst.sample.shape[0])
-    out = _prefix_chunked(one, used, lst.sample, lst.cluster)
+    psum, nsum = (_member_sum(jnp.asarray(getattr(g, name)).reshape(h * w, s, 3)[pixel], members)
+                  for name in ("position", "normal"))
+    k = jnp.maximum(jnp.sum(members, axis=1, dtype=jnp.int32), 1).astype(psum.dtype)[:, None]
+    out = _chunked(one, _material(g)[idx], psum / k, nsum, take("uv", 2), take("duv_dx", 2), take("duv_dy", 2),
+                   centroid, spread)
     return jnp.where(lst.valid[:, None], out, 0.0)
-
-
-#: Slots of a shade list shaded per step (:func:`shade_list`); steps past the list's count are skipped.
-LIST_CHUNK = 1 << 16
-
-
-def _prefix_chunked(fn, used, *arrays):
-    """``fn(*arrays)`` on the leading axis in chunks of :data:`LIST_CHUNK` under ``lax.map``; a chunk
-    whose first row is at or past ``used`` (traced) is not computed and holds zeros."""
-    n = arrays[0].shape[0]
-    c = min(LIST_CHUNK, n)
-    k = -(-n // c)
-    pad = k * c - n
-    split = [jnp.pad(a, [(0, pad)] + [(0, 0)] * (a.ndim - 1)).reshape(k, c, *a.shape[1:]) for a in arrays]
-    out_shape = jax.eval_shape(fn, *(x[0] for x in split))
-
-    def step(args):
-        i, xs = args
-        return jax.lax.cond(i * c < used, lambda: fn(*xs), lambda: jnp.zeros(out_shape.shape, out_shape.dtype))
-
-    out = jax.lax.map(step, (jnp.arange(k, dtype=jnp.int32), split))
-    return out.reshape(k * c, *out.shape[2:])[:n]
 
 
 def _member_sum(rows, members):

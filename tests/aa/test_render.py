@@ -202,31 +202,3 @@ def test_progress_names_each_stage_as_it_starts(plane_scene):
     seen.clear()
     render(plane_scene, spp=16, method="fxaa", progress=seen.append)
     assert seen == ["raster", "shade", "resolve", "post"]
-
-
-def test_shade_list_skips_chunks_past_the_count(tiny, monkeypatch):
-    """shade_list shades LIST_CHUNK slots per step and skips steps past the list's count: with
-    chunks of 8 slots on the 12x9 view (several chunks, the last ones unused) the colours equal
-    one-chunk shading to 4 ulp (two compiled programs), and unused slots are exactly 0."""
-    import jax
-    import jax.numpy as jnp
-
-    from jaxrtg.aa import deferred, scene_tables
-    from jaxrtg.aa.validate import as_arrays
-    from jaxrtg.scene import pack_lights
-
-    scene, cam, lights, g16, _ = tiny
-    packed = pack_lights(lights)
-    tables = scene_tables(scene)
-    plan = classify(g16, materials=scene, textures=tables, lights=packed)
-    lst, _ = schedule(plan)
-    used = int(lst.count)
-    assert used + 16 <= lst.capacity, (used, lst.capacity)  # the tail chunks hold no cluster
-    args = (as_arrays(g16), plan, lst, tables, deferred.light_arrays(packed), jnp.asarray(cam.eye, jnp.float32))
-    whole = np.asarray(deferred.shade_list(*args, model="blinn_phong"))  # one chunk (capacity < LIST_CHUNK)
-    assert lst.capacity <= deferred.LIST_CHUNK
-    monkeypatch.setattr(deferred, "LIST_CHUNK", 8)  # read when traced: a fresh jit
-    chunked = np.asarray(jax.jit(deferred.shade_list.__wrapped__, static_argnames=("model",))(*args, model="blinn_phong"))
-    assert_ulp_close(chunked, whole, max_ulp=4, name="shade_list in chunks of 8 vs one chunk")
-    assert np.all(chunked[used:] == 0)
-    assert np.any(chunked[:used] != 0)
