@@ -68,7 +68,8 @@ def stages(vertices, faces, cam, spp, pattern):
     setup (per-triangle edge functions, boxes, sizes), depth pass, id pass, barycentrics; the depth
     pass's (small triangle, pixel) part split into its coverage math alone and its scatter-min
     alone; and the memory roofline of the output: an XLA program that only writes tri_id + depth +
-    bary (20 bytes per sample), and a NumPy copy of the same bytes."""
+    bary (20 bytes per sample) into fresh buffers (as every call of the kernel does), the same into
+    donated buffers it reuses, and a NumPy copy of the same bytes."""
     from benchmarks.harness import memory_bandwidth_copy
 
     plan = plan_raster(vertices, faces, cam, spp=spp, pattern=pattern)
@@ -115,6 +116,18 @@ def stages(vertices, faces, cam, spp, pattern):
     del fy, fx, fd
     write = jax.jit(lambda t, z: (t + 1, z * 2.0, jnp.broadcast_to(z[..., None], z.shape + (3,)) * 3.0))
     out["write only (roofline)"] = time_call(write, tri, zbuf, repeat=5).median
+    # The same writes into donated buffers of the output's shapes: XLA reuses them, so no fresh
+    # (never touched) pages are faulted in. The gap to the line above is what fresh outputs cost.
+    donated = jax.jit(lambda t, z, b: (t + 1, z * 2.0, b * 3.0), donate_argnums=(0, 1, 2))
+    state = (tri + 0, zbuf * 1.0, jnp.broadcast_to(zbuf[..., None], zbuf.shape + (3,)) * 1.0)
+    state = jax.block_until_ready(donated(*state))
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        state = jax.block_until_ready(donated(*state))
+        times.append(time.perf_counter() - t0)
+    out["write only, donated buffers"] = sorted(times)[2]
+    del state
     nbytes = W * H * spp * 20
     out["numpy copy of the output bytes"] = nbytes / memory_bandwidth_copy(nbytes)
     return out
