@@ -5,7 +5,8 @@ Stages (each timed on its own in ``stats.timings``, seconds, results blocked on)
 1. ``raster``: ``jaxrtg.raster.gbuffer`` with ``spp`` samples (1 for ``single``/``fxaa``);
 2. ``classify``: per-pixel clusters (:func:`jaxrtg.aa.classify`; ``msaa`` clusters by primitive only);
 3. ``schedule``: compaction of one representative per cluster (:func:`jaxrtg.aa.schedule`);
-4. ``shade``: one batched shading call (every sample for ``ssaa``/``single``);
+4. ``shade``: one batched shading call (every sample for ``ssaa``/``single``; the list's used
+   slots, rounded up to an eighth of its capacity, for ``adaptive``/``msaa``);
 5. ``resolve``: scatter back and box filter; ``post``: FXAA.
 
 Stages a method does not run are absent from ``timings``. The first call of a shape includes
@@ -82,6 +83,21 @@ def _timed(timings, name, fn, *args, **kwargs):
     out = jax.block_until_ready(fn(*args, **kwargs))
     timings[name] = timings.get(name, 0.0) + time.perf_counter() - t0
     return out
+
+
+def _shade_used(ga, plan, lst, tables, light, eye, *, model):
+    """(capacity, 3) colours of the list: :func:`shade_list` on its used slots only, rounded up to
+    an eighth of the capacity (at most 8 shapes per capacity), zeros after them as in the unused
+    slots of a full call. The list's capacity is at least one slot per pixel (the overflow
+    fallback needs it); on a mostly empty frame far fewer slots are in use."""
+    cap = lst.capacity
+    step = max(256, cap // 8)
+    width = min(cap, step * max(1, -(-min(int(lst.count), cap) // step)))
+    if width == cap:
+        return shade_list(ga, plan, lst, tables, light, eye, model=model)
+    head = dataclasses.replace(lst, sample=lst.sample[:width], cluster=lst.cluster[:width], valid=lst.valid[:width])
+    colors = shade_list(ga, plan, head, tables, light, eye, model=model)
+    return jnp.concatenate([colors, jnp.zeros((cap - width, 3), colors.dtype)])
 
 
 def _gbuffer(scene, camera, spp, pattern):
@@ -181,7 +197,7 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
                      textures=tables, lights=packed, validate=False, **th)
     lst, tries = timed("schedule", schedule, plan, capacity=capacity,
                        capacity_multiplier=capacity_multiplier, strict=strict, retry=retry)
-    colors = timed("shade", shade_list, ga, plan, lst, tables, light, eye, model=model)
+    colors = timed("shade", _shade_used, ga, plan, lst, tables, light, eye, model=model)
     img = timed("resolve", resolve, plan, lst, colors, background=bg)
     per_pixel = shaded_per_pixel(plan)
     shaded = int(min(int(lst.count), lst.capacity))

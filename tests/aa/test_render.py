@@ -202,3 +202,25 @@ def test_progress_names_each_stage_as_it_starts(plane_scene):
     seen.clear()
     render(plane_scene, spp=16, method="fxaa", progress=seen.append)
     assert seen == ["raster", "shade", "resolve", "post"]
+
+
+def test_shades_only_the_used_slots(tiny, monkeypatch):
+    """A list far larger than its count (MSAA's list given a slot per sample) is shaded on its used slots only,
+    rounded up to max(256, capacity / 8): the image equals the default list's to 4 ulp (other
+    compiled shapes), with the same shaded count."""
+    from jaxrtg.aa import methods
+
+    scene, cam, lights, g16, _ = tiny
+    widths = []
+    real = methods.shade_list
+
+    def spy(ga, plan, lst, *args, **kwargs):
+        widths.append(lst.capacity)
+        return real(ga, plan, lst, *args, **kwargs)
+
+    monkeypatch.setattr(methods, "shade_list", spy)
+    a, sa = render(scene, cam, lights, g=g16, method="msaa")  # about one cluster per pixel
+    b, sb = render(scene, cam, lights, g=g16, method="msaa", capacity=12 * 9 * 16)
+    assert sb.capacity == 12 * 9 * 16 and sb.shaded_samples == sa.shaded_samples <= 256
+    assert widths == [sa.capacity, 256], widths
+    assert_ulp_close(b, a, max_ulp=4, name="used-slot shading vs the default list")
