@@ -5,7 +5,8 @@ Stages (each timed on its own in ``stats.timings``, seconds, results blocked on)
 1. ``raster``: ``jaxrtg.raster.gbuffer`` with ``spp`` samples (1 for ``single``/``fxaa``);
 2. ``classify``: per-pixel clusters (:func:`jaxrtg.aa.classify`; ``msaa`` clusters by primitive only);
 3. ``schedule``: compaction of one representative per cluster (:func:`jaxrtg.aa.schedule`);
-4. ``shade``: one batched shading call (every sample for ``ssaa``/``single``);
+4. ``shade``: one batched shading call (every sample for ``ssaa``/``single``; the list's used
+   slots, rounded up to an eighth of its capacity, for ``adaptive``/``msaa``);
 5. ``resolve``: scatter back and box filter; ``post``: FXAA.
 
 Stages a method does not run are absent from ``timings``. The first call of a shape includes
@@ -84,6 +85,21 @@ def _timed(timings, name, fn, *args, **kwargs):
     return out
 
 
+def _shade_used(ga, plan, lst, tables, light, eye, *, model):
+    """(capacity, 3) colours of the list: :func:`shade_list` on its used slots only, rounded up to
+    an eighth of the capacity (at most 8 shapes per capacity), zeros after them as in the unused
+    slots of a full call. The list's capacity is at least one slot per pixel (the overflow
+    fallback needs it); on a mostly empty frame far fewer slots are in use."""
+    cap = lst.capacity
+    step = max(256, cap // 8)
+    width = min(cap, step * max(1, -(-min(int(lst.count), cap) // step)))
+    if width == cap:
+        return shade_list(ga, plan, lst, tables, light, eye, model=model)
+    head = dataclasses.replace(lst, sample=lst.sample[:width], cluster=lst.cluster[:width], valid=lst.valid[:width])
+    colors = shade_list(ga, plan, head, tables, light, eye, model=model)
+    return jnp.concatenate([colors, jnp.zeros((cap - width, 3), colors.dtype)])
+
+
 def _gbuffer(scene, camera, spp, pattern):
     from jaxrtg.raster import gbuffer
 
@@ -94,7 +110,7 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
            pattern: str = "rotated", model: str = "blinn_phong", texture_mode: str = "aniso",
            specular: bool = True, texture: bool = True, capacity: int | None = None,
            capacity_multiplier: float = 1.25, strict: bool = True, retry: bool = True,
-           background=(0.0, 0.0, 0.0), g=None, **thresholds):
+           background=(0.0, 0.0, 0.0), g=None, progress=None, **thresholds):
     """Render a scene with one anti-aliasing method.
 
     Args:
@@ -114,6 +130,10 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
             (see :func:`jaxrtg.aa.schedule`).
         background: RGB of samples that hit nothing.
         g: a precomputed G-buffer to use instead of rasterizing (its spp wins).
+        progress: optional callable, called with each stage's name (``"raster"``, ``"classify"``,
+            ``"schedule"``, ``"shade"``, ``"resolve"``, ``"post"``) as the stage starts: the first
+            call of a shape compiles every stage, several seconds in all at 640x480
+            (``benchmarks/aa_first_call.py``), which a caller can report as it goes.
         **thresholds: ``depth_tol``, ``normal_tol_deg``, ``specular_tol``, ``texture_tol``,
             ``light_tol`` (defaults in ``jaxrtg.aa.DEFAULTS``; ``math.inf`` turns a term off).
 
@@ -144,35 +164,41 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
     eye = jnp.asarray(camera.eye, jnp.float32)
     tables = scene_tables(scene, mode=texture_mode)
     timings: dict = {}
+
+    def timed(name, fn, *args, **kwargs):
+        if progress is not None:
+            progress(name)
+        return _timed(timings, name, fn, *args, **kwargs)
+
     one = method in ("single", "fxaa")
     given = g is not None
     if not given:
-        g = _timed(timings, "raster", _gbuffer, scene, camera, 1 if one else spp, "grid" if one else pattern)
+        g = timed("raster", _gbuffer, scene, camera, 1 if one else spp, "grid" if one else pattern)
     h, w, s = check_gbuffer(g, values=False)
     ga = as_arrays(g)
     nominal = s if given else spp
     total = h * w * nominal
 
     if method in ("ssaa", "single", "fxaa"):
-        colors = _timed(timings, "shade", shade_every_sample, ga, tables, light, eye, model=model)
-        img = _timed(timings, "resolve", resolve_samples, colors, ga.tri_id, background=bg)
+        colors = timed("shade", shade_every_sample, ga, tables, light, eye, model=model)
+        img = timed("resolve", resolve_samples, colors, ga.tri_id, background=bg)
         if method == "fxaa":
-            img = _timed(timings, "post", fxaa, img)
+            img = timed("post", fxaa, img)
         per_pixel = np.full((h, w), s, np.int32)
         hist = np.bincount(np.full(h * w, s), minlength=nominal + 1)
         stats = RenderStats(method, nominal, h * w * s, total, h * w * s / total, per_pixel, hist, timings)
         return np.asarray(img, np.float32), stats
 
     if method == "msaa":
-        plan = _timed(timings, "classify", classify, g, materials=scene, depth_tol=math.inf,
-                      normal_tol_deg=math.inf, specular=False, texture=False, validate=False)
+        plan = timed("classify", classify, g, materials=scene, depth_tol=math.inf,
+                     normal_tol_deg=math.inf, specular=False, texture=False, validate=False)
     else:
-        plan = _timed(timings, "classify", classify, g, materials=scene, specular=specular, texture=texture,
-                      textures=tables, lights=packed, validate=False, **th)
-    lst, tries = _timed(timings, "schedule", schedule, plan, capacity=capacity,
-                        capacity_multiplier=capacity_multiplier, strict=strict, retry=retry)
-    colors = _timed(timings, "shade", shade_list, ga, plan, lst, tables, light, eye, model=model)
-    img = _timed(timings, "resolve", resolve, plan, lst, colors, background=bg)
+        plan = timed("classify", classify, g, materials=scene, specular=specular, texture=texture,
+                     textures=tables, lights=packed, validate=False, **th)
+    lst, tries = timed("schedule", schedule, plan, capacity=capacity,
+                       capacity_multiplier=capacity_multiplier, strict=strict, retry=retry)
+    colors = timed("shade", _shade_used, ga, plan, lst, tables, light, eye, model=model)
+    img = timed("resolve", resolve, plan, lst, colors, background=bg)
     per_pixel = shaded_per_pixel(plan)
     shaded = int(min(int(lst.count), lst.capacity))
     stats = RenderStats(method, nominal, shaded, total, shaded / total, per_pixel, plan.histogram(),

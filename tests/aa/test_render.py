@@ -172,3 +172,55 @@ def test_matches_reference_on_synthetic_gbuffers(synthetic_scene, g, method):
     img, _ = render(synthetic_scene, cam, g=g, method=method, normal_tol_deg=20.0)
     expected, _ = ref.render(synthetic_scene, cam, g=g, method=method, normal_tol_deg=20.0)
     assert_close(img, expected, atol=2e-6, rtol=1e-4, name=f"{method} vs reference")
+
+
+def test_warns_on_unlit_scene(plane_scene):
+    """aa.render calls scene.warn_if_unlit: no light and no emission -> UnlitSceneWarning naming the
+    renderer and the scene, and a black image; a lit scene renders without the warning."""
+    import warnings
+
+    from jaxrtg.scene import UnlitSceneWarning
+
+    dark = plane_scene.replace(lights=())
+    with pytest.warns(UnlitSceneWarning, match=r"scene 'plane' .*aa\.render renders it black"):
+        img, _ = render(dark, spp=1, method="single")
+    assert not np.any(img), "an unlit, non-emissive scene must render black"
+    with pytest.warns(UnlitSceneWarning, match=r"aa\.render"):
+        render(plane_scene, lights=[], spp=1, method="single")  # lights given explicitly: none
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnlitSceneWarning)
+        img, _ = render(plane_scene, spp=1, method="single")
+    assert np.any(img > 0)
+
+
+def test_progress_names_each_stage_as_it_starts(plane_scene):
+    """render(progress=f) calls f with each stage's name before the stage runs, in pipeline order."""
+    seen = []
+    _, stats = render(plane_scene, spp=16, method="adaptive", progress=seen.append)
+    assert seen == ["raster", "classify", "schedule", "shade", "resolve"]
+    assert list(stats.timings) == seen
+    seen.clear()
+    render(plane_scene, spp=16, method="fxaa", progress=seen.append)
+    assert seen == ["raster", "shade", "resolve", "post"]
+
+
+def test_shades_only_the_used_slots(tiny, monkeypatch):
+    """A list far larger than its count (MSAA's list given a slot per sample) is shaded on its used slots only,
+    rounded up to max(256, capacity / 8): the image equals the default list's to 4 ulp (other
+    compiled shapes), with the same shaded count."""
+    from jaxrtg.aa import methods
+
+    scene, cam, lights, g16, _ = tiny
+    widths = []
+    real = methods.shade_list
+
+    def spy(ga, plan, lst, *args, **kwargs):
+        widths.append(lst.capacity)
+        return real(ga, plan, lst, *args, **kwargs)
+
+    monkeypatch.setattr(methods, "shade_list", spy)
+    a, sa = render(scene, cam, lights, g=g16, method="msaa")  # about one cluster per pixel
+    b, sb = render(scene, cam, lights, g=g16, method="msaa", capacity=12 * 9 * 16)
+    assert sb.capacity == 12 * 9 * 16 and sb.shaded_samples == sa.shaded_samples <= 256
+    assert widths == [sa.capacity, 256], widths
+    assert_ulp_close(b, a, max_ulp=4, name="used-slot shading vs the default list")
