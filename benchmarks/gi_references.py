@@ -83,15 +83,6 @@ def render(mi, scene, size: int, max_depth: int, spp: int, seed: int, folder: Pa
     return np.asarray(img, np.float32)[..., :3]
 
 
-def block_rms(a: np.ndarray, b: np.ndarray, block: int = 8) -> float:
-    """RMS over 8x8-pixel blocks of (block mean of a - block mean of b), relative to b's mean
-    (luminance-free: all channels pooled)."""
-    h, w = a.shape[0] // block, a.shape[1] // block
-    ba = a[:h * block, :w * block].reshape(h, block, w, block, -1).mean(axis=(1, 3))
-    bb = b[:h * block, :w * block].reshape(h, block, w, block, -1).mean(axis=(1, 3))
-    return float(np.sqrt(np.mean((ba - bb) ** 2)) / np.mean(b))
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spp", type=int, default=4096)
@@ -103,7 +94,7 @@ def main(argv=None) -> None:
 
     import mitsuba as mi
 
-    from jaxrtg.gi import gi_cornell_box
+    from jaxrtg.gi import block_rms, gi_cornell_box
     from jaxrtg.image import write
 
     mi.set_variant(args.variant)
