@@ -101,9 +101,42 @@ def agreement(args, rep: Report):
     return rows
 
 
+class _Compiles:
+    """Counts XLA compilations (``jax_log_compiles`` records) while active: a steady frame
+    must compile nothing."""
+
+    def __enter__(self):
+        import logging
+
+        import jax
+
+        self.n = 0
+        self._old = jax.config.jax_log_compiles
+        jax.config.update("jax_log_compiles", True)
+        outer = self
+
+        class H(logging.Handler):
+            def emit(self, record):
+                outer.n += "Finished XLA compilation" in record.getMessage()
+
+        self._h = H(level=logging.DEBUG)
+        self._log = logging.getLogger("jax")
+        self._log.addHandler(self._h)
+        return self
+
+    def __exit__(self, *exc):
+        import jax
+
+        self._log.removeHandler(self._h)
+        jax.config.update("jax_log_compiles", self._old)
+
+
 def speed(args, rep: Report):
+    import os
+
     import jaxrtg.gi as gi
 
+    load0 = os.getloadavg()
     scene = gi.gi_cornell_box(width=args.size, height=args.size)
     out = {}
     for vis in ("ism", "exact"):
@@ -112,23 +145,32 @@ def speed(args, rep: Report):
         first, state = r.frame(scene)
         t_first = time.perf_counter() - t0
         runs = []
-        for _ in range(args.repeat):
-            t0 = time.perf_counter()
-            res, _ = r.frame(scene, state=None if vis == "exact" else
-                             gi.FrameState(state.vertices, state.faces, state.surfels, state.tree,
-                                           None))
-            runs.append((time.perf_counter() - t0, res.stats["ms"]))
+        with _Compiles() as compiles:
+            for _ in range(args.repeat):
+                t0 = time.perf_counter()
+                res, _ = r.frame(scene, state=None if vis == "exact" else
+                                 gi.FrameState(state.vertices, state.faces, state.surfels,
+                                               state.tree, None))
+                runs.append((time.perf_counter() - t0, res.stats["ms"]))
         wall = statistics.median(t for t, _ in runs)
         stages = {k: statistics.median(ms[k] for _, ms in runs) for k in runs[0][1]}
         out[vis] = (wall, stages)
         rep.add(case=f"{vis} frame, {args.vpls} VPLs, {args.size}^2, {args.surfels} surfels "
                      "(tree kept)", first_call_s=round(t_first, 2), steady_s=round(wall, 3),
+                compiles=compiles.n,
                 stages_ms=", ".join(f"{k} {v:.0f}" for k, v in stages.items()))
     g_ism = out["ism"][1]
     ism_vis = sum(g_ism.get(k, 0) for k in ("cut", "ism_splat", "pull_push", "gather"))
     ex_vis = out["exact"][1]["visibility"] + out["exact"][1]["gather"]
-    rep.note(f"visibility + gather, same VPLs and receivers: ISM {ism_vis:.0f} ms vs Embree "
-             f"{ex_vis:.0f} ms = {ex_vis / ism_vis:.1f}x (target >= 10x)")
+    rep.note(f"visibility + gather, same VPLs and receivers: ISM {ism_vis:.0f} ms (cut "
+             f"{g_ism['cut']:.0f} + splat {g_ism['ism_splat']:.0f} + pull-push "
+             f"{g_ism['pull_push']:.0f} + gather {g_ism['gather']:.0f}) vs Embree {ex_vis:.0f} "
+             f"ms (shadow rays {out['exact'][1]['visibility']:.0f} + gather "
+             f"{out['exact'][1]['gather']:.0f}) = {ex_vis / ism_vis:.2f}x (target >= 10x, i.e. "
+             f"ISM <= {ex_vis / 10:.0f} ms: the ISM gather alone is {g_ism['gather']:.0f} ms, "
+             f"the cut alone {g_ism['cut']:.0f} ms)")
+    rep.note(f"full ISM frame {out['ism'][0]:.3f} s steady (target <= 1 s at 1024 VPLs, 128^2, "
+             f"2^18 surfels); compiles: XLA compilations during the steady frames (0 = none)")
     # dynamic frames: the light moves 2 mm per frame
     r = gi.Renderer(vpls=args.vpls, surfels=args.surfels)
     _, state = r.frame(scene)
@@ -144,8 +186,11 @@ def speed(args, rep: Report):
         fresh.append(b.stats["ms"]["cut"])
     u, fr = statistics.median(upd[1:] or upd), statistics.median(fresh[1:] or fresh)
     rep.add(case=f"dynamic frames (light moves), {args.vpls} VPLs: cut stage", first_call_s="",
-            steady_s=round(u / 1e3, 3),
+            steady_s=round(u / 1e3, 3), compiles="",
             stages_ms=f"lod.update {u:.0f} ms vs fresh lod.cut {fr:.0f} ms = {fr / u:.2f}x")
+    load1 = os.getloadavg()
+    rep.note(f"load average (1 min) {load0[0]:.2f} at the start, {load1[0]:.2f} at the end "
+             "(2 cores shared by other sessions; run under the team lock)")
 
 
 def main(argv=None):
@@ -183,7 +228,7 @@ def main(argv=None):
         a.write()
     if "speed" in args.sections:
         s = Report("gi_speed", "GI frame times (2-core CPU)",
-                   ["case", "first_call_s", "steady_s", "stages_ms"])
+                   ["case", "first_call_s", "steady_s", "compiles", "stages_ms"])
         speed(args, s)
         s.write()
 

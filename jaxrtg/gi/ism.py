@@ -40,6 +40,7 @@ from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.gi.paraboloid import dot, frame, pixel_angle, project, unproject
 from jaxrtg.gi.rsm import VPLs
 from jaxrtg.raster import splat_points
+from jaxrtg.raster.splat import scatter_min
 
 __all__ = ["ISM", "ism", "pull_push", "MAX_FOOTPRINT", "POINT_SETS", "TAU", "hemisphere_views"]
 
@@ -128,60 +129,124 @@ def _disc_hits(texel, p, n, t, b, centre, disc_normal, radius, resolution: int):
     return inside, jnp.where(inside, hit, jnp.inf)
 
 
-def _node_discs(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n):
+@jax.jit
+def _tables(center, radius, normal, rep, leaf, vpl_p, vpl_n):
+    """The splat's two row tables, so each (VPL, node) pair reads two rows instead of eight
+    scattered values: per node (Nn, 8) its disc (representative point, unit mean normal,
+    radius, 0); per VPL (N, 12) its frame (p, n, t, b)."""
+    r = jnp.where(leaf, LEAF_INFLATION, 1.0) * radius
+    dn = normal / jnp.maximum(jnp.sqrt(dot(normal, normal)), 1e-30)[:, None]
+    nodes = jnp.concatenate([center[rep], dn, r[:, None], jnp.zeros_like(r)[:, None]], axis=1)
+    t, b = frame(vpl_n)
+    return nodes, jnp.concatenate([vpl_p, vpl_n, t, b], axis=1)
+
+
+def _node_discs(nodes, vpls, view, node):
     """Per (VPL, node) pair: the VPL's frame (p, n, t, b) and the node's disc (centre, unit
-    normal, radius), each (P, 3) or (P,)."""
+    normal, radius), each (..., 3) or (...), from the row tables of :func:`_tables`."""
+    nd = nodes[node]
+    vr = vpls[jnp.maximum(view, 0)]
+    return (vr[..., 0:3], vr[..., 3:6], vr[..., 6:9], vr[..., 9:12], nd[..., 0:3], nd[..., 3:6],
+            nd[..., 6])
+
+
+def _vdot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _pass1_pairs(nodes, vpls, view, node, resolution: int):
+    """Pass 1's arithmetic, one (VPL, node) pair per element, on vectors held as three
+    arrays: XLA:CPU fuses scalar gathers ``table[i, k]`` into the loop that uses them, where
+    a gather of whole rows (or a stack of columns) runs as separate, ~10x slower loops. The
+    same operations in the same order as :func:`~jaxrtg.gi.paraboloid.project`,
+    :func:`~jaxrtg.gi.paraboloid.unproject` and :func:`_disc_hits` (bit-identical results).
+    Returns the texel centre (cx, cy), the hit depth (+inf on a miss), whether it hit, and
+    whether the node needs a footprint (projected radius > one texel)."""
     v = jnp.maximum(view, 0)
-    c = center[rep[node]]
-    r = jnp.where(leaf[node], LEAF_INFLATION, 1.0) * radius[node]
-    dn = normal[node]
-    dn = dn / jnp.maximum(jnp.sqrt(dot(dn, dn)), 1e-30)[:, None]
-    p, n = vpl_p[v], vpl_n[v]
-    t, b = frame(n)
-    return p, n, t, b, c, dn, r
+    p, n, t, b = ([vpls[v, 3 * k + j] for j in range(3)] for k in range(4))
+    c = [nodes[node, j] for j in range(3)]
+    dn = [nodes[node, 3 + j] for j in range(3)]
+    r = nodes[node, 6]
+    half = 0.5 * resolution
+    w = [c[j] - p[j] for j in range(3)]
+    d = jnp.sqrt(_vdot(w, w))
+    inv = 1.0 / jnp.maximum(d, 1e-30)
+    lx, ly, lz = _vdot(w, t) * inv, _vdot(w, b) * inv, _vdot(w, n) * inv
+    s = 1.0 / (1.0 + jnp.maximum(lz, 0.0))
+    mx, my = lx * s, ly * s
+    px, py = (mx + 1.0) * half, (1.0 - my) * half
+    # projected radius asin(r / d) > one texel's angle pa <=> r / d > sin(pa) (pa < pi/2):
+    # sin by its Taylor series to pa^9 (pa <= 4 / R; error < 6e-8 for R >= 4), no arcsin
+    pa = pixel_angle(mx * mx + my * my, resolution)
+    p2 = pa * pa
+    sin_pa = pa * (1.0 - p2 / 6.0 * (1.0 - p2 / 20.0 * (1.0 - p2 / 42.0 * (1.0 - p2 / 72.0))))
+    big = (pa < 0.5 * math.pi) & (r / jnp.maximum(d, 1e-30) > sin_pa)
+    cx, cy = jnp.floor(px) + 0.5, jnp.floor(py) + 0.5
+    ux, uy = 2.0 * cx / resolution - 1.0, 1.0 - 2.0 * cy / resolution
+    u2 = ux * ux + uy * uy
+    uz = (1.0 - u2) / (1.0 + u2)
+    su = 1.0 + uz
+    ray = [(ux * su) * t[j] + (uy * su) * b[j] + uz * n[j] for j in range(3)]
+    denom = _vdot(ray, dn)
+    hit = _vdot([c[j] - p[j] for j in range(3)], dn) / jnp.where(denom == 0, 1e-30, denom)
+    off = [p[j] + hit * ray[j] - c[j] for j in range(3)]
+    inside = (u2 <= 1.0) & (hit > 0) & (_vdot(off, off) <= r * r)
+    return cx, cy, jnp.where(inside, hit, jnp.inf), inside, big
 
 
-@functools.partial(jax.jit, static_argnames=("resolution",))
-def _splat_centres(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n,
-                   resolution: int):
-    """Pass 1 over the pairs (P,): each node's texel (P, 2) (centre coordinates), its depth
-    there (P,), its map (P,) (-1: nothing written), which nodes need a footprint (P,) bool and
-    how many."""
+def _texel_index(cx, cy, view, ok, resolution: int):
+    """Flat (map, row, column) index of texel centres (cx, cy) (...) of maps ``view`` (...),
+    where ``ok``; -1 elsewhere and off the map."""
+    on = ok & (cx >= 0) & (cx < resolution) & (cy >= 0) & (cy < resolution)
+    xi = jnp.clip(cx, 0, resolution - 1).astype(jnp.int32)
+    yi = jnp.clip(cy, 0, resolution - 1).astype(jnp.int32)
+    return jnp.where(on, (view * resolution + yi) * resolution + xi, -1)
+
+
+@functools.partial(jax.jit, static_argnames=("num", "resolution"))
+def _splat_centres(nodes, vpls, view, node, num: int, resolution: int):
+    """Pass 1 over the pairs (P,): each node within a texel min-ed into the texel of its
+    projected centre (flat maps (num R R,)), texels written per map (num,), which pairs need
+    a footprint (P,) bool and how many."""
     ok = view >= 0
-    p, n, t, b, c, dn, r = _node_discs(center, radius, normal, rep, leaf, view, node, vpl_p,
-                                       vpl_n)
-    xy, d, _, m2 = project(c, p, n, t, b, resolution)
-    rp = jnp.arcsin(jnp.minimum(r / jnp.maximum(d, 1e-30), 1.0)) / pixel_angle(m2, resolution)
-    big = ok & (rp > 1.0)
     # a node within a texel: one splat, the texel of its projected centre, written only where
     # that texel's centre ray hits the node's disc, at the hit's distance (a node that spills
     # over its texel's centre would shadow what lies behind it)
-    cell = jnp.floor(xy) + 0.5
-    hit, depth = _disc_hits(cell, p, n, t, b, c, dn, r, resolution)
-    return cell, depth, jnp.where(ok & ~big & hit, view, -1), big, jnp.sum(big)
+    cx, cy, depth, hit, big = _pass1_pairs(nodes, vpls, view, node, resolution)
+    big = ok & big
+    idx = _texel_index(cx, cy, view, ok & ~big & hit, resolution)
+    size = num * resolution * resolution
+    zbuf = scatter_min(jnp.full((size,), jnp.inf, jnp.float32), jnp.where(idx < 0, size, idx),
+                       depth)
+    per_map = jax.ops.segment_sum((idx >= 0).astype(jnp.int32), jnp.where(ok, view, num),
+                                  num + 1, indices_are_sorted=True)[:num]
+    return zbuf, per_map, big, jnp.sum(big)
 
 
-@functools.partial(jax.jit, static_argnames=("num", "resolution", "capacity"))
-def _splat_footprints(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, cell, depth,
-                      small_map, big, num: int, resolution: int, capacity: int):
-    """Pass 2: the footprint nodes compacted into ``capacity`` rows, the (2K+1)^2 texel
-    centres around each, written where their rays hit the node's disc; then the scatter-min
-    of every splat. Returns raw maps (num, R, R), texels written per map (num,), overflow."""
-    rows = view.shape[0]
+@functools.partial(jax.jit, static_argnames=("resolution", "capacity"), donate_argnums=(4, 5))
+def _splat_footprints(nodes, vpls, view, node, zbuf, per_map, big, resolution: int,
+                      capacity: int):
+    """Pass 2: the footprint pairs compacted into ``capacity`` rows, the (2K+1)^2 texel
+    centres around each node's, min-ed into ``zbuf`` (donated) where their rays hit the
+    node's disc. Returns raw maps (num, R, R), texels written per map (num,) (``per_map``
+    donated), overflow."""
+    rows, num = view.shape[0], per_map.shape[0]
     sel = jnp.nonzero(big, size=capacity, fill_value=rows)[0]
     live = sel < rows
     sel = jnp.minimum(sel, rows - 1)
-    disc = _node_discs(center, radius, normal, rep, leaf, view[sel], node[sel], vpl_p, vpl_n)
-    far = (cell[sel] - 0.5)[:, None, :] + jnp.asarray(_STAMP, cell.dtype)[None] + 0.5
+    v = view[sel]
+    disc = _node_discs(nodes, vpls, v, node[sel])
+    xy, *_ = project(disc[4], *disc[:4], resolution)
+    far = (jnp.floor(xy) + 0.5)[:, None, :] + jnp.asarray(_STAMP, xy.dtype)[None]
     fhit, fdepth = _disc_hits(far, *(a[:, None] for a in disc), resolution)
-    stamp_map = jnp.where(live[:, None] & fhit, view[sel][:, None], -1)
-    pts = jnp.concatenate([cell, far.reshape(-1, 2)])
-    dep = jnp.concatenate([depth, fdepth.reshape(-1)])
-    maps = jnp.concatenate([small_map, stamp_map.reshape(-1)])
-    on = (maps >= 0) & jnp.all((pts >= 0) & (pts < resolution), axis=-1)
-    raw = splat_points(pts, dep, jnp.where(on, maps, -1), num, resolution)
-    per_map = jax.ops.segment_sum(on.astype(jnp.int32), jnp.where(on, maps, num), num + 1)[:num]
-    return raw, per_map, jnp.sum(big) > capacity
+    idx = _texel_index(far[..., 0], far[..., 1], v[:, None], live[:, None] & fhit, resolution)
+    size = zbuf.shape[0]
+    zbuf = scatter_min(zbuf, jnp.where(idx < 0, size, idx).reshape(-1), fdepth.reshape(-1))
+    per_map = per_map + jax.ops.segment_sum(jnp.sum(idx >= 0, axis=1, dtype=jnp.int32),
+                                            jnp.where(live, v, num), num + 1,
+                                            indices_are_sorted=True)[:num]
+    r = resolution
+    return zbuf.reshape(num, r, r), per_map, jnp.sum(big) > capacity
 
 
 @functools.partial(jax.jit, static_argnames=("budget", "resolution"))
@@ -314,16 +379,21 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
         node = np.zeros(size, np.int32)
         view[:pairs] = np.asarray(the_cut.view)
         node[:pairs] = np.asarray(the_cut.node)
-        args = (tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
-                jnp.asarray(tree.left < 0), jnp.asarray(view), jnp.asarray(node), vpls.position,
-                vpls.normal)
-        centres = _splat_centres(*args, resolution=int(resolution))
-        count = int(centres[-1])
-        # by default the list holds every footprint node (pass 1 counted them)
-        cap = footprint_capacity or _bucket(count)
+        nodes, vtab = _tables(tree.center, tree.radius, tree.normal,
+                              jnp.asarray(representatives(tree)), jnp.asarray(tree.left < 0),
+                              vpls.position, vpls.normal)
+        pair = (nodes, vtab, jnp.asarray(view), jnp.asarray(node))
+        count = None
+        cap = footprint_capacity
         while True:
-            raw, per_map, over = _splat_footprints(*args, *centres[:4], num=num,
-                                                   resolution=int(resolution), capacity=int(cap))
+            # pass 1 counts the footprint nodes; by default the list holds them all (a retry
+            # reruns pass 1: pass 2 consumes its buffers)
+            zbuf, per_map, big, n_big = _splat_centres(*pair, num=num, resolution=int(resolution))
+            count = int(n_big) if count is None else count
+            cap = cap or _bucket(count)
+            raw, per_map, over = _splat_footprints(*pair, zbuf, per_map, big,
+                                                   resolution=int(resolution),
+                                                   capacity=int(cap))
             over = bool(over)
             if not over or not strict:
                 break

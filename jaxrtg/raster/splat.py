@@ -13,6 +13,13 @@ from jaxrtg.errors import InputError
 _NO_ID = np.iinfo(np.int32).max
 
 
+def scatter_min(zbuf, index, depth):
+    """The splat's one primitive, for callers inside a jit: ``zbuf`` (n,) with ``depth[k]``
+    min-ed into ``zbuf[index[k]]``; indices outside [0, n) are dropped (use n for "none").
+    ``splat_points`` is this with the pixel index of each point's map."""
+    return zbuf.at[index].min(depth, mode="drop")
+
+
 @functools.partial(jax.jit, static_argnames=("num_maps", "resolution", "return_ids"))
 def _splat(points, depth, map_index, num_maps: int, resolution: int, return_ids: bool):
     r = resolution
@@ -22,7 +29,7 @@ def _splat(points, depth, map_index, num_maps: int, resolution: int, return_ids:
           & jnp.isfinite(depth))
     xi = jnp.clip(xy, 0, r - 1).astype(jnp.int32)
     idx = jnp.where(ok, (map_index.astype(jnp.int32) * r + xi[:, 1]) * r + xi[:, 0], n)
-    zbuf = jnp.full((n,), jnp.inf, depth.dtype).at[idx].min(depth, mode="drop")
+    zbuf = scatter_min(jnp.full((n,), jnp.inf, depth.dtype), idx, depth)
     out = zbuf.reshape(num_maps, r, r)
     if not return_ids:
         return out
