@@ -49,18 +49,20 @@ def test_frames_with_update_equal_fresh_frames(small):
     assert gi.image_stats(res2.indirect, fresh2.indirect)["block_rms"] < 0.02
 
 
-def test_state_of_another_topology_is_refused(small, scene):
+def test_state_of_another_topology_is_refused(small):
+    # (refused before any work: a state of the full faces, no frame needed to make it)
     r = gi.Renderer(**SMALL)
-    _, state = r.frame(small)
+    state = gi.FrameState(small.vertices, small.faces, None, None, None)
     other = small.replace(faces=small.faces[:-2], face_material=small.face_material[:-2])
     with pytest.raises(jaxrtg.InputError, match="same faces"):
         r.frame(other, state=state)
 
 
-def test_interleaved_sampling_keeps_the_mean(small):
+def test_interleaved_sampling_keeps_the_mean(small, frame_ism):
     """2 x 2 interleaving: each pixel gathers a quarter of the VPLs (weighted 4), then the
-    geometry-aware blur; the image mean stays (the estimate is unbiased), the work drops."""
-    full, _ = gi.Renderer(**SMALL).frame(small)
+    geometry-aware blur; the image mean stays (the estimate is unbiased), the work drops.
+    (``frame_ism``: the session's frame of the same options, without interleaving.)"""
+    full = frame_ism
     inter, _ = gi.Renderer(interleave=2, **SMALL).frame(small)
     st = gi.image_stats(inter.indirect, full.indirect)
     assert np.all(np.abs(st["mean_rel"]) <= 0.05), st
