@@ -128,12 +128,13 @@ def _disc_hits(texel, p, n, t, b, centre, disc_normal, radius, resolution: int):
     return inside, jnp.where(inside, hit, jnp.inf)
 
 
-def _node_discs(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n):
+def _node_discs(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n,
+                inflation: float = LEAF_INFLATION):
     """Per (VPL, node) pair: the VPL's frame (p, n, t, b) and the node's disc (centre, unit
-    normal, radius), each (P, 3) or (P,)."""
+    normal, radius; leaves' radius times ``inflation``), each (P, 3) or (P,)."""
     v = jnp.maximum(view, 0)
     c = center[rep[node]]
-    r = jnp.where(leaf[node], LEAF_INFLATION, 1.0) * radius[node]
+    r = jnp.where(leaf[node], inflation, 1.0) * radius[node]
     dn = normal[node]
     dn = dn / jnp.maximum(jnp.sqrt(dot(dn, dn)), 1e-30)[:, None]
     p, n = vpl_p[v], vpl_n[v]
@@ -161,27 +162,49 @@ def _splat_centres(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n,
     return cell, depth, jnp.where(ok & ~big & hit, view, -1), big, jnp.sum(big)
 
 
+def footprint_splats(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, cell, big,
+                     resolution: int, capacity: int, texels=None,
+                     inflation: float = LEAF_INFLATION):
+    """The footprint nodes (``big`` (P,) bool of the pairs (view, node) (P,)) compacted into
+    ``capacity`` rows and the (2K+1)^2 texel centres around each one's texel ``cell`` (P, 2)
+    (or, given ``texels`` (S, 2), those texel centres of the map), kept where their rays hit
+    the node's disc (traced inside a jit; also used by PBGI's micro-buffers, which test every
+    texel). Returns texel centres (C S, 2), hit distances (C S,), maps (C S,) (-1: nothing
+    written), the pair row of each (C S,) and whether the list overflowed. ``inflation``:
+    leaves' disc radius over their sphere's (:data:`LEAF_INFLATION` for ISMs)."""
+    rows = view.shape[0]
+    sel = jnp.nonzero(big, size=capacity, fill_value=rows)[0]
+    live = sel < rows
+    sel = jnp.minimum(sel, rows - 1)
+    disc = _node_discs(center, radius, normal, rep, leaf, view[sel], node[sel], vpl_p, vpl_n,
+                       inflation)
+    if texels is None:
+        far = (cell[sel] - 0.5)[:, None, :] + jnp.asarray(_STAMP, cell.dtype)[None] + 0.5
+    else:
+        far = jnp.broadcast_to(jnp.asarray(texels, cell.dtype)[None], (capacity,) + texels.shape)
+    fhit, fdepth = _disc_hits(far, *(a[:, None] for a in disc), resolution)
+    stamp_map = jnp.where(live[:, None] & fhit, view[sel][:, None], -1)
+    row = jnp.broadcast_to(sel[:, None], stamp_map.shape)
+    return (far.reshape(-1, 2), fdepth.reshape(-1), stamp_map.reshape(-1), row.reshape(-1),
+            jnp.sum(big) > capacity)
+
+
 @functools.partial(jax.jit, static_argnames=("num", "resolution", "capacity"))
 def _splat_footprints(center, radius, normal, rep, leaf, view, node, vpl_p, vpl_n, cell, depth,
                       small_map, big, num: int, resolution: int, capacity: int):
     """Pass 2: the footprint nodes compacted into ``capacity`` rows, the (2K+1)^2 texel
     centres around each, written where their rays hit the node's disc; then the scatter-min
     of every splat. Returns raw maps (num, R, R), texels written per map (num,), overflow."""
-    rows = view.shape[0]
-    sel = jnp.nonzero(big, size=capacity, fill_value=rows)[0]
-    live = sel < rows
-    sel = jnp.minimum(sel, rows - 1)
-    disc = _node_discs(center, radius, normal, rep, leaf, view[sel], node[sel], vpl_p, vpl_n)
-    far = (cell[sel] - 0.5)[:, None, :] + jnp.asarray(_STAMP, cell.dtype)[None] + 0.5
-    fhit, fdepth = _disc_hits(far, *(a[:, None] for a in disc), resolution)
-    stamp_map = jnp.where(live[:, None] & fhit, view[sel][:, None], -1)
-    pts = jnp.concatenate([cell, far.reshape(-1, 2)])
-    dep = jnp.concatenate([depth, fdepth.reshape(-1)])
-    maps = jnp.concatenate([small_map, stamp_map.reshape(-1)])
+    far, fdepth, stamp_map, _, over = footprint_splats(center, radius, normal, rep, leaf, view,
+                                                       node, vpl_p, vpl_n, cell, big, resolution,
+                                                       capacity)
+    pts = jnp.concatenate([cell, far])
+    dep = jnp.concatenate([depth, fdepth])
+    maps = jnp.concatenate([small_map, stamp_map])
     on = (maps >= 0) & jnp.all((pts >= 0) & (pts < resolution), axis=-1)
     raw = splat_points(pts, dep, jnp.where(on, maps, -1), num, resolution)
     per_map = jax.ops.segment_sum(on.astype(jnp.int32), jnp.where(on, maps, num), num + 1)[:num]
-    return raw, per_map, jnp.sum(big) > capacity
+    return raw, per_map, over
 
 
 @functools.partial(jax.jit, static_argnames=("budget", "resolution"))

@@ -236,7 +236,10 @@ def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibili
     ``surfels``, ``interleave``, ``devices``).
 
     Args:
-        method: ``"ir"`` (instant radiosity; the only method of part 1).
+        method: ``"ir"`` (instant radiosity) or ``"pbgi"`` (point-based GI by
+            micro-rendering, :func:`jaxrtg.gi.pbgi.pbgi_frame`: ``options`` ``surfels``,
+            ``micro_resolution``, ``receivers`` ("pixels" or "stride:k"), ``bounces``,
+            ``shadow_resolution``; ``vpls``, ``visibility``, ``ism_resolution``, ``clamp`` unused).
         vpls: number of virtual point lights.
         visibility: ``"ism"`` (shadow maps for direct light, imperfect shadow maps from the
             VPLs' cuts for indirect) or ``"exact"`` (Embree shadow rays for both).
@@ -253,8 +256,12 @@ def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibili
         >>> r = jaxrtg.gi.render(jaxrtg.gi.gi_cornell_box(), vpls=256)     # doctest: +SKIP
         >>> r.image.shape, sorted(r.stats["ms"])                           # doctest: +SKIP
     """
+    if method == "pbgi":  # point-based GI by micro-rendering (jaxrtg/gi/pbgi.py)
+        from jaxrtg.gi.pbgi import pbgi_frame
+        return pbgi_frame(scene, camera, tau=tau, spp=spp, seed=seed, **options)
     if method != "ir":
-        raise InputError(f"method must be 'ir' (instant radiosity), got {method!r}")
+        raise InputError(f"method must be 'ir' (instant radiosity) or 'pbgi' (point-based GI), "
+                         f"got {method!r}")
     renderer = Renderer(vpls=vpls, visibility=visibility, ism_resolution=ism_resolution, tau=tau,
                         clamp=clamp, spp=spp, seed=seed, **options)
     return renderer.frame(scene, camera)[0]
