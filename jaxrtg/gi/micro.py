@@ -48,7 +48,7 @@ from jaxrtg.errors import InputError
 from jaxrtg.gi.ism import (_bucket, _disc_hits, _guess_capacity, _node_discs, footprint_splats,
                            representatives)
 from jaxrtg.gi.paraboloid import dot, pixel_angle, project
-from jaxrtg.gi.radiance import radiance_towards
+from jaxrtg.gi.radiance import AXES, radiance_towards
 from jaxrtg.raster import splat_points
 
 __all__ = ["texel_weights", "receiver_views", "micro_irradiance", "CHUNK"]
@@ -93,6 +93,16 @@ def _micro(center, radius, normal, rep, leaf, node_l, view, node, rec_p, rec_n, 
     p, n, t, b, c, dn, rad = _node_discs(center, radius, normal, rep, leaf, view, node, rec_p,
                                          rec_n, LEAF_INFLATION)
     xy, d, lz, m2 = project(c, p, n, t, b, r)
+    if node_l.ndim == 3:
+        # an inner node as a disc facing the receiver whose area is the node's projected area
+        # towards it (the ambient-cube area sums): a node straddling a bright top and a side
+        # covers the solid angle its surfels do, not that of its tilted mean-normal disc
+        inner = ~leaf[node]
+        w = (p - c) / jnp.maximum(d, 1e-30)[:, None]
+        area = jnp.einsum("pk,pk->p", jnp.maximum(w @ jnp.asarray(AXES).T, 0.0),
+                          node_l[node, :, -1])
+        dn = jnp.where(inner[:, None], w, dn)
+        rad = jnp.where(inner, jnp.sqrt(area / math.pi), rad)
     side = dot(dn, p - c)
     front = side > 1e-3 * d
     seen = ok & (front | (side < -1e-3 * d))     # in the receiver's plane: left out

@@ -114,8 +114,8 @@ def test_pbgi_matches_brute_force_gather_on_the_same_receivers(scene, caster):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue #13 acceptance not met: measured mean +9.5 to "
-                   "+12.4 % per channel, block RMS 24.9 % (docs/gi.md part 2)")
+@pytest.mark.xfail(strict=True, reason="issue #13 acceptance not met: measured mean +2.2 to "
+                   "+3.0 % per channel, block RMS 15.2 % (docs/gi.md part 2)")
 def test_pbgi_one_bounce_matches_mitsuba(scene, mitsuba):
     """Acceptance at 64^2 (stride-4 receivers, 16^2 micro-buffers): mean within 3 % per
     channel, 8x8 block RMS <= 10 %."""
