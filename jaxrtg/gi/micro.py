@@ -17,6 +17,10 @@ node is splatted into its receiver's buffer with z-buffering (the nearest wins,
   its disc (part 1's :func:`~jaxrtg.gi.ism.footprint_splats` with all R^2 texels instead of the
   ISMs' 5 x 5 stamp: next to an edge a wall's leaves cover half the hemisphere), so a disc seen
   edge-on covers few texels and a near one many;
+- with directional node radiance ((N, 6, C + 1), :func:`~jaxrtg.gi.radiance.directional_node_radiance`)
+  an inner node is a disc facing the receiver whose area is the node's projected area towards
+  it (the ambient-cube area sums) and shows the radiance its surfels send that way; leaves
+  keep their own disc (docs/gi.md, part 2);
 - nodes that face away from the receiver (``n_node · (x - c) < -1e-3 |x - c|``) occlude with
   radiance 0 (a back face sends no light to x); nodes in x's own plane (``|n_node · (x - c)|
   <= 1e-3 |x - c|``, which would sit on the map's rim) are left out.
