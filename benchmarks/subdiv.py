@@ -22,12 +22,15 @@ Also: first-call latency (compile included) of each public subdiv function at th
 each in a fresh process; adaptive tessellation frames/s at a camera-driven level pattern vs the
 uniform mesh at the same maximum level.
 
-Run: ``flock /work/locks/heavy .venv/bin/python benchmarks/subdiv.py`` (``--quick``: the
-smallest level of each case only, printed, results not written).
+Run: ``flock /work/locks/heavy .venv/bin/python -m benchmarks.subdiv`` (all parts, results
+written). Parts (printed, results not written): ``--quick`` (the smallest level of each case),
+``--cases loop,catmark`` and ``--levels 3,4`` (a subset of the cases), ``--no-first-calls``,
+``--no-adaptive``; ``--help`` lists them.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
@@ -168,8 +171,18 @@ def main(argv=None) -> None:
 
     import jaxrtg
 
-    argv = sys.argv[1:] if argv is None else argv
-    quick = "--quick" in argv
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="the smallest level of each case only")
+    ap.add_argument("--cases", default="loop,catmark", help="schemes to run (default: both)")
+    ap.add_argument("--levels", default=None, help="levels to run, e.g. 3,4 (default: all)")
+    ap.add_argument("--no-first-calls", action="store_true", help="skip the first-call latencies")
+    ap.add_argument("--no-adaptive", action="store_true", help="skip the adaptive case")
+    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    schemes = set(args.cases.split(","))
+    only = None if args.levels is None else {int(x) for x in args.levels.split(",")}
+    partial = args.quick or schemes != {"loop", "catmark"} or only is not None \
+        or args.no_first_calls or args.no_adaptive
+    quick = args.quick
     osd = osd_program()
     rep = Report("subdiv", "Subdivision: basis function tables vs OpenSubdiv and peers (float32)", [
         "mesh", "scheme", "L", "frames", "out_verts", "method", "ms_per_frame", "Mverts_per_s",
@@ -180,7 +193,9 @@ def main(argv=None) -> None:
         m = jaxrtg.mesh.load(path)
         V = np.asarray(m.vertices, np.float32)
         name = path.stem
-        for L in levels[:1] if quick else levels:
+        if scheme not in schemes:
+            continue
+        for L in levels[:1] if quick else [lv for lv in levels if only is None or lv in only]:
             kw = dict(level=L, scheme=scheme, **({"beta": "loop"} if scheme == "loop" else {}))
             host_s, p = plan_time(m, **kw)
             _, pn = plan_time(m, normals="none", **kw)
@@ -255,7 +270,7 @@ def main(argv=None) -> None:
                 "| mesh | scheme | L | vertices | jaxrtg positions | jaxrtg +normals | OpenSubdiv | "
                 "x OpenSubdiv | scipy S@V | x scipy | plan (s) | OpenSubdiv host (s) |",
                 "|---|---|---|---|---|---|---|---|---|---|---|---|"] + summary
-    if not quick:
+    if not quick and not args.no_first_calls:
         fc = first_calls()
         sections += ["", "## First call", "",
                      "Seconds of each public function's first call in a fresh process (trace, "
@@ -263,6 +278,7 @@ def main(argv=None) -> None:
                      "built-in irregular mesh at level 3 (the cube for catmark).", "",
                      "| function | first call (s) |", "|---|---|"]
         sections += [f"| `{k}` | {v:.2f} |" for k, v in fc.items()]
+    if not quick and not args.no_adaptive:
         arep = Report("subdiv_adaptive", "", ["case", "levels", "adaptive_triangles",
                                                "uniform_triangles", "saved", "adaptive_max_edge_px",
                                                "uniform_max_edge_px", "adaptive_ms", "uniform_L4_ms",
@@ -276,7 +292,7 @@ def main(argv=None) -> None:
                      "frame of the whole call (criteria, host tessellation, evaluation of the used "
                      "vertices) against the uniform donated evaluate at level 4.", ""]
         sections += arep.markdown().splitlines()[2:-2]
-    if quick:
+    if partial:
         print(rep.markdown() + "\n" + "\n".join(sections))
     else:
         md = rep.write()

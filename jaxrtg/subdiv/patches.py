@@ -84,25 +84,82 @@ def _fan(he: HalfEdges, h0: np.ndarray, slots: int) -> tuple[np.ndarray, np.ndar
 def _relabel(vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Renumber each row's values (>= 0; -1 is padding) by order of first appearance.
 
+    One sort per row of ``value * W + column`` (distinct, so no stable argsort is needed): each
+    run of equal values starts at its first column.
+
     Returns (labels like vals, controls (T, Smax) the original value of each label, -1 padded).
     """
     T, W = vals.shape
-    order = np.argsort(vals, axis=1, kind="stable")
-    sv = np.take_along_axis(vals, order, 1)
-    new = np.ones_like(sv, bool)
+    if T == 0:
+        return np.full((0, W), -1, np.int64), np.full((0, 0), -1, np.int64)
+    top = int(vals.max()) + 2
+    dt = np.int32 if top * W < 2 ** 31 else np.int64
+    col = np.arange(W, dtype=dt)
+    comp = np.where(vals >= 0, vals.astype(dt) * dt(W), dt(top - 1) * dt(W)) + col[None, :]
+    comp.sort(axis=1)
+    sv, pos = comp // dt(W), comp % dt(W)
+    new = np.ones((T, W), bool)
     new[:, 1:] = sv[:, 1:] != sv[:, :-1]
-    start = np.maximum.accumulate(np.where(new, np.arange(W)[None, :], 0), axis=1)
-    first_sorted = np.take_along_axis(order, start, 1)
-    first = np.empty_like(first_sorted)
-    np.put_along_axis(first, order, first_sorted, axis=1)
-    is_first = (first == np.arange(W)[None, :]) & (vals >= 0)
-    lab_at = np.cumsum(is_first, axis=1) - 1
-    labels = np.where(vals >= 0, np.take_along_axis(lab_at, first, 1), -1)
-    smax = int(is_first.sum(1).max()) if T else 0
+    new &= sv != top - 1
+    start = np.maximum.accumulate(np.where(new, col[None, :], 0), axis=1)
+    first_col = np.take_along_axis(pos, start, 1)                 # first column of each run
+    rows = np.arange(T)[:, None] * W
+    first = np.empty(T * W, dt if T * W < 2 ** 31 else np.int64)
+    first[(rows + pos).ravel()] = first_col.ravel()
+    first = first.reshape(T, W)
+    is_first = np.zeros(T * W, bool)
+    is_first[(rows + pos)[new]] = True
+    is_first = is_first.reshape(T, W)
+    lab_at = np.cumsum(is_first, axis=1, dtype=np.int32) - 1
+    labels = np.where(vals >= 0, np.take_along_axis(lab_at, first, 1), -1).astype(np.int64)
+    smax = int(lab_at[:, -1].max()) + 1
     controls = np.full((T, smax), -1, np.int64)
     r, c = np.nonzero(is_first)
     controls[r, lab_at[r, c]] = vals[r, c]
     return labels, controls
+
+
+def _relabel_by_shape(vals: np.ndarray, shape: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_relabel`, sorting only one row per walk shape (``shape`` (T,): equal for rows
+    whose fans have the same filled slots and closed flags; any grouping is correct).
+
+    The first row of each shape is relabelled; every other row is predicted from it (its
+    controls are its values at the template's first-appearance columns) and the prediction is
+    verified exactly: the row's values are the controls at the template's labels and its
+    controls are distinct. Rows that fail (a patch whose ring wraps onto itself) are relabelled
+    from scratch.
+    """
+    T, W = vals.shape
+    if T == 0:
+        return _relabel(vals)
+    _, first, inv = np.unique(shape, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    tl, tc = _relabel(vals[first])                       # (G, W) labels, (G, Smax)
+    smax = tc.shape[1]
+    # First column of each label in each template (W for missing labels).
+    lab = np.where(tl >= 0, tl, smax)
+    col = np.full((len(first), smax + 1), W, np.int64)
+    np.minimum.at(col, (np.repeat(np.arange(len(first)), W), lab.ravel()),
+                  np.tile(np.arange(W), len(first)))
+    col = col[:, :smax]
+    padded = np.concatenate([vals, np.full((T, 1), -1, vals.dtype)], 1)
+    controls = np.take_along_axis(padded, col[inv], 1)                 # (T, Smax), -1 padded
+    labels = tl[inv]
+    pred = np.where(labels >= 0, np.take_along_axis(controls, np.maximum(labels, 0), 1), -1)
+    srt = np.sort(controls, axis=1)
+    distinct = ~np.any((srt[:, 1:] == srt[:, :-1]) & (srt[:, 1:] >= 0), axis=1)
+    bad = np.flatnonzero(~(np.all(pred == vals, axis=1) & distinct))
+    if len(bad):
+        bl, bc = _relabel(vals[bad])
+        if bc.shape[1] > smax:
+            controls = np.pad(controls, ((0, 0), (0, bc.shape[1] - smax)), constant_values=-1)
+        labels = labels.copy()
+        labels[bad] = bl
+        controls[bad] = -1
+        controls[bad, :bc.shape[1]] = bc
+    # A row's controls beyond its own support stay -1 (shorter configurations in the group).
+    width = int((controls >= 0).sum(1).max())
+    return labels, controls[:, :width]
 
 
 def _walk(he: HalfEdges, d: int, faces: np.ndarray, rot: np.ndarray, slots: int):
@@ -133,7 +190,8 @@ def _keys(he, d, faces, rot, slots, edge_bits, vertex_bits):
     sides = _face_from(he, hh, d)
     verts = np.stack([he.origin[s] for s in sides], -1)               # (T, d, W, d)
     verts = np.where(valid[..., None], verts, -1)
-    labels, controls = _relabel(verts.reshape(T, -1))
+    shape = np.concatenate([valid.reshape(T, -1), flags], 1).astype(np.int64)
+    labels, controls = _relabel_by_shape(verts.reshape(T, -1), _hash(shape))
     parts = [labels, flags.astype(np.int64)]
     if edge_bits is not None:
         tag = np.stack([edge_bits[s] for s in sides] + [vertex_bits[he.origin[s]] for s in sides], -1)

@@ -141,10 +141,9 @@ def vertex_stage(faces, hole, patches, tables, corner_rows, num_vertices: int):
     first[1:] = cv[order][1:] != cv[order][:-1]
     verts, owner, slot = cv[order][first], cf[order][first], cslot[order][first]
     # Stars: all vertices of all faces (holes included) around each vertex.
-    pairs = np.unique(np.stack([np.repeat(F, d, axis=1).ravel(), np.tile(F, (1, d)).ravel()], 1),
-                      axis=0)
-    s_off = np.concatenate([[0], np.cumsum(np.bincount(pairs[:, 0], minlength=V))])
-    star = pairs[:, 1]
+    pk = np.unique(np.repeat(F, d, axis=1).ravel() * V + np.tile(F, (1, d)).ravel())
+    s_off = np.concatenate([[0], np.cumsum(np.bincount(pk // V, minlength=V))])
+    star = pk % V
     size = np.diff(s_off)[verts]
     out_order = np.lexsort((verts, size))
     verts, owner, slot = verts[out_order], owner[out_order], slot[out_order]

@@ -11,7 +11,8 @@ import pytest
 
 import jaxrtg
 from jaxrtg.mesh.topology import edges
-from jaxrtg.subdiv.adaptive import adaptive, template
+from jaxrtg.subdiv.adaptive import adaptive
+from jaxrtg.subdiv.tessellate import template
 from jaxrtg.subdiv.tables import dyadic_points
 from tests.subdiv.util import mesh
 
