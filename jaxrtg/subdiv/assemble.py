@@ -47,6 +47,23 @@ def _child_bary(bary: np.ndarray, parent_offsets: np.ndarray) -> np.ndarray:
     return np.concatenate([corners, mids])
 
 
+def _row_ids(rows: np.ndarray) -> np.ndarray:
+    """(n,) id of each distinct row of the (n, w) uint8 array, ids in the rows' lexicographic
+    order (as ``np.unique(rows, axis=0)``), by a 64-bit hash of each row, verified exactly."""
+    if rows.shape[1] == 0:
+        return np.zeros(len(rows), np.int64)
+    rng = np.random.default_rng(0x5EED)
+    mult = rng.integers(1, 2 ** 62, size=rows.shape[1], dtype=np.int64).astype(np.uint64) | np.uint64(1)
+    with np.errstate(over="ignore"):
+        h = (rows.astype(np.uint64) * mult[None, :]).sum(1, dtype=np.uint64)
+    _, first, inv = np.unique(h, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    if not np.array_equal(rows, rows[first][inv]):
+        raise AssertionError("owned-point pattern hash collision")
+    rank = np.unique(rows[first], axis=0, return_inverse=True)[1].reshape(-1)
+    return rank[inv].astype(np.int64)
+
+
 def build(f, sizes, nv0, tags: Tags, level: int, opts: dict, cache_dir) -> Plan:
     rules = Rules(scheme=opts["scheme"], crease_method=opts["crease_method"],
                   smooth_triangles=opts["smooth_triangles"], beta=opts["beta"])
@@ -91,16 +108,17 @@ def build(f, sizes, nv0, tags: Tags, level: int, opts: dict, cache_dir) -> Plan:
     corner_rows = point_rows(corner_pts, n, d)
     check_owners(key, own, hole, corner_rows)
     verts, vst, vtan, v_owner, v_row = vertex_stage(Fk, hole, pt, tabs, corner_rows, Vk)
-    weld_id = np.full(key.max() + 1, -1, np.int64)
+    weld_id = np.full(key.max() + 1, -1, np.int32)     # output ids fit (memory budget)
     weld_id[verts] = np.arange(len(verts))
     src_t, src_p = [v_owner], [v_row]
     # Groups: (configuration, owned-point pattern).
     live = np.flatnonzero(~hole)
-    mask_id = np.unique(np.packbits(own[live], axis=1), axis=0, return_inverse=True)[1].reshape(-1)
+    mask_id = _row_ids(np.packbits(own[live], axis=1))
     gkey = config[live] * (mask_id.max() + 1) + mask_id
+    order = np.argsort(gkey, kind="stable")
+    bounds = np.flatnonzero(np.diff(gkey[order])) + 1
     groups, offset = [], len(verts)
-    for g in np.unique(gkey):
-        tris = live[gkey == g]
+    for tris in np.split(live[order], bounds):
         rows = np.flatnonzero(own[tris[0]])
         if len(rows) == 0:          # every point is a corner (level == initial steps)
             continue
@@ -112,16 +130,19 @@ def build(f, sizes, nv0, tags: Tags, level: int, opts: dict, cache_dir) -> Plan:
         offset += len(rows) * len(tris)
     weld = weld_id[key]
     weld[hole] = -1
-    out_faces = weld[live][:, dyadic_faces(n, d)].reshape(-1, d)
+    out_faces = weld[live[:, None], dyadic_faces(n, d).reshape(1, -1)].reshape(-1, d)
     src_t, src_p = np.concatenate(src_t), np.concatenate(src_p)
     source_bary = None
     if loop:
-        pts = dyadic_points(n, 3)
+        pts = dyadic_points(n, 3) / n
+        w = np.stack([1 - pts[:, 0] - pts[:, 1], pts[:, 0], pts[:, 1]], 1)          # (P, 3)
         kk = (pt.rotation.astype(np.int64)[:, None] + np.arange(3)[None, :]) % 3
-        corners = np.take_along_axis(bary, kk[:, :, None], 1)[src_t]     # (N, 3, 3)
-        u, v = pts[src_p, 0] / n, pts[src_p, 1] / n
-        source_bary = (1 - u - v)[:, None] * corners[:, 0] + u[:, None] * corners[:, 1] \
-            + v[:, None] * corners[:, 2]
+        corners = np.take_along_axis(bary, kk[:, :, None], 1)                     # (F_k, 3, 3)
+        # Per group (output order offset + r * n + k): (P', 3) weights by (n, 3, 3) corners.
+        source_bary = np.concatenate(
+            [np.einsum("nk,nkc->nc", w[v_row], corners[v_owner])]
+            + [np.einsum("pk,nkc->pnc", w[g.rows], corners[g.patches]).reshape(-1, 3)
+               for g in groups])
     return Plan(level=int(level), scheme=rules.scheme, boundary=opts["boundary"],
                 crease_method=rules.crease_method, smooth_triangles=rules.smooth_triangles,
                 beta=rules.beta, limit=bool(opts["limit"]), normals=opts["normals"],

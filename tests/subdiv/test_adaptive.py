@@ -114,7 +114,7 @@ def test_frames_with_one_level_pattern_share_one_program():
     result follows the vertices."""
     import importlib
 
-    A = importlib.import_module("jaxrtg.subdiv.adaptive")
+    A = importlib.import_module("jaxrtg.subdiv.points")
     m = mesh("irregular")
     p = jaxrtg.subdiv.plan(m.faces, level=2)
     lev = np.where(np.arange(len(p.coarse_edges)) % 2 == 0, 2, 1)
