@@ -427,7 +427,18 @@ def test_no_retrace_between_frames(irregular):
     assert _jitted(plan)._cache_size() == size
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("method", METHODS)
+def test_gradient_matches_finite_differences_every_method(irregular, method):
+    _check_gradient(irregular, (method,))
+
+
 def test_gradient_matches_finite_differences(irregular):
+    """Bounded form: the two nonlinear methods with the most terms (PN, QAS)."""
+    _check_gradient(irregular, ("pn", "qas"))
+
+
+def _check_gradient(irregular, methods):
     """substitute is differentiable in the vertices: jax.grad of a loss vs central differences."""
     V, F = irregular
     with jax.enable_x64(True):
@@ -437,7 +448,7 @@ def test_gradient_matches_finite_differences(irregular):
             out = substitute(v, F, method=method, level=1)
             return jnp.sum(w * out.positions) + jnp.sum(w * out.normals)
 
-        for method in METHODS:
+        for method in methods:
             g = np.asarray(jax.grad(loss)(jnp.asarray(V), method))
             for i, c in ((5, 0), (40, 2)):
                 e = np.zeros_like(V)
