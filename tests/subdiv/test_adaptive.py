@@ -11,7 +11,8 @@ import pytest
 
 import jaxrtg
 from jaxrtg.mesh.topology import edges
-from jaxrtg.subdiv.adaptive import adaptive, template
+from jaxrtg.subdiv.adaptive import adaptive
+from jaxrtg.subdiv.tessellate import template
 from jaxrtg.subdiv.tables import dyadic_points
 from tests.subdiv.util import mesh
 
@@ -113,7 +114,7 @@ def test_frames_with_one_level_pattern_share_one_program():
     result follows the vertices."""
     import importlib
 
-    A = importlib.import_module("jaxrtg.subdiv.adaptive")
+    A = importlib.import_module("jaxrtg.subdiv.points")
     m = mesh("irregular")
     p = jaxrtg.subdiv.plan(m.faces, level=2)
     lev = np.where(np.arange(len(p.coarse_edges)) % 2 == 0, 2, 1)
