@@ -49,7 +49,7 @@ def test_albedo_above_one(scene):
     (dict(tau=0.0), "tau must be"),
     (dict(clamp=-1.0), "clamp must be"),
     (dict(spp=0), "spp must be"),
-    (dict(method="pbgi"), "method must be 'ir'"),
+    (dict(method="photons"), "method must be 'ir' .* or 'pbgi'"),
 ])
 def test_bad_options(scene, kw, match):
     with pytest.raises(jaxrtg.InputError, match=match):

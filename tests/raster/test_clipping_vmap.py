@@ -15,9 +15,12 @@ from tests.raster.conftest import PAD, camera
 from tests.raster.raycast import raycast
 
 #: Batched and single-camera rasterization are different XLA programs: they may contract
-#: multiply-adds differently, so depths (|det| / sum E) agree to a few ulp, not bit for bit
-#: (2397 of 3072 differed by one ulp on one CPU). Triangle ids are compared exactly.
-DEPTH_ULP = 4
+#: multiply-adds differently, so depths (|det| / sum E) agree to some ulp, not bit for bit.
+#: The edge sums of a large (clipped) triangle cancel, which scales the difference up: on one
+#: CPU 2397 of 3072 depths differed by one ulp, on another the off-axis Cornell camera's
+#: differed by up to 29 ulp (3.5e-6 relative). 128 ulp is 1.5e-5 relative: far below any
+#: depth-ordering effect at these scenes' depth gaps. Triangle ids are compared exactly.
+DEPTH_ULP = 128
 
 
 def check_clipped(v, f, cam, spp=4, pattern="rotated"):
