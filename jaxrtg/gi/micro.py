@@ -234,7 +234,8 @@ def micro_irradiance(tree, node_l, points, normals, *, resolution: int = 16, tau
     cview, cnode = np.asarray(the_cut.view), np.asarray(the_cut.node)
     args = (tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
             jnp.asarray(np.asarray(tree.left) < 0), jnp.asarray(node_l, jnp.float32))
-    w = jnp.asarray(texel_weights(r), jnp.float32)
+    weights = texel_weights(r)
+    w = jnp.asarray(weights, jnp.float32)
     out, bufs = [], []
     stats = dict(pairs=len(the_cut), footprints=0, overflow=bool(the_cut.overflow), cut=the_cut)
     empty = np.zeros(2)
@@ -264,7 +265,7 @@ def micro_irradiance(tree, node_l, points, normals, *, resolution: int = 16, tau
         out.append(e[:k1 - k0])
         if keep_buffers:
             bufs.append(buf[:k1 - k0])
-    disc = float((texel_weights(r) > 0).sum()) * k
+    disc = float((weights > 0).sum()) * k
     stats.update(empty_before=float(empty[0] / disc), empty_after=float(empty[1] / disc))
     if keep_buffers:
         stats["buffers"] = jnp.concatenate(bufs)

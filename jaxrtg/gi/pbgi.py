@@ -32,6 +32,7 @@ import numpy as np
 from jaxrtg.errors import InputError
 from jaxrtg.gi.cubemap import cube_visibility, light_arrays, shadow_maps
 from jaxrtg.gi.direct import direct_radiance
+from jaxrtg.gi.frame import GIResult, sample_receivers, timed
 from jaxrtg.gi.materials import albedo_table
 from jaxrtg.gi.micro import CHUNK, micro_irradiance
 from jaxrtg.gi.radiance import directional_node_radiance, surfel_radiance
@@ -53,13 +54,6 @@ def parse_receivers(spec) -> int:
         if tail.isdigit() and int(tail) >= 1:
             return int(tail)
     raise InputError(f"receivers must be 'pixels' or 'stride:k' (k >= 1), got {spec!r}")
-
-
-def _timed(ms, name, fn, *args, **kwargs):
-    t0 = time.perf_counter()
-    out = jax.block_until_ready(fn(*args, **kwargs))
-    ms[name] = ms.get(name, 0.0) + (time.perf_counter() - t0) * 1e3
-    return out
 
 
 def upsample_weights(position, normal, depth, valid, k: int):
@@ -135,8 +129,6 @@ def pbgi_frame(scene, camera=None, *, surfels: int = 1 << 16, micro_resolution: 
         ``fallback`` (samples the cache could not serve), ``surfels``, ``pairs``,
         ``footprints``, ``empty_before``, ``empty_after``, ``overflow``.
     """
-    from jaxrtg.gi.renderer import GIResult, _receivers
-
     check_scene(scene)
     camera = check_camera(scene, camera)
     check_count(surfels, "surfels")
@@ -150,15 +142,15 @@ def pbgi_frame(scene, camera=None, *, surfels: int = 1 << 16, micro_resolution: 
     t0 = time.perf_counter()
     s = make_surfels(scene, surfels, seed=seed)
     ms["surfels"] = (time.perf_counter() - t0) * 1e3
-    tree = _timed(ms, "tree", surfel_tree, s)
-    g = _timed(ms, "gbuffer", gbuffer, scene, camera, spp=spp)
-    x, nx, rho = _timed(ms, "gbuffer", _receivers, g, albedo_table(scene))
-    maps = _timed(ms, "shadow_maps", shadow_maps, scene, resolution=shadow_resolution)
+    tree = timed(ms, "tree", surfel_tree, s)
+    g = timed(ms, "gbuffer", gbuffer, scene, camera, spp=spp)
+    x, nx, rho = timed(ms, "gbuffer", sample_receivers, g, albedo_table(scene))
+    maps = timed(ms, "shadow_maps", shadow_maps, scene, resolution=shadow_resolution)
     lp, lpow = (jnp.asarray(a, jnp.float32) for a in light_arrays(scene))
-    direct = _timed(ms, "direct", lambda: direct_radiance(lp, lpow, x, nx, rho,
+    direct = timed(ms, "direct", lambda: direct_radiance(lp, lpow, x, nx, rho,
                                                           cube_visibility(maps, x, nx)))
-    b = _timed(ms, "radiance", surfel_radiance, scene, s, maps=maps)
-    node_l = _timed(ms, "radiance", directional_node_radiance, tree, b, s.area, s.normal)
+    b = timed(ms, "radiance", surfel_radiance, scene, s, maps=maps)
+    node_l = timed(ms, "radiance", directional_node_radiance, tree, b, s.area, s.normal)
     h, w, spp_ = g.tri_id.shape
     valid = np.asarray(g.tri_id).reshape(-1) >= 0
     xh, nh = np.asarray(x), np.asarray(nx)

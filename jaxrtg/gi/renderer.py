@@ -19,9 +19,7 @@ state must not be used twice.
 from __future__ import annotations
 
 import dataclasses
-import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -30,10 +28,12 @@ from jaxrtg.errors import InputError
 from jaxrtg.gi.cubemap import cube_visibility, light_arrays, shadow_maps
 from jaxrtg.gi.direct import direct_radiance
 from jaxrtg.gi.exact import RayCaster
+from jaxrtg.gi.frame import GIResult, sample_receivers, timed
 from jaxrtg.gi.gather import default_clamp, exact_visibility, gather
 from jaxrtg.gi.interleave import interleaved_gather
 from jaxrtg.gi.ism import POINT_SETS, TAU, hemisphere_views, ism
-from jaxrtg.gi.materials import albedo_at, albedo_table
+from jaxrtg.gi.materials import albedo_table
+from jaxrtg.gi.pbgi import pbgi_frame
 from jaxrtg.gi.rsm import reflective_shadow_maps, sample_vpls
 from jaxrtg.gi.surfels import surfel_tree, surfels
 from jaxrtg.gi.validate import (check_camera, check_clamp, check_count, check_power_of_two,
@@ -46,21 +46,6 @@ VISIBILITY = ("ism", "exact")
 
 
 @dataclasses.dataclass(frozen=True)
-class GIResult:
-    """One frame: ``direct``, ``indirect``, ``image = direct + indirect``, each (H, W, 3)
-    float32 NumPy linear radiance (box filter over the G-buffer's samples), and ``stats``:
-    ``ms`` (milliseconds per stage, see the module docstring), ``vpls``, ``receivers``,
-    ``surfels``, ``clamp``, and for ISMs ``cut_pairs``, ``points_per_map`` (mean),
-    ``footprints``, ``empty_before``, ``empty_after``, ``overflow``, ``cut_update`` (whether
-    the cut came from ``lod.update``)."""
-
-    direct: np.ndarray
-    indirect: np.ndarray
-    image: np.ndarray
-    stats: dict
-
-
-@dataclasses.dataclass(frozen=True)
 class FrameState:
     """What a frame leaves for the next: ``vertices`` and ``faces`` it was rendered with, its
     ``surfels`` and ``tree``, and the VPLs' ``cut`` (consumed by the next frame)."""
@@ -70,22 +55,6 @@ class FrameState:
     surfels: object
     tree: object
     cut: object
-
-
-def _timed(ms: dict, name: str, fn, *args, **kwargs):
-    if "_progress" in ms:
-        ms["_progress"](name)
-    t0 = time.perf_counter()
-    out = jax.block_until_ready(fn(*args, **kwargs))
-    ms[name] = ms.get(name, 0.0) + (time.perf_counter() - t0) * 1e3
-    return out
-
-
-@jax.jit
-def _receivers(g, table):
-    rho = albedo_at(table, g.material_id, g.uv)
-    flat = lambda a: a.reshape(-1, a.shape[-1])  # noqa: E731
-    return flat(g.position), flat(g.normal), flat(rho)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,7 +119,7 @@ class Renderer:
             if np.array_equal(state.vertices, scene.vertices):
                 return state.surfels, state.tree, state.cut
             s = state.surfels.moved(scene.vertices, scene.faces)
-            tree = _timed(ms, "refit", lod.refit, state.tree, s.position, s.normal, s.area,
+            tree = timed(ms, "refit", lod.refit, state.tree, s.position, s.normal, s.area,
                           albedo=s.albedo)
             return s, tree, state.cut
         if state is not None:
@@ -158,7 +127,7 @@ class Renderer:
                              "pass state=None for a new scene")
         s = surfels(scene, self.surfels, seed=self.seed)
         ms["surfels"] = 0.0
-        tree = _timed(ms, "tree", surfel_tree, s)
+        tree = timed(ms, "tree", surfel_tree, s)
         return s, tree, None
 
     def frame(self, scene, camera=None, state: FrameState | None = None, *, progress=None):
@@ -174,27 +143,27 @@ class Renderer:
         caster = RayCaster(scene.vertices, scene.faces) if exact else None
         if not exact:
             s, tree, previous = self._geometry(scene, state, ms)
-        g = _timed(ms, "gbuffer", gbuffer, scene, camera, spp=self.spp)
-        x, nx, rho = _timed(ms, "gbuffer", _receivers, g, albedo_table(scene))
+        g = timed(ms, "gbuffer", gbuffer, scene, camera, spp=self.spp)
+        x, nx, rho = timed(ms, "gbuffer", sample_receivers, g, albedo_table(scene))
         lp, lpow = (jnp.asarray(a, jnp.float32) for a in light_arrays(scene))
         if exact:
-            vis_d = _timed(ms, "direct", lambda: jnp.asarray(np.stack([
+            vis_d = timed(ms, "direct", lambda: jnp.asarray(np.stack([
                 caster.visible(np.asarray(x), np.broadcast_to(p, (x.shape[0], 3)))
                 for p in light_arrays(scene)[0]]), jnp.float32))
         else:
-            maps = _timed(ms, "shadow_maps", shadow_maps, scene,
+            maps = timed(ms, "shadow_maps", shadow_maps, scene,
                           resolution=self.shadow_resolution)
-            vis_d = _timed(ms, "direct", cube_visibility, maps, x, nx)
-        direct = _timed(ms, "direct", direct_radiance, lp, lpow, x, nx, rho, vis_d)
-        rsm = _timed(ms, "rsm", reflective_shadow_maps, scene, resolution=self.rsm_resolution)
-        vpls = _timed(ms, "vpls", sample_vpls, rsm, self.vpls, seed=self.seed)
+            vis_d = timed(ms, "direct", cube_visibility, maps, x, nx)
+        direct = timed(ms, "direct", direct_radiance, lp, lpow, x, nx, rho, vis_d)
+        rsm = timed(ms, "rsm", reflective_shadow_maps, scene, resolution=self.rsm_resolution)
+        vpls = timed(ms, "vpls", sample_vpls, rsm, self.vpls, seed=self.seed)
         if exact:
-            data = _timed(ms, "visibility", exact_visibility, caster, vpls, x, nx)
+            data = timed(ms, "visibility", exact_visibility, caster, vpls, x, nx)
             new_state = None
         else:
             cut = None
             if self.points == "cut" and previous is not None:
-                cut = _timed(ms, "cut", lod.update, tree, previous,
+                cut = timed(ms, "cut", lod.update, tree, previous,
                              hemisphere_views(vpls, self.ism_resolution), self.tau)
             if progress is not None:
                 progress("ism")
@@ -215,10 +184,10 @@ class Renderer:
         kw = dict(visibility=self.visibility, data=data, clamp=clamp,
                   resolution=self.ism_resolution, devices=self.devices)
         if self.interleave > 1:
-            indirect = _timed(ms, "gather", interleaved_gather, x, nx, rho, vpls, g,
+            indirect = timed(ms, "gather", interleaved_gather, x, nx, rho, vpls, g,
                               self.interleave, **kw)
         else:
-            indirect = _timed(ms, "gather", gather, x, nx, rho, vpls, **kw)
+            indirect = timed(ms, "gather", gather, x, nx, rho, vpls, **kw)
         to_img = lambda a: np.asarray(a, np.float32).reshape(h, w, spp, 3).mean(axis=2)  # noqa
         d, i = to_img(direct), to_img(indirect)
         ms.pop("_progress", None)
@@ -257,7 +226,6 @@ def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibili
         >>> r.image.shape, sorted(r.stats["ms"])                           # doctest: +SKIP
     """
     if method == "pbgi":  # point-based GI by micro-rendering (jaxrtg/gi/pbgi.py)
-        from jaxrtg.gi.pbgi import pbgi_frame
         return pbgi_frame(scene, camera, tau=tau, spp=spp, seed=seed, **options)
     if method != "ir":
         raise InputError(f"method must be 'ir' (instant radiosity) or 'pbgi' (point-based GI), "

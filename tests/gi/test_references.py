@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import jaxrtg.gi as gi
-from jaxrtg.gi.renderer import _receivers
+from jaxrtg.gi.frame import sample_receivers as _receivers
 from jaxrtg.gi.materials import albedo_table
 from jaxrtg.raster import gbuffer
 
