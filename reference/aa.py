@@ -214,7 +214,7 @@ def pack(lights) -> SimpleNamespace:
 def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "adaptive", pattern: str = "rotated",
            model: str = "blinn_phong", texture_mode: str = "aniso", specular: bool = True, texture: bool = True,
            capacity=None, capacity_multiplier: float = 1.25, strict: bool = True, retry: bool = True,
-           background=(0.0, 0.0, 0.0), g=None, **thresholds):
+           background=(0.0, 0.0, 0.0), g=None, progress=None, **thresholds):
     """(image (H, W, 3) float64, stats) per pixel: the twin of ``jaxrtg.aa.render``, same arguments.
 
     Methods: ``ssaa``/``single`` shade every sample of the G-buffer over its own footprint
@@ -223,6 +223,9 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
     ``single`` result. Without ``g`` the scene is rasterized by ``reference.raster.gbuffer``.
     ``capacity``, ``capacity_multiplier``, ``strict`` and ``retry`` are accepted so that a call
     works on either twin; the reference has no fixed-capacity list (nothing can overflow).
+    ``progress``, a callable, gets each stage's name as the stage starts, as in the fast path:
+    ``"raster"`` (without ``g``), ``"classify"`` (``msaa``, ``adaptive``), ``"shade"`` (the
+    per-pixel loop, which also box-filters: there is no separate ``"resolve"``), ``"post"`` (``fxaa``).
 
     ``stats`` holds ``method``, ``spp``, ``shaded_samples``, ``total_samples``,
     ``shaded_fraction``, ``shaded_per_pixel`` (H, W) and ``cluster_histogram`` (spp + 1,), as
@@ -236,9 +239,11 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
     camera = scene.camera if camera is None else camera
     if camera is None:
         raise InputError(f"scene {scene.name!r} has no camera; pass one")
+    step = progress if progress is not None else (lambda name: None)
     one = method in ("single", "fxaa")
     given = g is not None
     if not given:
+        step("raster")
         g = raster_ref.gbuffer(scene, camera, spp=1 if one else spp, pattern="grid" if one else pattern)
     table = scene.material_table()
     mipmaps = [aa_shade.build_mipmap(t) for t in scene.textures()]
@@ -256,13 +261,16 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
         plan["shade"] = tri >= 0
         per_pixel = np.full((h, w), s)
     elif method == "msaa":
+        step("classify")
         plan = classify(g, materials=table, depth_tol=math.inf, normal_tol_deg=math.inf, specular=False,
                         texture=False)
     else:
+        step("classify")
         plan = classify(g, materials=table, specular=specular, texture=texture, mipmaps=mipmaps,
                         texture_mode=texture_mode, lights=lights, **thresholds)
     if method in ("msaa", "adaptive"):
         per_pixel = plan["shade"].sum(axis=-1)
+    step("shade")
     img = np.zeros((h, w, 3))
     for y in range(h):
         for x in range(w):
@@ -283,7 +291,10 @@ def render(scene, camera=None, lights=None, *, spp: int = 16, method: str = "ada
                             shaded_fraction=shaded / (h * w * nominal), shaded_per_pixel=per_pixel.astype(np.int32),
                             cluster_histogram=np.bincount(np.asarray(plan["num_clusters"]).ravel(),
                                                           minlength=nominal + 1))
-    return (fxaa(img) if method == "fxaa" else img), stats
+    if method == "fxaa":
+        step("post")
+        img = fxaa(img)
+    return img, stats
 
 
 # ----------------------------------------------------------------------------- FXAA

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+import time
 from pathlib import Path
 
 
@@ -28,7 +30,9 @@ def register(sub) -> None:
                                    "image), <name>_<method>_heat.png (shaded samples per pixel, 0..spp), "
                                    "<name>_<method>_error.png (error against an SSAA reference, 0..0.1) and "
                                    "<name>_<method>.json (shaded fraction, per-stage seconds, cluster "
-                                   "histogram, PSNR/SSIM/FLIP against the reference).")
+                                   "histogram, PSNR/SSIM/FLIP against the reference). Each render stage "
+                                   "writes one line to stderr as it runs, ended with its seconds (a first "
+                                   "call compiles every stage).")
     p.add_argument("scene", nargs="?", default="cornell",
                    help="an .obj file, or 'cornell' (built-in box with a checker floor; default)")
     p.add_argument("--texture", default=None, help="texture bound to untextured materials (e.g. Spot's PNG)")
@@ -91,6 +95,29 @@ def _output_folder(path: str) -> Path:
     return out
 
 
+class StageLog:
+    """``render(progress=...)`` for the command line: one stderr line per stage, ``<what>: <stage> ...``
+    written as the stage starts (so a long first call, which compiles every stage, shows what
+    runs) and ended with the stage's seconds when the next one starts or :meth:`done` is called."""
+
+    def __init__(self, what: str, stream=None):
+        self.what, self.stream = what, stream if stream is not None else sys.stderr
+        self.stage, self.t0 = None, 0.0
+
+    def _end(self) -> None:
+        if self.stage is not None:
+            print(f" {time.perf_counter() - self.t0:.2f} s", file=self.stream, flush=True)
+            self.stage = None
+
+    def __call__(self, stage: str) -> None:
+        self._end()
+        self.stage, self.t0 = stage, time.perf_counter()
+        print(f"{self.what}: {stage} ...", end="", file=self.stream, flush=True)
+
+    def done(self) -> None:
+        self._end()
+
+
 def run(args) -> int:
     from jaxrtg.aa import render
     from jaxrtg.image import colormap, error_map, flip, psnr, ssim, to_display, write
@@ -100,8 +127,12 @@ def run(args) -> int:
     lights = scene_lights(scene, args.lights)
     thresholds = {k: getattr(args, k) for k in ("depth_tol", "normal_tol_deg", "specular_tol", "texture_tol",
                                                 "light_tol") if getattr(args, k) is not None}
-    img, stats = render(scene, lights=lights, spp=args.spp, method=args.method, pattern=args.pattern,
-                        model=args.model, **thresholds)
+    log = StageLog(f"{args.method} {args.spp} spp")
+    try:
+        img, stats = render(scene, lights=lights, spp=args.spp, method=args.method, pattern=args.pattern,
+                            model=args.model, progress=log, **thresholds)
+    finally:
+        log.done()
     base = out / f"{Path(args.scene).stem}_{args.method}"
     write(base.with_suffix(".exr"), img)
     write(base.with_suffix(".png"), to_display(img, exposure=args.exposure))
@@ -112,7 +143,12 @@ def run(args) -> int:
                "shaded_per_pixel": stats.shaded_samples / (args.width * args.height),
                "timings_s": stats.timings, "cluster_histogram": stats.cluster_histogram.tolist()}
     if args.reference_spp > 0:
-        ref, _ = render(scene, lights=lights, spp=args.reference_spp, method="ssaa", model=args.model)
+        log = StageLog(f"reference ssaa {args.reference_spp} spp")
+        try:
+            ref, _ = render(scene, lights=lights, spp=args.reference_spp, method="ssaa", model=args.model,
+                            progress=log)
+        finally:
+            log.done()
         a, b = to_display(ref, exposure=args.exposure), to_display(img, exposure=args.exposure)
         write(Path(f"{base}_error.png"), error_map(a, b, vmax=0.1))
         summary.update(reference_spp=args.reference_spp, psnr=psnr(a, b), ssim=ssim(a, b), flip=flip(a, b))

@@ -74,7 +74,7 @@ def _normalize(n):
 
 
 def gbuffer(scene: Scene, camera: Camera | None = None, *, spp: int = 16, pattern: str = "rotated",
-            cull_backfaces: bool = False) -> SceneGBuffer:
+            cull_backfaces: bool = False, min_capacity: int = 0, min_faces: int = 64) -> SceneGBuffer:
     """Rasterize ``scene`` and fill a deferred :class:`SceneGBuffer`.
 
     Args:
@@ -82,6 +82,10 @@ def gbuffer(scene: Scene, camera: Camera | None = None, *, spp: int = 16, patter
         camera: a single camera; ``None`` uses ``scene.camera``.
         spp, pattern: samples per pixel and pattern (see :func:`~jaxrtg.raster.rasterize`).
         cull_backfaces: passed to the rasterizer.
+        min_capacity, min_faces: passed to the rasterizer (lower bounds of its pair lists and
+            padded mesh, see :func:`~jaxrtg.raster.plan_raster`): scenes of one size (as many
+            vertices and faces) then share one compiled kernel. The NumPy twin has no such lists
+            and takes neither, as ``reference.raster.rasterize``.
 
     Example:
         >>> from jaxrtg.scene import cornell_box
@@ -97,7 +101,8 @@ def gbuffer(scene: Scene, camera: Camera | None = None, *, spp: int = 16, patter
         raise InputError(f"scene {scene.name!r} has no default camera; pass camera=")
     if not isinstance(camera, Camera) or np.ndim(camera.eye) != 1:
         raise InputError("gbuffer needs a single jaxrtg.scene.Camera (vmap over gbuffer for stacks)")
-    g = rasterize(scene.vertices, scene.faces, camera, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces)
+    g = rasterize(scene.vertices, scene.faces, camera, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces,
+                  min_capacity=min_capacity, min_faces=min_faces)
     dtype = compute_dtype(scene.vertices)
     as_j = lambda a: None if a is None else jnp.asarray(a, dtype)  # noqa: E731
     return _fields(g.tri_id, g.depth, g.sample_offsets, as_j(scene.vertices), jnp.asarray(scene.faces),

@@ -21,9 +21,26 @@ def cornell():
 
 @pytest.fixture(scope="session")
 def tiny_camera():
-    """A 12x9 view of the Cornell box's floor, blocks and back wall (textured, specular, edges)."""
-    return Camera.look_at([278.0, 250.0, -300.0], [278.0, 120.0, 300.0], [0.0, 1.0, 0.0], 38.0,
-                          TINY[0], TINY[1], near=1.0, far=5000.0)
+    """The Cornell box's own view at 12x9 (textured floor, specular blocks, walls, the lamp, edges):
+    the view of ``jaxrtg aa cornell --width 12 --height 9``, so test_cli's renders reuse the
+    compiled programs (and the very G-buffers' shapes) of test_render's."""
+    return cornell_box(floor_texture="checker", specular_blocks=True, width=TINY[0], height=TINY[1]).camera
+
+
+@pytest.fixture(scope="session")
+def tiny_lights(cornell):
+    """4 point lights: the grid of ``jaxrtg aa cornell --lights 4``."""
+    from jaxrtg.aa import light_grid
+
+    return light_grid(cornell, 4, height=0.8, spread=0.6)
+
+
+@pytest.fixture(scope="session")
+def tiny_gbuffers(cornell, tiny_camera):
+    """{16: the 16-spp rotated G-buffer, 1: the 1-spp grid G-buffer} of the tiny view."""
+    from jaxrtg.raster import gbuffer
+
+    return {16: gbuffer(cornell, tiny_camera, spp=16), 1: gbuffer(cornell, tiny_camera, spp=1, pattern="grid")}
 
 
 @pytest.fixture(scope="session")

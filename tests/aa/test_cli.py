@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 
@@ -10,8 +11,9 @@ from jaxrtg.cli import main
 from jaxrtg.image import read
 
 
-def test_cli_writes_outputs(tmp_path):
-    # The room's tiny shapes (12x9, 16 spp, 4 lights): the compiled stages are shared with test_render.
+def test_cli_writes_outputs(tmp_path, capsys):
+    # The room's tiny view (tests/aa/conftest.py: 12x9, 16 spp, the same 4-light grid): test_render
+    # renders the very same G-buffer and lights, so the compiled programs are shared.
     rc = main(["aa", "cornell", "--method", "adaptive", "--width", "12", "--height", "9", "--spp", "16",
                "--reference-spp", "16", "--lights", "4", "--out", str(tmp_path)])
     assert rc == 0
@@ -23,6 +25,17 @@ def test_cli_writes_outputs(tmp_path):
     summary = json.loads((tmp_path / "cornell_adaptive.json").read_text())
     assert 0 < summary["shaded_fraction"] <= 1 and summary["psnr"] > 20
     assert sum(summary["cluster_histogram"]) == 12 * 9
+    # Progress: one stderr line per stage of each render, in order, ended with its seconds.
+    lines = capsys.readouterr().err.splitlines()
+    stages = [re.fullmatch(r"(.+): (\w+) \.\.\. (\d+\.\d\d) s", line) for line in lines]
+    assert all(stages), lines
+    assert [m.group(1, 2) for m in stages] == (
+        [("adaptive 16 spp", s) for s in ("raster", "classify", "schedule", "shade", "resolve")]
+        + [("reference ssaa 16 spp", s) for s in ("raster", "shade", "resolve")]), lines
+    # Each line's seconds enclose that stage's timing in the JSON (and are not a running total).
+    for m in stages[:5]:
+        assert float(m.group(3)) >= round(summary["timings_s"][m.group(2)], 2) - 0.01, (m.group(0), summary)
+    assert sum(float(m.group(3)) for m in stages[:5]) <= sum(summary["timings_s"].values()) + 1.0
 
 
 def test_cli_bad_scene(tmp_path, capsys):

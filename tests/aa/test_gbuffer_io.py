@@ -9,36 +9,36 @@ import pytest
 import jaxrtg
 from jaxrtg.aa import read_gbuffer, write_gbuffer
 from jaxrtg.aa.gbuffer_io import channel_names
-from jaxrtg.raster import gbuffer
 
 FIELDS = ("tri_id", "material_id", "depth", "position", "normal", "uv", "duv_dx", "duv_dy", "sample_offsets")
 
 
 @pytest.fixture(scope="module")
-def g4(cornell, tiny_camera):
-    return gbuffer(cornell, tiny_camera, spp=4)
+def g16(tiny_gbuffers):
+    """The room's tiny 16-spp G-buffer (tests/aa/conftest.py: no compile of its own)."""
+    return tiny_gbuffers[16]
 
 
-def test_round_trip_is_exact(g4, tmp_path):
+def test_round_trip_is_exact(g16, tmp_path):
     path = tmp_path / "g.exr"
-    write_gbuffer(path, g4)
+    write_gbuffer(path, g16)
     back = read_gbuffer(path)
     for f in FIELDS:
-        np.testing.assert_array_equal(np.asarray(getattr(back, f)), np.asarray(getattr(g4, f)), err_msg=f)
-    assert back.pattern == g4.pattern
+        np.testing.assert_array_equal(np.asarray(getattr(back, f)), np.asarray(getattr(g16, f)), err_msg=f)
+    assert back.pattern == g16.pattern
 
 
-def test_file_is_plain_multichannel_exr(g4, tmp_path):
+def test_file_is_plain_multichannel_exr(g16, tmp_path):
     # Another tool (OpenImageIO itself) sees named channels, readable one by one.
     path = tmp_path / "g.exr"
-    write_gbuffer(path, g4)
+    write_gbuffer(path, g16)
     inp = oiio.ImageInput.open(str(path))
     spec = inp.spec()
     names = list(spec.channelnames)
     pixels = inp.read_image("float").reshape(spec.height, spec.width, -1)
     inp.close()
-    assert sorted(names) == sorted(channel_names(4))
-    np.testing.assert_array_equal(pixels[..., names.index("S02.N.y")], np.asarray(g4.normal)[:, :, 2, 1])
+    assert sorted(names) == sorted(channel_names(16))
+    np.testing.assert_array_equal(pixels[..., names.index("S02.N.y")], np.asarray(g16.normal)[:, :, 2, 1])
 
 
 def _write_channels(path, channels: dict, offsets="0.25 0.25 0.75 0.75"):
@@ -94,9 +94,9 @@ def test_missing_offsets_and_files(tmp_path):
         read_gbuffer(tmp_path / "r.exr")
 
 
-def test_write_rejects_malformed_gbuffer(g4, tmp_path):
+def test_write_rejects_malformed_gbuffer(g16, tmp_path):
     import dataclasses
 
-    bad = dataclasses.replace(g4, depth=np.asarray(g4.depth)[:, :, :2])
+    bad = dataclasses.replace(g16, depth=np.asarray(g16.depth)[:, :, :2])
     with pytest.raises(jaxrtg.InputError, match="mismatched sample counts: G-buffer depth has 2 samples"):
         write_gbuffer(tmp_path / "b.exr", bad)

@@ -9,8 +9,7 @@ from hypothesis import strategies as st
 
 import jaxrtg
 import reference.aa as ref
-from jaxrtg.aa import classify, light_grid, render, resolve, resolve_samples, schedule
-from jaxrtg.raster import gbuffer
+from jaxrtg.aa import classify, render, resolve, resolve_samples, schedule
 from tests.helpers import assert_close, assert_ulp_close
 from tests.strategies.gbuffer import gbuffers, synthetic_gbuffer
 
@@ -18,11 +17,9 @@ ZERO = dict(depth_tol=0.0, normal_tol_deg=0.0, specular_tol=0.0, texture_tol=0.0
 
 
 @pytest.fixture(scope="module")
-def tiny(cornell, tiny_camera):
-    """(scene, camera, lights, 16-spp G-buffer, 1-spp G-buffer) of a 12x9 Cornell view, 4 lights."""
-    lights = light_grid(cornell, 4)
-    return (cornell, tiny_camera, lights, gbuffer(cornell, tiny_camera, spp=16),
-            gbuffer(cornell, tiny_camera, spp=1, pattern="grid"))
+def tiny(cornell, tiny_camera, tiny_lights, tiny_gbuffers):
+    """(scene, camera, lights, 16-spp G-buffer, 1-spp G-buffer) of the 12x9 Cornell view, 4 lights."""
+    return cornell, tiny_camera, tiny_lights, tiny_gbuffers[16], tiny_gbuffers[1]
 
 
 def test_zero_thresholds_equal_ssaa(tiny):
@@ -194,7 +191,8 @@ def test_warns_on_unlit_scene(plane_scene):
 
 
 def test_progress_names_each_stage_as_it_starts(plane_scene):
-    """render(progress=f) calls f with each stage's name before the stage runs, in pipeline order."""
+    """render(progress=f) calls f with each stage's name before the stage runs, in pipeline order;
+    so does reference.aa.render with its own stages."""
     seen = []
     _, stats = render(plane_scene, spp=16, method="adaptive", progress=seen.append)
     assert seen == ["raster", "classify", "schedule", "shade", "resolve"]
@@ -202,6 +200,13 @@ def test_progress_names_each_stage_as_it_starts(plane_scene):
     seen.clear()
     render(plane_scene, spp=16, method="fxaa", progress=seen.append)
     assert seen == ["raster", "shade", "resolve", "post"]
+    # The NumPy twin reports its own stages (its per-pixel loop shades and box-filters at once).
+    seen.clear()
+    ref.render(plane_scene, spp=16, method="adaptive", progress=seen.append)
+    assert seen == ["raster", "classify", "shade"]
+    seen.clear()
+    ref.render(plane_scene, spp=16, method="fxaa", progress=seen.append)
+    assert seen == ["raster", "shade", "post"]
 
 
 def test_shades_only_the_used_slots(tiny, monkeypatch):
