@@ -145,3 +145,25 @@ def test_padding_keeps_each_face(scenes, cornell):
             if b.texture is not None:
                 assert padded.textures()[table["texture_id"][m_new]] is a.texture
                 np.testing.assert_array_equal(a.texture, b.texture)
+
+
+@pytest.mark.slow
+def test_padding_changes_no_image(scenes, cornell):
+    """The padded scenes render what the scenes themselves do: every G-buffer field bit-equal, every
+    method's image within 1e-6 (other compiled programs: the lookup filters one more texture; at
+    96x72 on 2026-12-25 the largest difference was 2.4e-7, Cornell's msaa). Slow: it compiles every
+    stage for the unpadded shapes too, which is what the padding saves."""
+    originals = {"cornell": cornell, "spot": spot_scene()}
+    cap = common_capacity([sc for sc, _ in scenes.values()])
+    for name, (padded, lights) in scenes.items():
+        scene = originals[name]
+        for spp, pattern in GBUFFERS:
+            a, b = gbuffer(scene, spp=spp, pattern=pattern), gbuffer(padded, spp=spp, pattern=pattern, min_capacity=cap)
+            for field in ("tri_id", "depth", "position", "normal", "uv", "duv_dx", "duv_dy"):
+                np.testing.assert_array_equal(np.asarray(getattr(b, field)), np.asarray(getattr(a, field)),
+                                              err_msg=f"{name} {spp} spp {field}")
+            methods = {64: ("ssaa",), 16: ("ssaa", "adaptive", "msaa"), 1: ("single", "fxaa")}[spp]
+            for method in methods:
+                want, _ = render(scene, lights=lights, g=a, method=method)
+                got, _ = render(padded, lights=lights, g=b, method=method)
+                np.testing.assert_allclose(got, want, atol=1e-6, rtol=0, err_msg=f"{name} {method} {spp} spp")
