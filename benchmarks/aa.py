@@ -9,7 +9,9 @@ One run (``python -m benchmarks.aa``; ``--quick`` for a 160x120 smoke run):
 - times per stage from ``RenderStats.timings``: medians of ``--repeat`` calls of ``render`` after a
   first, compiling call, and the end-to-end wall time of ``render`` (median);
 - classification also by the classifier before issue 16 (``benchmarks/aa_classify_v1.py``) on the
-  same G-buffer in the same run (same-run ratio), whose clusters must equal today's;
+  same G-buffer in the same run, timed alternately with today's ``classify`` called alone (the
+  same-run ratio of the target; the ``classify`` stage inside ``render`` is reported beside it),
+  whose clusters must equal today's;
 - quality (PSNR, SSIM, FLIP on display-encoded images) against a 64-spp SSAA ground truth of the
   same size with 64 lights, beside the PSNR of the run before issue 16 (``PSNR_BEFORE``); the
   truth is cached in ``out/aa_truth/`` under a key of the jaxrtg sources and the scene's inputs
@@ -46,7 +48,7 @@ from benchmarks.harness import RESULTS, SHARED_DATA, Report, machine_info, progr
 METHODS = ("ssaa", "adaptive", "msaa", "single", "fxaa")
 STAGES = ("raster", "classify", "schedule", "shade", "resolve", "post")
 COLUMNS = ["scene", "size", "lights", "method", "shaded %", "shaded/px", "PSNR dB", "SSIM", "FLIP",
-           "raster s", "classify s", "classify v1 s", "schedule s", "shade s", "resolve s", "post s", "total s",
+           "raster s", "classify s", "classify alone s", "classify v1 s", "schedule s", "shade s", "resolve s", "post s", "total s",
            "compile s", "timed calls"]
 #: Ground truths (64-spp SSAA, 64 lights) cached here, keyed by the source of jaxrtg and the scene inputs.
 TRUTH_CACHE = Path(__file__).resolve().parents[1] / "out" / "aa_truth"
@@ -145,9 +147,11 @@ def _peak_rss_gib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
 
 
-def classify_v1(scene, lights, repeat):
-    """Median seconds of the classifier before issue 16 on the scene's G-buffer, and whether its
-    clusters equal jaxrtg.aa.classify's."""
+def classify_pair(scene, lights, repeat):
+    """Median seconds of the classifier before issue 16 and of today's ``jaxrtg.aa.classify`` on
+    the scene's G-buffer, timed alternately in the same process (the same-run ratio the target
+    uses; at least 5 calls each, since one call takes a fraction of a second), and whether their
+    clusters are equal."""
     import jax
     import numpy as np
 
@@ -159,15 +163,17 @@ def classify_v1(scene, lights, repeat):
     g, tables, packed = gbuffer(scene, spp=16), scene_tables(scene), pack_lights(lights)
     args = dict(materials=scene, textures=tables, lights=packed)
     old = jax.block_until_ready(aa_classify_v1.classify(g, **args))
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        jax.block_until_ready(aa_classify_v1.classify(g, **args))
-        times.append(time.perf_counter() - t0)
-    new = classify(g, validate=False, **args)
+    new = jax.block_until_ready(classify(g, validate=False, **args))
+    times = {"v1": [], "today": []}
+    for _ in range(max(repeat, 5)):
+        for key, fn in (("v1", lambda: aa_classify_v1.classify(g, **args)),
+                        ("today", lambda: classify(g, validate=False, **args))):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn())
+            times[key].append(time.perf_counter() - t0)
     same = all(np.array_equal(np.asarray(old[k]), np.asarray(getattr(new, k)))
                for k in ("cluster", "rep", "count", "shade", "num_clusters"))
-    return statistics.median(times), same
+    return statistics.median(times["v1"]), statistics.median(times["today"]), same
 
 
 def crop_of(name, h, w):
@@ -221,7 +227,7 @@ def main(argv=None) -> int:
                 steps.append(f"truth {seconds:.0f}")
                 ref = to_display(truth)
             t0 = time.perf_counter()
-            v1_s, same = classify_v1(scene, lights, args.repeat)
+            v1_s, alone_s, same = classify_pair(scene, lights, args.repeat)
             steps.append(f"v1 classifier {time.perf_counter() - t0:.0f}")
             if not same:
                 raise AssertionError(f"{scene_name} {w}x{h} {n} lights: clusters differ from the v1 classifier")
@@ -235,7 +241,8 @@ def main(argv=None) -> int:
                        "shaded %": 100 * stats.shaded_fraction, "shaded/px": stats.shaded_samples / (w * h),
                        "PSNR dB": "", "SSIM": "", "FLIP": "", "total s": total, "compile s": compile_s,
                        "timed calls": calls,
-                       "classify v1 s": v1_s if method == "adaptive" else ""}
+                       "classify v1 s": v1_s if method == "adaptive" else "",
+                       "classify alone s": alone_s if method == "adaptive" else ""}
                 for stage in STAGES:
                     row[f"{stage} s"] = stats.timings.get(stage, "")
                 if truth is not None:
@@ -276,7 +283,8 @@ def main(argv=None) -> int:
     report.note("Times: per-stage medians of the timed calls of render() after a compiling first call (how many: "
                 "in each part's note); 'total' is the median end-to-end wall time of render(); 'compile' the first "
                 "call's extra time. 'classify v1' is the classifier before issue 16 on the same G-buffer, same run "
-                "(identical clusters checked).")
+                "(identical clusters checked), timed alternately with today's classify called alone ('classify "
+                "alone'); the classification target is their ratio.")
     report.note("Quality: against 64-spp SSAA renders of the same size with 64 lights (the 8- and 256-light rows "
                 "report times and shaded fractions only).")
     first, saved_first = None, RESULTS / f"{name}_first_calls.json"
@@ -306,6 +314,12 @@ def first_call_rows():
     return measure()
 
 
+def _classify_alone(row):
+    """Today's classifier timed alone beside the v1 one; rows of runs before that column existed
+    fall back to the render's classify stage."""
+    return row.get("classify alone s") or row["classify s"]
+
+
 def _ratio(rows, scene, size, n, num="ssaa", den="adaptive", col="total s"):
     by = {r["method"]: r for r in rows if (r["scene"], r["size"], r["lights"]) == (scene, size, n)}
     return by[num][col] / max(by[den][col], 1e-12)
@@ -329,7 +343,7 @@ def summary_markdown(rows, first, light_counts) -> str:
     for scene, size in configs:
         for n in light_counts:
             a = adaptive[(scene, size, n)]
-            got = a["classify v1 s"] / max(a["classify s"], 1e-12)
+            got = a["classify v1 s"] / max(_classify_alone(a), 1e-12)
             out.append(f"| classification ≥ {CLASSIFY_TARGET:g}× faster than before (same clusters), {n} lights | "
                        f"{scene} | {size} | {got:.1f}× | {'yes' if got >= CLASSIFY_TARGET else '**no**'} |")
     for r in rows:
@@ -348,13 +362,14 @@ def summary_markdown(rows, first, light_counts) -> str:
             out.append(f"| {scene} | {size} | {n} | " + " | ".join(f"{by[m]['total s']:.3f}" for m in METHODS)
                        + f" | {_ratio(rows, scene, size, n):.2f}× |")
     out += ["", "## Adaptive stages (seconds)", "",
-            "| scene | size | lights | shaded % | raster | classify | classify before | speed-up | schedule | shade | "
-            "resolve | total |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| scene | size | lights | shaded % | raster | classify | classify alone | classify before | speed-up | "
+            "schedule | shade | resolve | total |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for scene, size in configs:
         for n in light_counts:
             a = adaptive[(scene, size, n)]
             out.append(f"| {scene} | {size} | {n} | {a['shaded %']:.1f} | {a['raster s']:.3f} | {a['classify s']:.3f} | "
-                       f"{a['classify v1 s']:.3f} | {a['classify v1 s'] / max(a['classify s'], 1e-12):.1f}× | "
+                       f"{_classify_alone(a):.3f} | {a['classify v1 s']:.3f} | "
+                       f"{a['classify v1 s'] / max(_classify_alone(a), 1e-12):.1f}× | "
                        f"{a['schedule s']:.3f} | {a['shade s']:.3f} | {a['resolve s']:.3f} | {a['total s']:.3f} |")
     out += ["", "## Quality (64 lights, against 64-spp SSAA of the same size)", "",
             "| scene | size | method | shaded % | shaded/px | PSNR dB | before | SSIM | FLIP |",
