@@ -14,7 +14,7 @@ node is splatted into its receiver's buffer with z-buffering (the nearest wins,
   every silhouette by up to a texel, which doubled the irradiance from the tall block's bright
   top at the ceiling);
 - a larger node (leaves near the receiver) writes every texel of the map whose centre ray hits
-  its disc (part 1's footprint test, :func:`~jaxrtg.gi.ism._disc_hits`, on all R^2 texels instead of the
+  its disc (part 1's footprint test, :func:`~jaxrtg.gi.node_splat.disc_hits`, on all R^2 texels instead of the
   ISMs' 5 x 5 stamp: next to an edge a wall's leaves cover half the hemisphere), so a disc seen
   edge-on covers few texels and a near one many;
 - with directional node radiance ((N, 6, C + 1), :func:`~jaxrtg.gi.radiance.directional_node_radiance`)
@@ -49,7 +49,8 @@ import numpy as np
 
 from jaxrtg import lod
 from jaxrtg.errors import InputError
-from jaxrtg.gi.ism import _bucket, _disc_hits, _guess_capacity, representatives
+from jaxrtg.gi.ism import guess_capacity
+from jaxrtg.gi.node_splat import bucket, disc_hits, representatives
 from jaxrtg.gi.paraboloid import dot, frame, pixel_angle, project
 from jaxrtg.gi.radiance import AXES, radiance_towards
 from jaxrtg.raster import splat_points
@@ -116,7 +117,7 @@ def _footprint_splats(center, radius, normal, rep, leaf, view, node, rec_p, rec_
     disc = _node_discs(center, radius, normal, rep, leaf, view[sel], node[sel], rec_p, rec_n,
                        inflation)
     far = jnp.broadcast_to(jnp.asarray(texels, jnp.float32)[None], (capacity,) + texels.shape)
-    fhit, fdepth = _disc_hits(far, *(a[:, None] for a in disc), resolution)
+    fhit, fdepth = disc_hits(far, *(a[:, None] for a in disc), resolution)
     stamp_map = jnp.where(live[:, None] & fhit, view[sel][:, None], -1)
     row = jnp.broadcast_to(sel[:, None], stamp_map.shape)
     return (far.reshape(-1, 2), fdepth.reshape(-1), stamp_map.reshape(-1), row.reshape(-1),
@@ -147,7 +148,7 @@ def _micro(center, radius, normal, rep, leaf, node_l, view, node, rec_p, rec_n, 
     rp = jnp.arcsin(jnp.minimum(rad / jnp.maximum(d, 1e-30), 1.0)) / pixel_angle(m2, r)
     big = seen & (rp > 1.0)
     cell = jnp.floor(xy) + 0.5
-    hit, hit_d = _disc_hits(cell, p, n, t, b, c, dn, rad, r)
+    hit, hit_d = disc_hits(cell, p, n, t, b, c, dn, rad, r)
     small = seen & ~big & hit
     yy, xx = np.mgrid[0:r, 0:r]
     every = np.stack([xx, yy], -1).reshape(-1, 2) + 0.5
@@ -229,7 +230,7 @@ def micro_irradiance(tree, node_l, points, normals, *, resolution: int = 16, tau
     the_cut = cut
     if the_cut is None:
         views = receiver_views(x, nx, r)
-        the_cut = lod.cut(tree, views, tau, capacity=capacity or _guess_capacity(tree, views, tau))
+        the_cut = lod.cut(tree, views, tau, capacity=capacity or guess_capacity(tree, views, tau))
     offsets = np.asarray(the_cut.offsets)
     cview, cnode = np.asarray(the_cut.view), np.asarray(the_cut.node)
     args = (tree.center, tree.radius, tree.normal, jnp.asarray(representatives(tree)),
@@ -242,7 +243,7 @@ def micro_irradiance(tree, node_l, points, normals, *, resolution: int = 16, tau
     for k0 in range(0, k, chunk):
         k1 = min(k, k0 + chunk)
         lo, hi = int(offsets[k0]), int(offsets[k1])
-        size = _bucket(hi - lo)
+        size = bucket(hi - lo)
         view = np.full(size, -1, np.int32)
         node = np.zeros(size, np.int32)
         view[:hi - lo] = cview[lo:hi] - k0
@@ -259,7 +260,7 @@ def micro_irradiance(tree, node_l, points, normals, *, resolution: int = 16, tau
                                              resolution=r, capacity=cap)
             if not bool(over):
                 break
-            cap = _bucket(max(2 * cap, int(nbig)))  # too many footprints: retry, never drop
+            cap = bucket(max(2 * cap, int(nbig)))  # too many footprints: retry, never drop
         stats["footprints"] += int(nbig)
         empty += np.asarray(jax.device_get(emp), np.float64)[:k1 - k0].sum(axis=0)
         out.append(e[:k1 - k0])
