@@ -175,7 +175,7 @@ def speed(args, rep: Report):
     r = gi.Renderer(vpls=args.vpls, surfels=args.surfels)
     _, state = r.frame(scene)
     light = scene.lights[0]
-    upd, fresh = [], []
+    upd, fresh, updated = [], [], []
     for f in range(1, args.frames + 1):
         moved = scene.replace(lights=(type(light)(light.position - [0, 2.0 * f, 0], light.color,
                                                   light.intensity),))
@@ -184,10 +184,13 @@ def speed(args, rep: Report):
                                                   state.tree, None))
         upd.append(a.stats["ms"]["cut"])
         fresh.append(b.stats["ms"]["cut"])
+        updated.append(bool(a.stats["cut_update"]))
     u, fr = statistics.median(upd[1:] or upd), statistics.median(fresh[1:] or fresh)
     rep.add(case=f"dynamic frames (light moves), {args.vpls} VPLs: cut stage", first_call_s="",
             steady_s=round(u / 1e3, 3), compiles="",
-            stages_ms=f"lod.update {u:.0f} ms vs fresh lod.cut {fr:.0f} ms = {fr / u:.2f}x")
+            stages_ms=f"lod.update {u:.0f} ms vs fresh lod.cut {fr:.0f} ms = {fr / u:.2f}x "
+                      f"(frames by update: {sum(updated)} of {len(updated)}, the rest by the "
+                      "rule's fresh cut)")
     load1 = os.getloadavg()
     rep.note(f"load average (1 min) {load0[0]:.2f} at the start, {load1[0]:.2f} at the end "
              "(2 cores shared by other sessions; run under the team lock)")

@@ -14,11 +14,14 @@ Writes ``benchmarks/results/lod_dynamic.md`` and ``.json``.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
 
 from benchmarks.harness import Report  # noqa: E402
 
@@ -30,20 +33,26 @@ def run(size: int, vpls: int, surfels: int, frames: int) -> dict:
     r = gi.Renderer(vpls=vpls, surfels=surfels)
     _, state = r.frame(scene)
     light = scene.lights[0]
-    upd, fresh, certified = [], [], []
+    upd, fresh, certified, updated, wide, motion = [], [], [], [], [], []
     for f in range(1, frames + 1):
         moved = scene.replace(lights=(type(light)(light.position - [0, 2.0 * f, 0], light.color,
                                                   light.intensity),))
+        before = state.cut.state.pose.copy()
         a, state = r.frame(moved, state=state)
         b, _ = r.frame(moved, state=gi.FrameState(state.vertices, state.faces, state.surfels,
                                                   state.tree, None))
-        assert a.stats["cut_update"] and not b.stats["cut_update"]
+        assert not b.stats["cut_update"]
+        d = np.linalg.norm(state.cut.state.pose[:, :3] - before[:, :3], axis=1)
+        motion.append((float(np.median(d)), float(np.percentile(d, 90)), float(d.max())))
+        updated.append(bool(a.stats["cut_update"]))
         upd.append(a.stats["ms"]["cut"])
         fresh.append(b.stats["ms"]["cut"])
-        certified.append(bool(state.cut.stats["certified_update"]))
+        certified.append(bool(state.cut.stats.get("certified_update", False)))
+        wide.append(bool(state.cut.state.wide))
     return dict(update_first_ms=upd[0], update_ms=statistics.median(upd[1:]),
                 fresh_first_ms=fresh[0], fresh_ms=statistics.median(fresh[1:]),
-                certified=certified, pairs=len(state.cut), update_all=upd, fresh_all=fresh)
+                certified=certified, updated=updated, wide=wide, motion=motion,
+                pairs=len(state.cut), update_all=upd, fresh_all=fresh)
 
 
 def main(argv=None):
@@ -53,24 +62,33 @@ def main(argv=None):
     ap.add_argument("--surfels", type=int, default=1 << 18)
     ap.add_argument("--frames", type=int, default=6)
     args = ap.parse_args(argv)
+    load0 = os.getloadavg()
     res = run(args.size, args.vpls, args.surfels, args.frames)
+    load1 = os.getloadavg()
     rep = Report("lod_dynamic", "Dynamic gi frames: the cut stage by lod.update vs a fresh lod.cut",
                  ["case", "path", "first dynamic frame ms", "steady ms (median)", "ratio"])
     case = f"Cornell {args.size}^2, {args.vpls} VPLs, {args.surfels} surfels"
     ratio = res["fresh_ms"] / res["update_ms"]
-    rep.add(case=case, path="lod.update (previous frame's cut)",
+    rep.add(case=case, path="Renderer's rule (lod.update of the previous frame's cut where the "
+                             "VPLs moved a little, else a fresh cut over its buffers)",
             **{"first dynamic frame ms": round(res["update_first_ms"], 1),
                "steady ms (median)": round(res["update_ms"], 1), "ratio": round(ratio, 2)})
     rep.add(case=case, path="lod.cut (fresh)",
             **{"first dynamic frame ms": round(res["fresh_first_ms"], 1),
                "steady ms (median)": round(res["fresh_ms"], 1), "ratio": 1.0})
     rep.note(f"{args.frames} frames, the light 2 mm further each; both paths render every frame "
-             "in one process (update first, then fresh); steady: median of frames 2 onward; "
-             "ratio: fresh cut over update, same run. The first dynamic frame's update includes "
-             "the update program's compile (one program, certified or not); certified updates: "
-             f"{res['certified']}; {res['pairs']} cut pairs in the last frame. Per-frame ms: "
-             f"update {[round(x) for x in res['update_all']]}, fresh "
+             "in one process (state first, then fresh); steady: median of frames 2 onward; "
+             "ratio: fresh cut over the state's path, same run. The first dynamic frame's update "
+             "includes the update program's compile (one program, certified or not). Per frame: "
+             f"update chosen by the rule (gi.renderer.small_motion) {res['updated']}; certified "
+             f"updates {res['certified']}; wide program remembered {res['wide']}; VPL motion "
+             "(median / p90 / max mm) "
+             f"{[tuple(round(x, 1) for x in m) for m in res['motion']]}; {res['pairs']} cut "
+             f"pairs in the last frame. Per-frame ms: state's path "
+             f"{[round(x) for x in res['update_all']]}, fresh "
              f"{[round(x) for x in res['fresh_all']]}.")
+    rep.note(f"load average (1 min) {load0[0]:.2f} at the start, {load1[0]:.2f} at the end "
+             "(2 cores; run under the team lock)")
     rep.write()
     print(rep.markdown())
 

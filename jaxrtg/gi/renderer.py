@@ -8,7 +8,8 @@ One frame, stage by stage (each timed in ``stats["ms"]``, results blocked on):
 3. ``shadow_maps``, ``direct``: cube shadow maps and direct light (or exact shadow rays);
 4. ``rsm``, ``vpls``: cube RSMs and VPLs drawn from them;
 5. ``cut``, ``ism_splat``, ``pull_push``: the VPLs' ISMs (the cut by ``lod.update`` of the
-   previous frame's cut when there is one) — or ``visibility``: Embree shadow rays (exact);
+   previous frame's cut when there is one and the VPLs moved a little, :func:`small_motion`,
+   else a fresh ``lod.cut`` over its buffers) — or ``visibility``: Embree shadow rays (exact);
 6. ``gather``: the indirect light, chunked over VPLs (interleaved and blurred when asked).
 
 State is explicit: :meth:`Renderer.frame` takes the previous :class:`FrameState` (or None)
@@ -161,10 +162,14 @@ class Renderer:
             data = timed(ms, "visibility", exact_visibility, caster, vpls, x, nx)
             new_state = None
         else:
-            cut = None
+            cut, updated = None, False
             if self.points == "cut" and previous is not None:
-                cut = timed(ms, "cut", lod.update, tree, previous,
-                             hemisphere_views(vpls, self.ism_resolution), self.tau)
+                views = hemisphere_views(vpls, self.ism_resolution)
+                updated = small_motion(previous, views, tree)
+                # (views that jump: a fresh cut over the previous cut's buffers, see
+                # small_motion)
+                cut = timed(ms, "cut", lod.update if updated else _fresh_cut, tree, previous,
+                             views, self.tau)
             if progress is not None:
                 progress("ism")
             maps_i = ism(tree, vpls, self.ism_resolution, points=self.points, tau=self.tau,
@@ -178,7 +183,7 @@ class Renderer:
                          points_per_map=float(np.mean(st["points_per_map"])),
                          footprints=st["footprints"], empty_before=st["empty_before"],
                          empty_after=st["empty_after"], overflow=st["overflow"],
-                         cut_update=cut is not None)
+                         cut_update=updated)
             new_state = FrameState(scene.vertices, scene.faces, s, tree, maps_i.cut)
         h, w, spp = g.tri_id.shape
         kw = dict(visibility=self.visibility, data=data, clamp=clamp,
@@ -195,6 +200,35 @@ class Renderer:
                      receivers=int(x.shape[0]), clamp=clamp,
                      surfels=None if exact else len(s))
         return GIResult(d, i, d + i, stats), new_state
+
+
+#: a view "jumps" when it moves more than this fraction of the tree's root diameter or its
+#: axis turns by more than :data:`JUMP_COS` (cosine) ...
+JUMP_DISTANCE = 0.01
+JUMP_COS = float(np.cos(np.radians(5.0)))
+#: ... and a frame takes a fresh cut when more than this fraction of its views jump
+JUMP_FRACTION = 0.25
+
+
+def small_motion(previous, views, tree) -> bool:
+    """Whether ``lod.update`` of ``previous`` (the last frame's cut) to ``views`` should beat
+    a fresh cut: at most :data:`JUMP_FRACTION` of the views jump (see :data:`JUMP_DISTANCE`,
+    :data:`JUMP_COS`) from the previous cut's view poses.
+
+    The rule (docs/gi.md, docs/lod.md): an update pays only when the views move a little, as
+    the VPLs do when the light moves a little (:func:`~jaxrtg.gi.sample_vpls` keeps them near
+    their previous places); its work grows with the items that change, and a view that jumps
+    changes most of its cut, so many jumping views cost more than a fresh cut (measured in
+    ``benchmarks/results/lod_dynamic.md``)."""
+    pose = previous.state.pose
+    d = np.linalg.norm(views.positions - pose[:, :3], axis=1)
+    turn = np.sum(views.directions * pose[:, 3:], axis=1)
+    jumps = (d > JUMP_DISTANCE * 2 * tree.root_sphere[3]) | (turn < JUMP_COS)
+    return bool(np.mean(jumps) <= JUMP_FRACTION)
+
+
+def _fresh_cut(tree, previous, views, tau):
+    return lod.cut(tree, views, tau, out=previous)
 
 
 def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibility: str = "ism",

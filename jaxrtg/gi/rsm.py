@@ -110,38 +110,60 @@ def reflective_shadow_maps(scene, *, resolution: int = 128) -> RSM:
 
 @functools.partial(jax.jit, static_argnames=("n",))
 def _sample(position, normal, flux, key, n: int):
-    weight = jnp.mean(flux, axis=-1)
-    cdf = jnp.cumsum(weight)
-    total = cdf[-1]
-    u = (jnp.arange(n) + jax.random.uniform(key, (n,), flux.dtype)) / n * total
-    idx = jnp.clip(jnp.searchsorted(cdf, u, side="right"), 0, weight.shape[0] - 1)
-    p = weight[idx] / jnp.maximum(total, 1e-30)
-    f = flux[idx] / (n * jnp.maximum(p, 1e-30))[:, None]
-    return VPLs(position[idx], normal[idx], jnp.where((p > 0)[:, None], f, 0.0)), idx
+    """Two-step inverse CDF over texel rows (R, S): a row by its flux (stratified u1), then a
+    texel of that row by its flux (u2, one of n strata in a fixed random order)."""
+    weight = jnp.mean(flux, axis=-1)                        # (R, S)
+    rows, s = weight.shape
+    row_cdf = jnp.cumsum(jnp.sum(weight, axis=1))
+    total = row_cdf[-1]
+    k1, k2, k3 = jax.random.split(key, 3)
+    u1 = (jnp.arange(n) + jax.random.uniform(k1, (n,), flux.dtype)) / n * total
+    r = jnp.clip(jnp.searchsorted(row_cdf, u1, side="right"), 0, rows - 1)
+    # u2: a Latin hypercube over the draws (each uniform on [0, 1), independent of u1)
+    u2 = (jax.random.permutation(k2, n) + jax.random.uniform(k3, (n,), flux.dtype)) / n
+    col_cdf = jnp.cumsum(weight[r], axis=1)                 # (n, S)
+    c = jax.vmap(lambda cdf, u: jnp.searchsorted(cdf, u * cdf[-1], side="right"))(col_cdf, u2)
+    idx = r * s + jnp.clip(c, 0, s - 1)
+    w = weight.reshape(-1)
+    p = w[idx] / jnp.maximum(total, 1e-30)
+    flat = lambda a: a.reshape(-1, 3)  # noqa: E731
+    f = flat(flux)[idx] / (n * jnp.maximum(p, 1e-30))[:, None]
+    return VPLs(flat(position)[idx], flat(normal)[idx], jnp.where((p > 0)[:, None], f, 0.0)), idx
 
 
 def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, return_texels: bool = False):
     """Draw ``n`` VPLs from the texels of ``rsm`` by stratified importance sampling of flux.
 
-    Texel t is chosen with probability p_t = w_t / sum(w), w_t its mean flux over RGB; the
-    n draws are stratified (u_i = (i + xi_i) / n on the flux CDF, one uniform xi_i per
-    stratum), and each VPL carries ``flux_t / (n p_t)``, so the VPL set is an unbiased estimate
-    of the reflected flux (for grey albedo every VPL carries exactly sum(w) / n). With the
-    same seed, a slightly changed RSM gives nearby VPLs (temporal coherence for
-    :class:`~jaxrtg.gi.Renderer`).
+    Texel t is chosen with probability p_t = w_t / sum(w), w_t its mean flux over RGB, in two
+    steps over the texel rows (each cube face's S rows of S texels, faces and lights one after
+    another): a row with probability (its w) / sum(w), from n stratified draws
+    u1_i = (i + xi_i) / n on the rows' CDF, then a texel of that row with probability
+    w_t / (the row's w), from u2_i = (pi(i) + xi'_i) / n (pi a random permutation: one
+    u2 per stratum, each uniform and independent of u1_i). Each VPL carries
+    ``flux_t / (n p_t)``, so the VPL set is an unbiased estimate of the reflected flux (for
+    grey albedo every VPL carries exactly sum(w) / n).
+
+    Temporal coherence (:class:`~jaxrtg.gi.Renderer` keeps the seed across frames): with the
+    same seed and a slightly changed RSM (the light moved a little) a VPL keeps its row or
+    steps to the next one and moves a little within it, so it stays near its previous place.
+    A single inverse CDF over all texels in row-major order would not: a change of the total
+    flux by a fraction e moves the draws by up to e times the texel count along that order
+    (about a hundred texels for e = 0.1 % at 128^2 texels per face), i.e. across the face.
 
     Args:
         rsm: :class:`RSM`.
         n: number of VPLs (>= 1).
         seed: random seed (``jax.random.key``).
-        return_texels: also return the (n,) int32 flat texel index of each VPL.
+        return_texels: also return the (n,) int32 flat texel index of each VPL (into the
+            (L, 6, S, S) texels, row-major).
 
     Returns:
         :class:`VPLs` (and texel indices).
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise InputError(f"sample_vpls: n must be an integer >= 1, got {n!r}")
-    flat = lambda a: a.reshape(-1, 3)  # noqa: E731
-    vpls, idx = _sample(flat(rsm.position), flat(rsm.normal), flat(rsm.flux),
+    s = rsm.resolution
+    rows = lambda a: a.reshape(-1, s, 3)  # noqa: E731
+    vpls, idx = _sample(rows(rsm.position), rows(rsm.normal), rows(rsm.flux),
                         jax.random.key(int(seed)), int(n))
     return (vpls, idx) if return_texels else vpls

@@ -75,25 +75,25 @@ def fresh_lists(cfg: Config, margin_dtype, device=None) -> Lists:
     return Lists(ints(E), ints(E), ints(C), ints(C), *margins)
 
 
-def _finish(st, cfg: Config, tr, outs: Lists):
-    """Place emitted, pending (on overflow) and culled pairs view-major, into ``outs`` (its
-    margins are handed back as they are: a cut computes none)."""
+def _finish(st, cfg: Config, tr, outs):
+    """Place emitted, pending (on overflow) and culled pairs view-major, into ``outs`` (the
+    view, node, culled view and culled node buffers; a cut computes no margins)."""
     K = cfg.num_views
     # a pending (view, row) pair stands for the row's node itself (the virtual root's: the root)
     pend = st.pending(cfg, tr.inner_node)
     pend_count = pend[0][2] + pend[1][2]
     sources = st.sources(cfg, culled=False) + pend
     # (a cut's sources are its passes' pairs, rarely shorter than the passes x views keys)
-    ev, en, eo, ec = place(sources, K, (outs.view, outs.node), short=False)
-    cv, cn, co, cc = place(st.sources(cfg, culled=True), K, (outs.culled_view, outs.culled_node),
-                           short=False)
+    ov, on, ocv, ocn = outs
+    ev, en, eo, ec = place(sources, K, (ov, on), short=False)
+    cv, cn, co, cc = place(st.sources(cfg, culled=True), K, (ocv, ocn), short=False)
     stats = dict(tests=st.tests, passes=st.passes, max_live=st.max_live, pending=pend_count)
-    return dict(lists=Lists(ev, en, cv, cn, outs.margin, outs.culled_margin), offsets=eo, count=ec, culled_offsets=co,
+    return dict(lists=(ev, en, cv, cn), offsets=eo, count=ec, culled_offsets=co,
                 culled_count=cc, overflow=st.over, stats=stats)
 
 
 @partial(jax.jit, static_argnames=("cfg",), donate_argnames=("ws", "outs"))
-def _cut_jit(tr, va, s, num_real, cfg: Config, ws, outs: Lists):
+def _cut_jit(tr, va, s, num_real, cfg: Config, ws, outs):
     st = bfs(tr, va, s, roots(cfg.num_views, tr), num_real, cfg, ws)
     return _finish(st, cfg, tr, outs), (st.y0, st.y1)
 
@@ -102,12 +102,15 @@ ROOM.watch(_cut_jit)
 
 
 def run_cut(tr, va, s, num_real, cfg: Config, outs: Lists, device=None) -> dict:
-    """One cut program call with a pass workspace from the scratch arena (the outputs go into
-    the donated ``outs``)."""
+    """One cut program call with a pass workspace from the scratch arena (the pairs go into
+    the donated view / node buffers of ``outs``; its margin buffers are not the program's:
+    a cut computes none, and a pass-through output could cost a copy, so they are attached
+    to the result as they are)."""
     key = ("workspace", cfg, device)
     ws = SCRATCH.take(key, lambda: jax.device_put(workspace(cfg), device))
-    out, ws = _cut_jit(tr, va, s, num_real, cfg, ws, outs)
+    out, ws = _cut_jit(tr, va, s, num_real, cfg, ws, tuple(outs[:4]))
     SCRATCH.give(key, ws)
+    out["lists"] = Lists(*out["lists"], outs.margin, outs.culled_margin)
     return out
 
 
@@ -133,14 +136,14 @@ def check_unconsumed(c: Cut, name: str) -> CutState:
 
 
 def state_of(cfg: Config, lists: Lists, spare: Lists | None, tree, views, kappa: float = 1.0,
-             has_margins: bool = False):
+             has_margins: bool = False, wide: bool = False):
     """The :class:`~jaxrtg.lod.state.CutState` of a one-device result (``spare``: the buffers
     it may write over next, kept where they have ``cfg``'s shapes)."""
     if spare is None or not spare.matches(cfg):
         spare = no_buffers(tree.dtype)
     pose = np.concatenate([views.positions, views.directions], 1)
     return CutState(cfg, lists, spare, pose, float(kappa), np.bool_(has_margins),
-                    tree.fingerprint, views.kind, views.resolution)
+                    tree.fingerprint, views.kind, views.resolution, np.bool_(wide))
 
 
 def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,

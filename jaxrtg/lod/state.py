@@ -80,7 +80,7 @@ def no_buffers(dtype) -> Lists:
 
 
 @partial(jax.tree_util.register_dataclass,
-          data_fields=["lists", "spare", "pose", "kappa", "has_margins"],
+          data_fields=["lists", "spare", "pose", "kappa", "has_margins", "wide"],
           meta_fields=["config", "tree", "kind", "resolution"])
 @dataclass(frozen=True, eq=False)
 class CutState:
@@ -101,6 +101,11 @@ class CutState:
             :func:`~jaxrtg.lod.updates._certifiable`), so certified or not it is one program.
         tree: the :class:`~jaxrtg.lod.tree.TreeFingerprint` of the tree it was computed on.
         kind, resolution: its views' kind and resolution.
+        wide: () NumPy bool: whether the update that made it needed the wide program (more
+            items to expand than the frame loop's buffer holds, see
+            :func:`~jaxrtg.lod.update_kernel.seed_rows`); the next update then starts there
+            instead of running the frame loop's program first and overflowing (one run, not
+            two). An update whose items to expand fit that buffer clears it.
     """
 
     config: Config
@@ -112,6 +117,7 @@ class CutState:
     tree: TreeFingerprint
     kind: str
     resolution: int
+    wide: np.ndarray = np.bool_(False)
 
 
 @partial(jax.tree_util.register_dataclass,

@@ -327,7 +327,7 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
     new_items = n_new - jnp.sum(st.ne) - jnp.sum(st.nc)
     stats = dict(tests=st.tests + 2 * n_tested, passes=st.passes, max_live=st.max_live,
                  pending=jnp.int32(0), expanded=nx, collapsed=moved - nx - new_items,
-                 certified=n_prev - n_tested)
+                 certified=n_prev - n_tested, appended=jnp.max(appended[1]))
     lists = Lists(out_e[0], out_e[1], out_c[0], out_c[1], out_e[2], out_c[2])
     return dict(lists=lists, offsets=eo, count=tot_e, culled_offsets=co, culled_count=tot_c,
                 overflow=over, retry_wide=narrow, stats=stats), (st.y0, st.y1), back

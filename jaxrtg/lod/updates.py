@@ -62,7 +62,8 @@ def update(tree, previous: Cut, views, tau: float | None = None, *, views_subset
 
     Returns:
         :class:`~jaxrtg.lod.Cut`; ``stats`` adds expanded and collapsed items, certified (items
-        kept untested) and certified_update.
+        kept untested), appended (the most rows of one appended region: new emitted items, new
+        culled markers, items to expand) and certified_update.
 
     Example:
         >>> c = jaxrtg.lod.cut(tree, views, 1.0)                     # doctest: +SKIP
@@ -108,7 +109,8 @@ def _update(tree, previous: Cut, st: CutState, views, tau: float, cbf: bool,
     pose = np.concatenate([views.positions, views.directions], 1)
     root = tree.root_sphere
     spare = st.spare  # (donated to the first call)
-    wide, counted, retries = False, False, 0
+    # (the previous update needed the wide program: start there, see CutState.wide)
+    wide, counted, retries = bool(st.wide), False, 0
     while True:
         cfg = make_config(tree, K, cap, cbf)
         # seeds to expand fit the frontier buffer: it holds as many pairs as the previous cut
@@ -133,7 +135,9 @@ def _update(tree, previous: Cut, st: CutState, views, tau: float, cbf: bool,
             del outs
             small = jax.device_get({k: out[k] for k in SMALL + ("retry_wide",)})
             if not bool(small["overflow"]):
-                state = state_of(cfg, out["lists"], st.lists, tree, views, kappa, True)
+                # wide again next frame while the items to expand outgrow the frame loop's buffer
+                again = wide and int(small["stats"]["appended"]) > seed_rows(cfg)
+                state = state_of(cfg, out["lists"], st.lists, tree, views, kappa, True, again)
                 return assemble(out, small, cfg, tau, cbf, retries, state,
                                 {"certified_update": certified, **(extra_stats or {})})
             spare = out["lists"]  # (nobody else holds them: the next try writes over them)

@@ -1,4 +1,5 @@
-"""Dynamic frames: the Renderer's updated cuts give the same ISMs as fresh cuts."""
+"""Dynamic frames: the Renderer's updated cuts give the same ISMs as fresh cuts; where the VPLs
+jump it cuts afresh."""
 
 from __future__ import annotations
 
@@ -47,6 +48,17 @@ def test_frames_with_update_equal_fresh_frames(small):
     # surfels moved with their faces vs sampled anew: the same point set only up to rounding
     np.testing.assert_allclose(res2.direct, fresh2.direct, rtol=1e-5, atol=1e-7)
     assert gi.image_stats(res2.indirect, fresh2.indirect)["block_rms"] < 0.02
+    # the light jumps (15 cm): the VPLs jump, the renderer takes a fresh cut (over the
+    # previous cut's buffers) instead of an update, and the frame equals a fresh frame
+    s3 = _moved_light(s2, -150.0)
+    res3, state = r.frame(s3, state=state)
+    assert not res3.stats["cut_update"]
+    fresh3, _ = r.frame(s3, state=gi.FrameState(state.vertices, state.faces, state.surfels,
+                                                 state.tree, None))
+    np.testing.assert_allclose(res3.image, fresh3.image, rtol=1e-5, atol=1e-7)
+    # and a small move again: an update
+    res4, state = r.frame(_moved_light(s3, -2.0), state=state)
+    assert res4.stats["cut_update"]
 
 
 def test_state_of_another_topology_is_refused(small):

@@ -40,5 +40,21 @@ def test_vpl_strata_and_seeds(scene):
     c = gi.sample_vpls(rsm, ISM_VPLS, seed=1)
     np.testing.assert_array_equal(np.asarray(ia), np.asarray(ib))
     assert not np.array_equal(np.asarray(a.position), np.asarray(c.position))
-    # stratified on the flux CDF: texel indices are sorted (one draw per stratum)
-    assert (np.diff(np.asarray(ia)) >= 0).all()
+    # stratified on the rows' flux CDF: texel rows are sorted (one draw per stratum)
+    assert (np.diff(np.asarray(ia) // MAPS) >= 0).all()
+
+
+def test_vpls_move_a_little_when_the_light_moves_a_little(scene):
+    """Same seed, the light 2 mm lower: the VPLs stay near their previous places (the
+    renderer's dynamic frames update their cuts instead of cutting afresh). A single inverse
+    CDF over the texels in row-major order fails this: a small change of the flux CDF moves
+    its draws along the rows, across the faces."""
+    light = scene.lights[0]
+    moved = scene.replace(lights=(type(light)(light.position - [0.0, 2.0, 0.0], light.color,
+                                              light.intensity),))
+    a, b = (gi.sample_vpls(gi.reflective_shadow_maps(s, resolution=MAPS), ISM_VPLS, seed=0)
+            for s in (scene, moved))
+    d = np.linalg.norm(np.asarray(b.position) - np.asarray(a.position), axis=1)
+    turned = np.sum(np.asarray(a.normal) * np.asarray(b.normal), axis=1) < 0.999
+    assert np.percentile(d, 90) < 15.0 and turned.mean() < 0.05, (np.percentile(d, 90),
+                                                                  turned.mean())

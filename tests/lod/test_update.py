@@ -262,26 +262,42 @@ def test_certificates_are_not_used_across_tau_or_refit(tree257):
 def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypatch):
     """More items to expand than a certified update's seed buffer holds: the update is redone
     without certificates and still equals a fresh cut; the loop recycles dropped results'
-    buffers (the cut from two frames back) as outputs."""
+    buffers (the cut from two frames back) as outputs; the state remembers the wide program
+    (one run per frame after the first)."""
     from jaxrtg.lod import updates
 
     # (the frame loop's program with a one-row seed buffer: x_rows is static, its own program,
     # so the shared capacity's other programs are not touched)
     cap = CAPACITY
     monkeypatch.setattr(updates, "seed_rows", lambda cfg: 1)
+    calls = []
+    real = updates.update_jit
+
+    def counted(*args, **kw):
+        calls.append(args[9])  # (x_rows)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(updates, "update_jit", counted)
     tree, _ = tree257
     rng = np.random.default_rng(7)
     with jax.enable_x64(True):
         pos, d = rng.uniform(-0.5, 1.5, (K, 3)), rng.normal(size=(K, 3))
         c = lod.update(tree, lod.cut(tree, lod.Views(pos, d, 32), 1.0, capacity=cap),
                        lod.Views(pos, d, 32), 1.0, capacity=cap)
+        assert not bool(c.state.wide)
         for frame in range(3):
             pos = pos + rng.normal(size=pos.shape) * 0.2
             d = _rotate(d, 0.2, rng)
             views = lod.Views(pos, d, 32)
+            del calls[:]
             c = lod.update(tree, c, views, 1.0, capacity=cap)
             assert c.stats["expanded"] > 1
             assert not c.stats["certified_update"]
+            # the state remembers that the wide program was needed: after the first frame's
+            # two runs (frame loop's program, overflow, wide) each frame runs once, wide
+            assert bool(c.state.wide) and c.stats["appended"] > 1
+            assert len(calls) == (2 if frame == 0 else 1), (frame, calls)
+            assert calls[-1] > 1
             assert_same_cut(c, lod.cut(tree, views, 1.0, capacity=CAPACITY), K,
                             what=f"frame {frame}")
             check_partition(tree, c, K)
