@@ -89,9 +89,12 @@ def _outcomes(tr, va, s, items, suspects, certified, count, status, active, cfg:
         stay = (p < 0) | (code_p == REFINE) | ~act
         keep = stay & (jnp.where(act, code_n, status) == status)
         out_m = jnp.where(act, jnp.minimum(m_n, m_p), 0).astype(dm.dtype)
-        # (the kept items' rows: the moved ones' are never read)
-        dm = dm.at[jnp.where(ok & keep, row, dm.shape[0])].set(out_m, mode="drop",
-                                                                 unique_indices=True)
+        # certified: the kept suspects' rows (the moved ones' are never read), a scatter;
+        # else the chunk's rows off, off + 1, ...: one contiguous store
+        dm = lax.cond(certified,
+                      lambda dm: dm.at[jnp.where(ok & keep, row, dm.shape[0])].set(
+                          out_m, mode="drop", unique_indices=True),
+                      lambda dm: lax.dynamic_update_slice(dm, out_m, (off,)), dm)
         # the moved items (a few of the suspects) are settled on a compacted list, a round of
         # cp / 4 at a time
         words = pack_bits(ok & ~keep)

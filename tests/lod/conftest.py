@@ -31,3 +31,16 @@ def tree257():
     with jax.enable_x64(True):
         p, n, a = surfels(257, seed=3)
         return lod.build_tree(p, n, a), (p, n, a)
+
+
+@pytest.fixture(scope="session")
+def sphere4096():
+    """A 4096-surfel sphere tree (float32), 48 views inside it at resolution 64 and their cut at
+    tau 0.25 (more pairs than two item chunks): the several-chunks tests share its programs
+    (pass ``capacity=cut.stats["capacity"]`` to their fresh cuts)."""
+    from tests.lod.checks import sphere_tree
+
+    rng = np.random.default_rng(11)
+    tree = sphere_tree(4096, rng)
+    pos, d = 0.5 * rng.uniform(-1, 1, (48, 3)), rng.normal(size=(48, 3))
+    return tree, pos, d, lod.cut(tree, lod.Views(pos, d, 64), 0.25)

@@ -26,17 +26,17 @@ def test_chunk_of_equals_clamped_indexing(n):
                                       err_msg=f"n={n} off={off}")
 
 
-def test_certified_updates_over_several_chunks_equal_fresh():
+def test_certified_updates_over_several_chunks_equal_fresh(sphere4096):
     """Lists longer than two item chunks: the certified update reads them by slices, the last
     chunk of a full buffer shifted; frame after frame it equals a fresh cut."""
     from jaxrtg import lod
-    from tests.lod.checks import assert_same_cut, sphere_tree
+    from tests.lod.checks import assert_same_cut
 
+    tree, pos, d, first = sphere4096
+    k, cap = len(pos), first.stats["capacity"]
     rng = np.random.default_rng(11)
-    tree = sphere_tree(4096, rng)
-    k = 48
-    pos, d = 0.5 * rng.uniform(-1, 1, (k, 3)), rng.normal(size=(k, 3))
-    c = lod.cut(tree, lod.Views(pos, d, 64), 0.25)
+    # (a copy of the shared cut: update consumes its previous cut)
+    c = lod.cut(tree, lod.Views(pos, d, 64), 0.25, capacity=cap)
     assert len(c) > 2 * ITEM_CHUNK
     certified = []
     for _ in range(3):
@@ -45,5 +45,5 @@ def test_certified_updates_over_several_chunks_equal_fresh():
         views = lod.Views(pos, d, 64)
         c = lod.update(tree, c, views, 0.25)
         certified.append(c.stats["certified"] if c.stats["certified_update"] else 0)
-        assert_same_cut(c, lod.cut(tree, views, 0.25), k)
+        assert_same_cut(c, lod.cut(tree, views, 0.25, capacity=cap), k)
     assert certified[0] == 0 and min(certified[1:]) > len(c) // 2

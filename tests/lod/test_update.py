@@ -10,7 +10,7 @@ from hypothesis import given, strategies as st
 
 import jaxrtg.lod as lod
 import reference.lod as ref
-from tests.lod.checks import CAPACITY, assert_same_cut, check_partition, per_view, sphere_tree
+from tests.lod.checks import CAPACITY, assert_same_cut, check_partition, per_view
 from tests.strategies import NUM_VIEWS, surfel_sets, view_sets
 
 K = NUM_VIEWS
@@ -196,17 +196,16 @@ def test_update_counts_its_work(tree257):
     assert_same_cut(same, c, K)
 
 
-def test_amortized_update_over_several_chunks():
-    """More pairs than one merge chunk (32k): the merge's chunk boundaries are exercised."""
-    rng = np.random.default_rng(5)
-    tree = sphere_tree(4096, rng)
-    k = 24
-    pos, d = 0.5 * rng.uniform(-1, 1, (k, 3)), rng.normal(size=(k, 3))
-    c = lod.cut(tree, lod.Views(pos, d, 64), 0.25)
+def test_amortized_update_over_several_chunks(sphere4096):
+    """More pairs than one merge chunk (32k): the merge's chunk boundaries are exercised (the
+    several-chunks tree, views and capacity of tests/lod/test_certify.py: shared programs)."""
+    tree, pos, d, first = sphere4096
+    k, cap = len(pos), first.stats["capacity"]
+    c = lod.cut(tree, lod.Views(pos, d, 64), 0.25, capacity=cap)
     assert len(c) > 1 << 15
     moved = lod.Views(pos + 0.05, d + 0.1, 64)
-    fresh = lod.cut(tree, moved, 0.25)
-    subset = lod.round_robin(k, 5, 1)
+    fresh = lod.cut(tree, moved, 0.25, capacity=cap)
+    subset = lod.round_robin(k, 10, 1)
     u = lod.update(tree, c, moved, 0.25, views_subset=subset)
     assert np.array_equal(np.asarray(u.view), np.repeat(np.arange(k), np.asarray(u.count)))
     for v in range(k):
