@@ -136,14 +136,15 @@ def check_unconsumed(c: Cut, name: str) -> CutState:
 
 
 def state_of(cfg: Config, lists: Lists, spare: Lists | None, tree, views, kappa: float = 1.0,
-             has_margins: bool = False, wide: bool = False):
+             has_margins: bool = False, wide: bool = False, skip_certificates: bool = False):
     """The :class:`~jaxrtg.lod.state.CutState` of a one-device result (``spare``: the buffers
     it may write over next, kept where they have ``cfg``'s shapes)."""
     if spare is None or not spare.matches(cfg):
         spare = no_buffers(tree.dtype)
     pose = np.concatenate([views.positions, views.directions], 1)
     return CutState(cfg, lists, spare, pose, float(kappa), np.bool_(has_margins),
-                    tree.fingerprint, views.kind, views.resolution, np.bool_(wide))
+                    tree.fingerprint, views.kind, views.resolution, np.bool_(wide),
+                    np.bool_(skip_certificates))
 
 
 def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,

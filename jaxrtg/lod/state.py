@@ -80,7 +80,8 @@ def no_buffers(dtype) -> Lists:
 
 
 @partial(jax.tree_util.register_dataclass,
-          data_fields=["lists", "spare", "pose", "kappa", "has_margins", "wide"],
+          data_fields=["lists", "spare", "pose", "kappa", "has_margins", "wide",
+                       "skip_certificates"],
           meta_fields=["config", "tree", "kind", "resolution"])
 @dataclass(frozen=True, eq=False)
 class CutState:
@@ -106,6 +107,9 @@ class CutState:
             :func:`~jaxrtg.lod.update_kernel.seed_rows`); the next update then starts there
             instead of running the frame loop's program first and overflowing (one run, not
             two). An update whose items to expand fit that buffer clears it.
+        skip_certificates: () NumPy bool: the update that made it had (or, uncertified, would
+            have had under the same motion) more suspects than their buffer holds; the next
+            update tests every item instead of trying the certificates first and redoing.
     """
 
     config: Config
@@ -118,6 +122,7 @@ class CutState:
     kind: str
     resolution: int
     wide: np.ndarray = np.bool_(False)
+    skip_certificates: np.ndarray = np.bool_(False)
 
 
 @partial(jax.tree_util.register_dataclass,

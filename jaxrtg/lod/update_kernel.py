@@ -238,6 +238,17 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
     return lax.while_loop(lambda c: c[0] < n_dirty, dirty_tiles, (i32(0), outs))[1]
 
 
+def _crowded(views, dm, bits, count, motion, K):
+    """Kept items (of ``views``' first ``count`` rows, their ``bits`` clear) whose margin ``dm``
+    is within their view's threshold ``motion[:, 1]``: the suspects of a next frame that moves
+    as much (new items, margin 0, are not counted: after small motion they are few)."""
+    n = views.shape[0]
+    i = jnp.arange(n, dtype=jnp.int32)
+    moved = (bits[i >> 5] >> (i & 31).astype(jnp.uint32)) & 1
+    thr = motion[:, 1].astype(dm.dtype)[jnp.clip(views, 0, K - 1)]
+    return jnp.sum((i < count) & (moved == 0) & (dm[:n] <= thr), dtype=jnp.int32)
+
+
 def seed_rows(cfg: Config) -> int:
     """Rows of a certified update's buffer of items to expand (a 32nd of the capacity)."""
     return min(cfg.frontier_capacity, max(cfg.emit_capacity // 32, ITEM_CHUNK))
@@ -257,8 +268,9 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
     apply (only the suspects are tested) or every item is tested. ``x_rows`` (static): rows
     of each appended region (new emitted items, new culled markers, items to expand):
     :func:`seed_rows` in the frame loop's program; more are an overflow with
-    ``retry_wide`` set, redone by the host without certificates in a program with
-    ``x_rows = cfg.frontier_capacity``. ``ws``, ``outs``, ``scratch`` are donated: the pass
+    ``retry_wide`` set, redone by the host in a program with ``x_rows =
+    cfg.frontier_capacity``; more suspects than their buffer are an overflow with
+    ``retry_uncertified`` set, redone without certificates. ``ws``, ``outs``, ``scratch`` are donated: the pass
     workspace, the output lists, the update's temporaries (handed back as the third result).
     """
     pl = prev["lists"]
@@ -276,7 +288,8 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
               prev["culled_offsets"])]
     kept, back = [], {}
     n_tested = i32(0)
-    narrow = jnp.bool_(False)  # (more suspects or appended items than their buffers)
+    sus_over_any = jnp.bool_(False)  # (more suspects than their buffer: test every item)
+    crowded = jnp.bool_(False)  # (the next frame's suspects would not fit either)
     for g, (lv, ln, lm, cnt, status, offs) in enumerate(lists):
         pre = ("", "culled_")[g]
         bits = jnp.zeros(lv.shape[0] // 32 + ITEM_CHUNK // 32 + 2, jnp.uint32)
@@ -287,19 +300,24 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
                                             scratch[pre + "sus_node"], scratch[pre + "sus_pos"]))
         back.update({pre + "sus_view": sus[0], pre + "sus_node": sus[1],
                      pre + "sus_pos": sus[2]})
-        narrow |= sus_over
+        sus_over_any |= sus_over
         scnt = jnp.where(certified, n_sus, cnt)
         appended, bits, dm = _outcomes(tr, va, s, (lv, ln), sus, certified, scnt, status, active,
                                        cfg, g, appended, bits, dm, kappa)
         back[pre + "dm"] = dm
+        # would the next frame's suspects fit, were it to move as much as this one? certified:
+        # this frame's did; else count the kept items whose new margin is within this motion
+        # (an uncertified update tests every item: this pass is small beside it)
+        crowded |= lax.cond(certified, lambda: sus_over,
+                            lambda: _crowded(lv, dm, bits, cnt, motion, K) > sus[0].shape[0])
         # items of each view that stay: its previous ones less the moved ones
         moved = bits_before(bits, offs)
         kept.append(((lv, ln, dm, cnt, offs, bits, moved),
                      (offs[1:] - offs[:-1]) - (moved[1:] - moved[:-1])))
         n_tested += scnt
     rows, (n_ne, n_nc, nx) = appended
-    narrow |= jnp.any(appended[1] > x_rows)
-    over = narrow
+    narrow = jnp.any(appended[1] > x_rows)  # (more appended items than x_rows: wider)
+    over = narrow | sus_over_any
     # the items to expand, view-sorted, become the first frontier
     x_src = [(rows, 2 * x_rows, nx, 2)]
     x_counts, x_starts = source_counts(x_src, K)
@@ -333,7 +351,9 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
                  certified=n_prev - n_tested, appended=jnp.max(appended[1]))
     lists = Lists(out_e[0], out_e[1], out_c[0], out_c[1], out_e[2], out_c[2])
     return dict(lists=lists, offsets=eo, count=tot_e, culled_offsets=co, culled_count=tot_c,
-                overflow=over, retry_wide=narrow, stats=stats), (st.y0, st.y1), back
+                overflow=over, retry_wide=narrow, retry_uncertified=sus_over_any,
+                crowded=crowded,
+                stats=stats), (st.y0, st.y1), back
 
 
 @jax.jit

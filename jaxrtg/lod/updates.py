@@ -111,6 +111,8 @@ def _update(tree, previous: Cut, st: CutState, views, tau: float, cbf: bool,
     spare = st.spare  # (donated to the first call)
     # (the previous update needed the wide program: start there, see CutState.wide)
     wide, counted, retries = bool(st.wide), False, 0
+    # (set when the suspects outgrew their buffer, or would have: CutState.skip_certificates)
+    uncertified = bool(st.skip_certificates)
     while True:
         cfg = make_config(tree, K, cap, cbf)
         # seeds to expand fit the frontier buffer: it holds as many pairs as the previous cut
@@ -118,33 +120,38 @@ def _update(tree, previous: Cut, st: CutState, views, tau: float, cbf: bool,
                                                  st.config.frontier_capacity))
         if len(previous) <= cfg.emit_capacity and len(previous.culled) <= cfg.cull_capacity:
             same_shape = st.lists.matches(cfg)
-            certified = not wide and _certifiable(st, previous, tree, views, tau, cbf, active,
-                                                  same_shape)
-            if certified:
-                kappa = st.kappa
-                motion = view_motion(st.pose, pose, root[:3], root[3], kappa)
-            else:
-                motion = np.zeros((K, 2))
-                # fresh margins: weighted for motion like this frame's (any weight is valid)
-                kappa = choose_kappa(st.pose, pose, root[:3], root[3])
+            certified = not uncertified and _certifiable(st, previous, tree, views, tau, cbf,
+                                                         active, same_shape)
+            # (uncertified: fresh margins, weighted for motion like this frame's; any weight is
+            # valid; the motion then only predicts whether next frame's suspects fit)
+            kappa = st.kappa if certified else choose_kappa(st.pose, pose, root[:3], root[3])
+            motion = view_motion(st.pose, pose, root[:3], root[3], kappa)
             lists = st.lists if same_shape else _resized(previous, cfg)
             outs = _outputs(spare, cfg, tree.dtype)
             spare = None
             out = _run(tree, views, s, lists, previous, active, motion, kappa, cfg, certified,
                        cfg.frontier_capacity if wide else seed_rows(cfg), outs)
             del outs
-            small = jax.device_get({k: out[k] for k in SMALL + ("retry_wide",)})
+            small = jax.device_get({k: out[k] for k in SMALL + ("retry_wide",
+                                                                 "retry_uncertified",
+                                                                 "crowded")})
             if not bool(small["overflow"]):
                 # wide again next frame while the items to expand outgrow the frame loop's buffer
                 again = wide and int(small["stats"]["appended"]) > seed_rows(cfg)
-                state = state_of(cfg, out["lists"], st.lists, tree, views, kappa, True, again)
+                state = state_of(cfg, out["lists"], st.lists, tree, views, kappa, True, again,
+                                 bool(small["crowded"]))
                 return assemble(out, small, cfg, tau, cbf, retries, state,
                                 {"certified_update": certified, **(extra_stats or {})})
             spare = out["lists"]  # (nobody else holds them: the next try writes over them)
+            redo = False
+            if certified and bool(small["retry_uncertified"]):
+                # too many suspects: the same capacity, every item tested
+                uncertified = redo = True
             if not wide and bool(small["retry_wide"]):
-                # too many suspects or items to expand for the frame loop's program: the same
-                # capacity without certificates in the wide one (a second compiled program)
-                wide = True
+                # more appended items than the frame loop's program holds: the same capacity in
+                # the wide one (a second compiled program)
+                wide = redo = True
+            if redo:
                 continue
         if not strict:
             return cut(tree, views, tau, capacity=cap, cull_backfaces=cbf, strict=False)

@@ -292,9 +292,11 @@ def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypat
             c = lod.update(tree, c, views, 1.0, capacity=cap)
             assert c.stats["expanded"] > 1
             assert not c.stats["certified_update"]
-            # the state remembers that the wide program was needed: after the first frame's
-            # two runs (frame loop's program, overflow, wide) each frame runs once, wide
+            # the state remembers that the wide program was needed and that the suspects did
+            # not fit: after the first frame's two runs (frame loop's program, overflow, wide)
+            # each frame runs once, wide and uncertified
             assert bool(c.state.wide) and c.stats["appended"] > 1
+            assert bool(c.state.skip_certificates)
             assert len(calls) == (2 if frame == 0 else 1), (frame, calls)
             assert calls[-1] > 1
             assert_same_cut(c, lod.cut(tree, views, 1.0, capacity=CAPACITY), K,
