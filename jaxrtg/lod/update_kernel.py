@@ -270,8 +270,10 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
     :func:`seed_rows` in the frame loop's program; more are an overflow with
     ``retry_wide`` set, redone by the host in a program with ``x_rows =
     cfg.frontier_capacity``; more suspects than their buffer are an overflow with
-    ``retry_uncertified`` set, redone without certificates. ``ws``, ``outs``, ``scratch`` are donated: the pass
-    workspace, the output lists, the update's temporaries (handed back as the third result).
+    ``retry_uncertified`` set, redone without certificates; ``crowded``: the next frame's
+    suspects would not fit either (see :attr:`~jaxrtg.lod.state.CutState.skip_certificates`).
+    ``ws``, ``outs``, ``scratch`` are donated: the pass workspace, the output lists, the
+    update's temporaries (handed back as the third result).
     """
     pl = prev["lists"]
     outs = ((outs.view, outs.node, outs.margin), (outs.culled_view, outs.culled_node,
@@ -352,8 +354,7 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
     lists = Lists(out_e[0], out_e[1], out_c[0], out_c[1], out_e[2], out_c[2])
     return dict(lists=lists, offsets=eo, count=tot_e, culled_offsets=co, culled_count=tot_c,
                 overflow=over, retry_wide=narrow, retry_uncertified=sus_over_any,
-                crowded=crowded,
-                stats=stats), (st.y0, st.y1), back
+                crowded=crowded, stats=stats), (st.y0, st.y1), back
 
 
 @jax.jit
