@@ -258,17 +258,23 @@ def test_certificates_are_not_used_across_tau_or_refit(tree257):
         assert_same_cut(u, lod.cut(moved, views, 2.0, capacity=CAPACITY), K)
 
 
-def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypatch):
-    """More items to expand than a certified update's seed buffer holds: the update is redone
-    without certificates and still equals a fresh cut; the loop recycles dropped results'
-    buffers (the cut from two frames back) as outputs; the state remembers the wide program
-    (one run per frame after the first)."""
-    from jaxrtg.lod import updates
+@pytest.mark.parametrize("suspects", ["fit", "overflow"])
+def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypatch, suspects):
+    """More items to expand than the frame loop's seed buffer holds: the update is redone in
+    the wide program (certified where the suspects fit their buffer, else every item tested)
+    and still equals a fresh cut; the loop recycles dropped results' buffers (the cut from two
+    frames back) as outputs; the state remembers the wide program and, when the suspects
+    overflowed, to skip the certificates: one run per frame after the first."""
+    from jaxrtg.lod import resources, updates
 
     # (the frame loop's program with a one-row seed buffer: x_rows is static, its own program,
     # so the shared capacity's other programs are not touched)
     cap = CAPACITY
     monkeypatch.setattr(updates, "seed_rows", lambda cfg: 1)
+    if suspects == "overflow":
+        # a one-row suspects buffer (scratch of its own: a fresh arena, so no cached buffers)
+        monkeypatch.setattr(updates, "suspect_capacity", lambda n: 1)
+        monkeypatch.setattr(updates, "SCRATCH", resources.Arena())
     calls = []
     real = updates.update_jit
 
@@ -291,12 +297,12 @@ def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypat
             del calls[:]
             c = lod.update(tree, c, views, 1.0, capacity=cap)
             assert c.stats["expanded"] > 1
-            assert not c.stats["certified_update"]
-            # the state remembers that the wide program was needed and that the suspects did
-            # not fit: after the first frame's two runs (frame loop's program, overflow, wide)
-            # each frame runs once, wide and uncertified
+            assert c.stats["certified_update"] == (suspects == "fit")
+            # the state remembers that the wide program was needed (and that the suspects
+            # did not fit): after the first frame's two runs (frame loop's program, overflow,
+            # wide) each frame runs once, in the wide program
             assert bool(c.state.wide) and c.stats["appended"] > 1
-            assert bool(c.state.skip_certificates)
+            assert bool(c.state.skip_certificates) == (suspects == "overflow")
             assert len(calls) == (2 if frame == 0 else 1), (frame, calls)
             assert calls[-1] > 1
             assert_same_cut(c, lod.cut(tree, views, 1.0, capacity=CAPACITY), K,
