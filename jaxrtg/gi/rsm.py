@@ -116,11 +116,19 @@ def _sample(position, normal, flux, key, n: int):
     rows, s = weight.shape
     row_cdf = jnp.cumsum(jnp.sum(weight, axis=1))
     total = row_cdf[-1]
-    k1, k2, k3 = jax.random.split(key, 3)
+    k1, k2 = jax.random.split(key)
     u1 = (jnp.arange(n) + jax.random.uniform(k1, (n,), flux.dtype)) / n * total
     r = jnp.clip(jnp.searchsorted(row_cdf, u1, side="right"), 0, rows - 1)
-    # u2: a Latin hypercube over the draws (each uniform on [0, 1), independent of u1)
-    u2 = (jax.random.permutation(k2, n) + jax.random.uniform(k3, (n,), flux.dtype)) / n
+    # u2: the van der Corput radical inverse of the stratum, shifted by one uniform (mod 1):
+    # each u2 is uniform on [0, 1) and independent of u1, and (u1, u2) is a Hammersley set,
+    # stratified in both dimensions (consecutive strata, i.e. neighbouring rows, get spread
+    # texels)
+    bits = jnp.arange(n, dtype=jnp.uint32)
+    for shift, mask in ((1, 0x55555555), (2, 0x33333333), (4, 0x0F0F0F0F), (8, 0x00FF00FF)):
+        bits = ((bits >> shift) & mask) | ((bits & mask) << shift)
+    bits = (bits >> 16) | (bits << 16)
+    u2 = jnp.mod(bits.astype(flux.dtype) * (1.0 / 4294967296.0)
+                 + jax.random.uniform(k2, (), flux.dtype), 1.0)
     col_cdf = jnp.cumsum(weight[r], axis=1)                 # (n, S)
     c = jax.vmap(lambda cdf, u: jnp.searchsorted(cdf, u * cdf[-1], side="right"))(col_cdf, u2)
     idx = r * s + jnp.clip(c, 0, s - 1)
@@ -138,8 +146,9 @@ def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, return_texels: bool = False)
     steps over the texel rows (each cube face's S rows of S texels, faces and lights one after
     another): a row with probability (its w) / sum(w), from n stratified draws
     u1_i = (i + xi_i) / n on the rows' CDF, then a texel of that row with probability
-    w_t / (the row's w), from u2_i = (pi(i) + xi'_i) / n (pi a random permutation: one
-    u2 per stratum, each uniform and independent of u1_i). Each VPL carries
+    w_t / (the row's w), from u2_i = (phi(i) + xi') mod 1 (phi the base-2 radical inverse,
+    xi' one uniform shift: each u2_i uniform and independent of u1_i, and the draws a
+    Hammersley set, stratified in both steps). Each VPL carries
     ``flux_t / (n p_t)``, so the VPL set is an unbiased estimate of the reflected flux (for
     grey albedo every VPL carries exactly sum(w) / n).
 
