@@ -76,8 +76,11 @@ class Renderer:
         shadow_resolution, rsm_resolution: texels per cube face.
         interleave: k: each pixel of a k x k tile gathers 1/k^2 of the VPLs (weighted k^2),
             then a geometry-aware k x k blur (1 = off).
-        seed: seeds surfels, VPL strata and uniform subsets (fixed across frames, so VPLs
-            move coherently).
+        seed: seeds surfels, VPL strata and uniform subsets (fixed across frames).
+        coherent_vpls: draw the VPLs by :func:`~jaxrtg.gi.sample_vpls`'s ``coherent``
+            sampling, so that a light moved a little moves them a little and the next frame's
+            cut is a cheap ``lod.update`` (default for frame sequences; :func:`render`, one
+            frame, uses the flat stratified sampling).
         devices: devices to shard the gather's VPL axis over (None: the default device).
     """
 
@@ -93,6 +96,7 @@ class Renderer:
     rsm_resolution: int = 128
     interleave: int = 1
     seed: int = 0
+    coherent_vpls: bool = True
     devices: tuple | None = None
 
     def __post_init__(self):
@@ -157,7 +161,8 @@ class Renderer:
             vis_d = timed(ms, "direct", cube_visibility, maps, x, nx)
         direct = timed(ms, "direct", direct_radiance, lp, lpow, x, nx, rho, vis_d)
         rsm = timed(ms, "rsm", reflective_shadow_maps, scene, resolution=self.rsm_resolution)
-        vpls = timed(ms, "vpls", sample_vpls, rsm, self.vpls, seed=self.seed)
+        vpls = timed(ms, "vpls", sample_vpls, rsm, self.vpls, seed=self.seed,
+                     coherent=bool(self.coherent_vpls))
         if exact:
             data = timed(ms, "visibility", exact_visibility, caster, vpls, x, nx)
             new_state = None
@@ -264,6 +269,7 @@ def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibili
     if method != "ir":
         raise InputError(f"method must be 'ir' (instant radiosity) or 'pbgi' (point-based GI), "
                          f"got {method!r}")
+    options.setdefault("coherent_vpls", False)  # (one frame: the flat stratified VPLs)
     renderer = Renderer(vpls=vpls, visibility=visibility, ism_resolution=ism_resolution, tau=tau,
                         clamp=clamp, spp=spp, seed=seed, **options)
     return renderer.frame(scene, camera)[0]

@@ -109,6 +109,20 @@ def reflective_shadow_maps(scene, *, resolution: int = 128) -> RSM:
 
 
 @functools.partial(jax.jit, static_argnames=("n",))
+def _sample_flat(position, normal, flux, key, n: int):
+    """One inverse CDF over all texels (R, S) in row-major order, stratified."""
+    position, normal, flux = (a.reshape(-1, 3) for a in (position, normal, flux))
+    weight = jnp.mean(flux, axis=-1)
+    cdf = jnp.cumsum(weight)
+    total = cdf[-1]
+    u = (jnp.arange(n) + jax.random.uniform(key, (n,), flux.dtype)) / n * total
+    idx = jnp.clip(jnp.searchsorted(cdf, u, side="right"), 0, weight.shape[0] - 1)
+    p = weight[idx] / jnp.maximum(total, 1e-30)
+    f = flux[idx] / (n * jnp.maximum(p, 1e-30))[:, None]
+    return VPLs(position[idx], normal[idx], jnp.where((p > 0)[:, None], f, 0.0)), idx
+
+
+@functools.partial(jax.jit, static_argnames=("n",))
 def _sample(position, normal, flux, key, n: int):
     """Two-step inverse CDF over texel rows (R, S): a row by its flux (stratified u1), then a
     texel of that row by its flux (u2, one of n strata in a fixed random order)."""
@@ -139,10 +153,14 @@ def _sample(position, normal, flux, key, n: int):
     return VPLs(flat(position)[idx], flat(normal)[idx], jnp.where((p > 0)[:, None], f, 0.0)), idx
 
 
-def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, return_texels: bool = False):
+def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, coherent: bool = False,
+                return_texels: bool = False):
     """Draw ``n`` VPLs from the texels of ``rsm`` by stratified importance sampling of flux.
 
-    Texel t is chosen with probability p_t = w_t / sum(w), w_t its mean flux over RGB, in two
+    Texel t is chosen with probability p_t = w_t / sum(w), w_t its mean flux over RGB. By
+    default (``coherent=False``) by one stratified inverse CDF over all texels in row-major
+    order (u_i = (i + xi_i) / n): the best stratified set for one frame (the one validated
+    against Mitsuba, tests/gi/test_ir.py). With ``coherent=True``, in two
     steps over the texel rows (each cube face's S rows of S texels, faces and lights one after
     another): a row with probability (its w) / sum(w), from n stratified draws
     u1_i = (i + xi_i) / n on the rows' CDF, then a texel of that row with probability
@@ -152,10 +170,10 @@ def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, return_texels: bool = False)
     ``flux_t / (n p_t)``, so the VPL set is an unbiased estimate of the reflected flux (for
     grey albedo every VPL carries exactly sum(w) / n).
 
-    Temporal coherence (:class:`~jaxrtg.gi.Renderer` keeps the seed across frames): with the
-    same seed and a slightly changed RSM (the light moved a little) a VPL keeps its row or
-    steps to the next one and moves a little within it, so it stays near its previous place.
-    A single inverse CDF over all texels in row-major order would not: a change of the total
+    Temporal coherence (``coherent=True``, :class:`~jaxrtg.gi.Renderer`'s frames; the seed is
+    kept across frames): with the same seed and a slightly changed RSM (the light moved a
+    little) a VPL keeps its row or steps to the next one and moves a little within it, so it
+    stays near its previous place. The single inverse CDF does not: a change of the total
     flux by a fraction e moves the draws by up to e times the texel count along that order
     (about a hundred texels for e = 0.1 % at 128^2 texels per face), i.e. across the face.
 
@@ -163,6 +181,7 @@ def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, return_texels: bool = False)
         rsm: :class:`RSM`.
         n: number of VPLs (>= 1).
         seed: random seed (``jax.random.key``).
+        coherent: the two-step sampling (VPLs that move a little when the light does).
         return_texels: also return the (n,) int32 flat texel index of each VPL (into the
             (L, 6, S, S) texels, row-major).
 
@@ -173,6 +192,7 @@ def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, return_texels: bool = False)
         raise InputError(f"sample_vpls: n must be an integer >= 1, got {n!r}")
     s = rsm.resolution
     rows = lambda a: a.reshape(-1, s, 3)  # noqa: E731
-    vpls, idx = _sample(rows(rsm.position), rows(rsm.normal), rows(rsm.flux),
-                        jax.random.key(int(seed)), int(n))
+    fn = _sample if coherent else _sample_flat
+    vpls, idx = fn(rows(rsm.position), rows(rsm.normal), rows(rsm.flux),
+                   jax.random.key(int(seed)), int(n))
     return (vpls, idx) if return_texels else vpls

@@ -75,7 +75,7 @@ def test_interleaved_sampling_keeps_the_mean(small, frame_ism):
     geometry-aware blur; the image mean stays (the estimate is unbiased), the work drops.
     (``frame_ism``: the session's frame of the same options, without interleaving.)"""
     full = frame_ism
-    inter, _ = gi.Renderer(interleave=2, **SMALL).frame(small)
+    inter, _ = gi.Renderer(interleave=2, coherent_vpls=False, **SMALL).frame(small)
     st = gi.image_stats(inter.indirect, full.indirect)
     assert np.all(np.abs(st["mean_rel"]) <= 0.05), st
     assert not np.allclose(inter.indirect, full.indirect)
