@@ -221,7 +221,7 @@ def small_motion(previous, views, tree) -> bool:
     :data:`JUMP_COS`) from the previous cut's view poses.
 
     The rule (docs/gi.md, docs/lod.md): an update pays only when the views move a little, as
-    the VPLs do when the light moves a little (:func:`~jaxrtg.gi.sample_vpls` keeps them near
+    the VPLs do when the light moves a little (:func:`~jaxrtg.gi.sample_vpls`, ``coherent``, keeps them near
     their previous places); its work grows with the items that change, and a view that jumps
     changes most of its cut, so many jumping views cost more than a fresh cut (measured in
     ``benchmarks/results/lod_dynamic.md``)."""
