@@ -8,7 +8,8 @@ One frame, stage by stage (each timed in ``stats["ms"]``, results blocked on):
 3. ``shadow_maps``, ``direct``: cube shadow maps and direct light (or exact shadow rays);
 4. ``rsm``, ``vpls``: cube RSMs and VPLs drawn from them;
 5. ``cut``, ``ism_splat``, ``pull_push``: the VPLs' ISMs (the cut by ``lod.update`` of the
-   previous frame's cut when there is one) — or ``visibility``: Embree shadow rays (exact);
+   previous frame's cut when there is one and the VPLs moved a little, :func:`small_motion`,
+   else a fresh ``lod.cut`` over its buffers) — or ``visibility``: Embree shadow rays (exact);
 6. ``gather``: the indirect light, chunked over VPLs (interleaved and blurred when asked).
 
 State is explicit: :meth:`Renderer.frame` takes the previous :class:`FrameState` (or None)
@@ -75,8 +76,11 @@ class Renderer:
         shadow_resolution, rsm_resolution: texels per cube face.
         interleave: k: each pixel of a k x k tile gathers 1/k^2 of the VPLs (weighted k^2),
             then a geometry-aware k x k blur (1 = off).
-        seed: seeds surfels, VPL strata and uniform subsets (fixed across frames, so VPLs
-            move coherently).
+        seed: seeds surfels, VPL strata and uniform subsets (fixed across frames).
+        coherent_vpls: draw the VPLs by :func:`~jaxrtg.gi.sample_vpls`'s ``coherent``
+            sampling, so that a light moved a little moves them a little and the next frame's
+            cut is a cheap ``lod.update`` (default for frame sequences; :func:`render`, one
+            frame, uses the flat stratified sampling).
         devices: devices to shard the gather's VPL axis over (None: the default device).
     """
 
@@ -92,6 +96,7 @@ class Renderer:
     rsm_resolution: int = 128
     interleave: int = 1
     seed: int = 0
+    coherent_vpls: bool = True
     devices: tuple | None = None
 
     def __post_init__(self):
@@ -156,15 +161,20 @@ class Renderer:
             vis_d = timed(ms, "direct", cube_visibility, maps, x, nx)
         direct = timed(ms, "direct", direct_radiance, lp, lpow, x, nx, rho, vis_d)
         rsm = timed(ms, "rsm", reflective_shadow_maps, scene, resolution=self.rsm_resolution)
-        vpls = timed(ms, "vpls", sample_vpls, rsm, self.vpls, seed=self.seed)
+        vpls = timed(ms, "vpls", sample_vpls, rsm, self.vpls, seed=self.seed,
+                     coherent=bool(self.coherent_vpls))
         if exact:
             data = timed(ms, "visibility", exact_visibility, caster, vpls, x, nx)
             new_state = None
         else:
-            cut = None
+            cut, updated = None, False
             if self.points == "cut" and previous is not None:
-                cut = timed(ms, "cut", lod.update, tree, previous,
-                             hemisphere_views(vpls, self.ism_resolution), self.tau)
+                views = hemisphere_views(vpls, self.ism_resolution)
+                updated = small_motion(previous, views, tree)
+                # (views that jump: a fresh cut over the previous cut's buffers, see
+                # small_motion)
+                cut = timed(ms, "cut", lod.update if updated else _fresh_cut, tree, previous,
+                             views, self.tau)
             if progress is not None:
                 progress("ism")
             maps_i = ism(tree, vpls, self.ism_resolution, points=self.points, tau=self.tau,
@@ -178,7 +188,7 @@ class Renderer:
                          points_per_map=float(np.mean(st["points_per_map"])),
                          footprints=st["footprints"], empty_before=st["empty_before"],
                          empty_after=st["empty_after"], overflow=st["overflow"],
-                         cut_update=cut is not None)
+                         cut_update=updated)
             new_state = FrameState(scene.vertices, scene.faces, s, tree, maps_i.cut)
         h, w, spp = g.tri_id.shape
         kw = dict(visibility=self.visibility, data=data, clamp=clamp,
@@ -195,6 +205,35 @@ class Renderer:
                      receivers=int(x.shape[0]), clamp=clamp,
                      surfels=None if exact else len(s))
         return GIResult(d, i, d + i, stats), new_state
+
+
+#: a view "jumps" when it moves more than this fraction of the tree's root diameter or its
+#: axis turns by more than :data:`JUMP_COS` (cosine) ...
+JUMP_DISTANCE = 0.01
+JUMP_COS = float(np.cos(np.radians(5.0)))
+#: ... and a frame takes a fresh cut when more than this fraction of its views jump
+JUMP_FRACTION = 0.25
+
+
+def small_motion(previous, views, tree) -> bool:
+    """Whether ``lod.update`` of ``previous`` (the last frame's cut) to ``views`` should beat
+    a fresh cut: at most :data:`JUMP_FRACTION` of the views jump (see :data:`JUMP_DISTANCE`,
+    :data:`JUMP_COS`) from the previous cut's view poses.
+
+    The rule (docs/gi.md, docs/lod.md): an update pays only when the views move a little, as
+    the VPLs do when the light moves a little (:func:`~jaxrtg.gi.sample_vpls`, ``coherent``, keeps them near
+    their previous places); its work grows with the items that change, and a view that jumps
+    changes most of its cut, so many jumping views cost more than a fresh cut (measured in
+    ``benchmarks/results/lod_dynamic.md``)."""
+    pose = previous.state.pose
+    d = np.linalg.norm(views.positions - pose[:, :3], axis=1)
+    turn = np.sum(views.directions * pose[:, 3:], axis=1)
+    jumps = (d > JUMP_DISTANCE * 2 * tree.root_sphere[3]) | (turn < JUMP_COS)
+    return bool(np.mean(jumps) <= JUMP_FRACTION)
+
+
+def _fresh_cut(tree, previous, views, tau):
+    return lod.cut(tree, views, tau, out=previous)
 
 
 def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibility: str = "ism",
@@ -230,6 +269,7 @@ def render(scene, camera=None, *, method: str = "ir", vpls: int = 1024, visibili
     if method != "ir":
         raise InputError(f"method must be 'ir' (instant radiosity) or 'pbgi' (point-based GI), "
                          f"got {method!r}")
+    options.setdefault("coherent_vpls", False)  # (one frame: the flat stratified VPLs)
     renderer = Renderer(vpls=vpls, visibility=visibility, ism_resolution=ism_resolution, tau=tau,
                         clamp=clamp, spp=spp, seed=seed, **options)
     return renderer.frame(scene, camera)[0]

@@ -109,7 +109,9 @@ def reflective_shadow_maps(scene, *, resolution: int = 128) -> RSM:
 
 
 @functools.partial(jax.jit, static_argnames=("n",))
-def _sample(position, normal, flux, key, n: int):
+def _sample_flat(position, normal, flux, key, n: int):
+    """One inverse CDF over all texels (R, S) in row-major order, stratified."""
+    position, normal, flux = (a.reshape(-1, 3) for a in (position, normal, flux))
     weight = jnp.mean(flux, axis=-1)
     cdf = jnp.cumsum(weight)
     total = cdf[-1]
@@ -120,28 +122,77 @@ def _sample(position, normal, flux, key, n: int):
     return VPLs(position[idx], normal[idx], jnp.where((p > 0)[:, None], f, 0.0)), idx
 
 
-def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, return_texels: bool = False):
+@functools.partial(jax.jit, static_argnames=("n",))
+def _sample(position, normal, flux, key, n: int):
+    """Two-step inverse CDF over texel rows (R, S): a row by its flux (stratified u1), then a
+    texel of that row by its flux (u2, one of n strata in a fixed random order)."""
+    weight = jnp.mean(flux, axis=-1)                        # (R, S)
+    rows, s = weight.shape
+    row_cdf = jnp.cumsum(jnp.sum(weight, axis=1))
+    total = row_cdf[-1]
+    k1, k2 = jax.random.split(key)
+    u1 = (jnp.arange(n) + jax.random.uniform(k1, (n,), flux.dtype)) / n * total
+    r = jnp.clip(jnp.searchsorted(row_cdf, u1, side="right"), 0, rows - 1)
+    # u2: the van der Corput radical inverse of the stratum, shifted by one uniform (mod 1):
+    # each u2 is uniform on [0, 1) and independent of u1, and (u1, u2) is a Hammersley set,
+    # stratified in both dimensions (consecutive strata, i.e. neighbouring rows, get spread
+    # texels)
+    bits = jnp.arange(n, dtype=jnp.uint32)
+    for shift, mask in ((1, 0x55555555), (2, 0x33333333), (4, 0x0F0F0F0F), (8, 0x00FF00FF)):
+        bits = ((bits >> shift) & mask) | ((bits & mask) << shift)
+    bits = (bits >> 16) | (bits << 16)
+    u2 = jnp.mod(bits.astype(flux.dtype) * (1.0 / 4294967296.0)
+                 + jax.random.uniform(k2, (), flux.dtype), 1.0)
+    col_cdf = jnp.cumsum(weight[r], axis=1)                 # (n, S)
+    c = jax.vmap(lambda cdf, u: jnp.searchsorted(cdf, u * cdf[-1], side="right"))(col_cdf, u2)
+    idx = r * s + jnp.clip(c, 0, s - 1)
+    w = weight.reshape(-1)
+    p = w[idx] / jnp.maximum(total, 1e-30)
+    flat = lambda a: a.reshape(-1, 3)  # noqa: E731
+    f = flat(flux)[idx] / (n * jnp.maximum(p, 1e-30))[:, None]
+    return VPLs(flat(position)[idx], flat(normal)[idx], jnp.where((p > 0)[:, None], f, 0.0)), idx
+
+
+def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, coherent: bool = False,
+                return_texels: bool = False):
     """Draw ``n`` VPLs from the texels of ``rsm`` by stratified importance sampling of flux.
 
-    Texel t is chosen with probability p_t = w_t / sum(w), w_t its mean flux over RGB; the
-    n draws are stratified (u_i = (i + xi_i) / n on the flux CDF, one uniform xi_i per
-    stratum), and each VPL carries ``flux_t / (n p_t)``, so the VPL set is an unbiased estimate
-    of the reflected flux (for grey albedo every VPL carries exactly sum(w) / n). With the
-    same seed, a slightly changed RSM gives nearby VPLs (temporal coherence for
-    :class:`~jaxrtg.gi.Renderer`).
+    Texel t is chosen with probability p_t = w_t / sum(w), w_t its mean flux over RGB. By
+    default (``coherent=False``) by one stratified inverse CDF over all texels in row-major
+    order (u_i = (i + xi_i) / n): the best stratified set for one frame (the one validated
+    against Mitsuba, tests/gi/test_ir.py). With ``coherent=True``, in two
+    steps over the texel rows (each cube face's S rows of S texels, faces and lights one after
+    another): a row with probability (its w) / sum(w), from n stratified draws
+    u1_i = (i + xi_i) / n on the rows' CDF, then a texel of that row with probability
+    w_t / (the row's w), from u2_i = (phi(i) + xi') mod 1 (phi the base-2 radical inverse,
+    xi' one uniform shift: each u2_i uniform and independent of u1_i, and the draws a
+    Hammersley set, stratified in both steps). Each VPL carries
+    ``flux_t / (n p_t)``, so the VPL set is an unbiased estimate of the reflected flux (for
+    grey albedo every VPL carries exactly sum(w) / n).
+
+    Temporal coherence (``coherent=True``, :class:`~jaxrtg.gi.Renderer`'s frames; the seed is
+    kept across frames): with the same seed and a slightly changed RSM (the light moved a
+    little) a VPL keeps its row or steps to the next one and moves a little within it, so it
+    stays near its previous place. The single inverse CDF does not: a change of the total
+    flux by a fraction e moves the draws by up to e times the texel count along that order
+    (about a hundred texels for e = 0.1 % at 128^2 texels per face), i.e. across the face.
 
     Args:
         rsm: :class:`RSM`.
         n: number of VPLs (>= 1).
         seed: random seed (``jax.random.key``).
-        return_texels: also return the (n,) int32 flat texel index of each VPL.
+        coherent: the two-step sampling (VPLs that move a little when the light does).
+        return_texels: also return the (n,) int32 flat texel index of each VPL (into the
+            (L, 6, S, S) texels, row-major).
 
     Returns:
         :class:`VPLs` (and texel indices).
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise InputError(f"sample_vpls: n must be an integer >= 1, got {n!r}")
-    flat = lambda a: a.reshape(-1, 3)  # noqa: E731
-    vpls, idx = _sample(flat(rsm.position), flat(rsm.normal), flat(rsm.flux),
-                        jax.random.key(int(seed)), int(n))
+    s = rsm.resolution
+    rows = lambda a: a.reshape(-1, s, 3)  # noqa: E731
+    fn = _sample if coherent else _sample_flat
+    vpls, idx = fn(rows(rsm.position), rows(rsm.normal), rows(rsm.flux),
+                   jax.random.key(int(seed)), int(n))
     return (vpls, idx) if return_texels else vpls

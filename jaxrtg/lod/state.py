@@ -80,7 +80,8 @@ def no_buffers(dtype) -> Lists:
 
 
 @partial(jax.tree_util.register_dataclass,
-          data_fields=["lists", "spare", "pose", "kappa", "has_margins"],
+          data_fields=["lists", "spare", "pose", "kappa", "has_margins", "wide",
+                       "skip_certificates"],
           meta_fields=["config", "tree", "kind", "resolution"])
 @dataclass(frozen=True, eq=False)
 class CutState:
@@ -101,6 +102,14 @@ class CutState:
             :func:`~jaxrtg.lod.updates._certifiable`), so certified or not it is one program.
         tree: the :class:`~jaxrtg.lod.tree.TreeFingerprint` of the tree it was computed on.
         kind, resolution: its views' kind and resolution.
+        wide: () NumPy bool: whether the update that made it needed the wide program (more
+            items to expand than the frame loop's buffer holds, see
+            :func:`~jaxrtg.lod.update_kernel.seed_rows`); the next update then starts there
+            instead of running the frame loop's program first and overflowing (one run, not
+            two). An update whose items to expand fit that buffer clears it.
+        skip_certificates: () NumPy bool: the update that made it had (or, uncertified, would
+            have had under the same motion) more suspects than their buffer holds; the next
+            update tests every item instead of trying the certificates first and redoing.
     """
 
     config: Config
@@ -112,6 +121,8 @@ class CutState:
     tree: TreeFingerprint
     kind: str
     resolution: int
+    wide: np.ndarray = np.bool_(False)
+    skip_certificates: np.ndarray = np.bool_(False)
 
 
 @partial(jax.tree_util.register_dataclass,

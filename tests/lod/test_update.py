@@ -10,7 +10,7 @@ from hypothesis import given, strategies as st
 
 import jaxrtg.lod as lod
 import reference.lod as ref
-from tests.lod.checks import CAPACITY, assert_same_cut, check_partition, per_view, sphere_tree
+from tests.lod.checks import CAPACITY, assert_same_cut, check_partition, per_view
 from tests.strategies import NUM_VIEWS, surfel_sets, view_sets
 
 K = NUM_VIEWS
@@ -196,17 +196,16 @@ def test_update_counts_its_work(tree257):
     assert_same_cut(same, c, K)
 
 
-def test_amortized_update_over_several_chunks():
-    """More pairs than one merge chunk (32k): the merge's chunk boundaries are exercised."""
-    rng = np.random.default_rng(5)
-    tree = sphere_tree(4096, rng)
-    k = 24
-    pos, d = 0.5 * rng.uniform(-1, 1, (k, 3)), rng.normal(size=(k, 3))
-    c = lod.cut(tree, lod.Views(pos, d, 64), 0.25)
+def test_amortized_update_over_several_chunks(sphere4096):
+    """More pairs than one merge chunk (32k): the merge's chunk boundaries are exercised (the
+    several-chunks tree, views and capacity of tests/lod/test_certify.py: shared programs)."""
+    tree, pos, d, first = sphere4096
+    k, cap = len(pos), first.stats["capacity"]
+    c = lod.cut(tree, lod.Views(pos, d, 64), 0.25, capacity=cap)
     assert len(c) > 1 << 15
     moved = lod.Views(pos + 0.05, d + 0.1, 64)
-    fresh = lod.cut(tree, moved, 0.25)
-    subset = lod.round_robin(k, 5, 1)
+    fresh = lod.cut(tree, moved, 0.25, capacity=cap)
+    subset = lod.round_robin(k, 10, 1)
     u = lod.update(tree, c, moved, 0.25, views_subset=subset)
     assert np.array_equal(np.asarray(u.view), np.repeat(np.arange(k), np.asarray(u.count)))
     for v in range(k):
@@ -259,29 +258,53 @@ def test_certificates_are_not_used_across_tau_or_refit(tree257):
         assert_same_cut(u, lod.cut(moved, views, 2.0, capacity=CAPACITY), K)
 
 
-def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypatch):
-    """More items to expand than a certified update's seed buffer holds: the update is redone
-    without certificates and still equals a fresh cut; the loop recycles dropped results'
-    buffers (the cut from two frames back) as outputs."""
-    from jaxrtg.lod import updates
+@pytest.mark.parametrize("suspects", ["fit", "overflow"])
+def test_certified_update_with_too_many_expansions_falls_back(tree257, monkeypatch, suspects):
+    """More items to expand than the frame loop's seed buffer holds: the update is redone in
+    the wide program (certified where the suspects fit their buffer, else every item tested)
+    and still equals a fresh cut; the loop recycles dropped results' buffers (the cut from two
+    frames back) as outputs; the state remembers the wide program and, when the suspects
+    overflowed, to skip the certificates: one run per frame after the first."""
+    from jaxrtg.lod import resources, updates
 
     # (the frame loop's program with a one-row seed buffer: x_rows is static, its own program,
     # so the shared capacity's other programs are not touched)
     cap = CAPACITY
     monkeypatch.setattr(updates, "seed_rows", lambda cfg: 1)
+    if suspects == "overflow":
+        # a one-row suspects buffer (scratch of its own: a fresh arena, so no cached buffers)
+        monkeypatch.setattr(updates, "suspect_capacity", lambda n: 1)
+        monkeypatch.setattr(updates, "SCRATCH", resources.Arena())
+    calls = []
+    real = updates.update_jit
+
+    def counted(*args, **kw):
+        calls.append(args[9])  # (x_rows)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(updates, "update_jit", counted)
     tree, _ = tree257
     rng = np.random.default_rng(7)
     with jax.enable_x64(True):
         pos, d = rng.uniform(-0.5, 1.5, (K, 3)), rng.normal(size=(K, 3))
         c = lod.update(tree, lod.cut(tree, lod.Views(pos, d, 32), 1.0, capacity=cap),
                        lod.Views(pos, d, 32), 1.0, capacity=cap)
+        assert not bool(c.state.wide)
         for frame in range(3):
             pos = pos + rng.normal(size=pos.shape) * 0.2
             d = _rotate(d, 0.2, rng)
             views = lod.Views(pos, d, 32)
+            del calls[:]
             c = lod.update(tree, c, views, 1.0, capacity=cap)
             assert c.stats["expanded"] > 1
-            assert not c.stats["certified_update"]
+            assert c.stats["certified_update"] == (suspects == "fit")
+            # the state remembers that the wide program was needed (and that the suspects
+            # did not fit): after the first frame's two runs (frame loop's program, overflow,
+            # wide) each frame runs once, in the wide program
+            assert bool(c.state.wide) and c.stats["appended"] > 1
+            assert bool(c.state.skip_certificates) == (suspects == "overflow")
+            assert len(calls) == (2 if frame == 0 else 1), (frame, calls)
+            assert calls[-1] > 1
             assert_same_cut(c, lod.cut(tree, views, 1.0, capacity=CAPACITY), K,
                             what=f"frame {frame}")
             check_partition(tree, c, K)
