@@ -58,15 +58,20 @@ def _shading_normals(dev, p1, inv_s):
     else:
         fn = jnp.cross(q[f[:, 2]] - q[f[:, 0]], q[f[:, 3]] - q[f[:, 1]])
     fn = jnp.concatenate([fn, jnp.zeros((1, 3), p1.dtype)])          # padding face
-    return _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in dev.normal_taps]))
+    sums = jnp.concatenate([_taps(fn, idx) for idx in dev.normal_taps])
+    return _unit(sums[dev.normal_order])
 
 
-def _tap_sum(x, idx: np.ndarray, w: np.ndarray | None):
-    acc = None
-    for t in range(idx.shape[0]):
-        term = x[idx[t]] if w is None else jnp.asarray(w[t], x.dtype)[:, None] * x[idx[t]]
-        acc = term if acc is None else acc + term
-    return acc
+def _taps(x, idx: np.ndarray, w: np.ndarray | None = None):
+    """``sum_t w[..., t, :] * x[idx[t]]`` for idx (K, R): (R, C), or (j, R, C) for w (j, K, R);
+    w None sums the rows unweighted. One row gather of all K * R rows (XLA:CPU runs every gather
+    as a kernel of its own, so K gathers would be K kernels to compile), then one weighted sum
+    over the taps."""
+    K, R = idx.shape
+    g = x[idx.reshape(-1)].reshape(K, R, x.shape[-1])
+    if w is None:
+        return g.sum(0)
+    return (jnp.asarray(w, x.dtype)[..., None] * g).sum(-3)
 
 
 def _dot(a, b):
@@ -87,6 +92,11 @@ def _gather(x, idx: np.ndarray):
 #: instead of one for both (see docs/subdivision.md, "How evaluate spends its time").
 SHARED_MATMUL_BYTES = 16 << 20
 
+#: A group with at most this many (output points x control points) is evaluated with the coarse
+#: vertices' own points, as padded tap rows (one fused loop for all of them), instead of a
+#: gather + matmul + writes of its own: fewer XLA ops (compile time) for a little more work.
+SMALL_GROUP_TAPS = 32768
+
 #: Compile option of the top-level program on CPU: XLA's memory-optimized schedule writes each
 #: matmul output into the output right after computing it, which bounds the temporaries by about
 #: one group's output (see docs/subdivision.md). Off the CPU the backend's default is used.
@@ -99,67 +109,116 @@ class _Device(NamedTuple):
     taps: list          # [(idx (K, n) into V0, w (K, n))] per tap count, internal row order
     internal: np.ndarray  # (V_k,) internal row of each coarse vertex
     faces: np.ndarray   # (F_k, d) coarse faces over internal rows
-    normal_taps: list   # [idx (K, n) into faces (F_k = zero pad)] per tap group
-    vertex_taps: list   # [(idx (K, m) internal rows, w (j, K, m))], j = 1 or 3
-    groups: list        # [(gather (S, n) internal rows, table (P' or 3P', S), rows)]
+    normal_taps: list   # [idx (K, n) into faces (F_k = zero pad)] per bucket of coarse vertices
+    normal_order: np.ndarray  # (V_k,) row of each internal row in the buckets' concatenation
+    rows: list          # [(idx (K, R) internal rows, w (j, K, R), out (R,) output rows)]
+    groups: list        # [(gather (S, n) internal rows, table (P' or 3P', S), offset)]
+
+
+def _buckets(counts) -> list:
+    """Indices into ``counts`` (ascending count) in buckets whose counts are within 2x of the
+    bucket's smallest: padding every member to the bucket's largest count at most doubles it."""
+    counts = np.asarray(counts, np.int64)
+    order = np.argsort(counts, kind="stable")
+    c = counts[order]
+    out, start = [], 0
+    while start < len(c):
+        stop = int(np.searchsorted(c, 2 * max(int(c[start]), 1), side="right"))
+        out.append(order[start:stop])
+        start = stop
+    return out
+
+
+def _row_taps(plan: Plan, internal: np.ndarray, small: list) -> list:
+    """The coarse vertices' own output points and the points of the ``small`` groups as tap
+    rows over the internal coarse rows, in buckets of similar tap counts (zero-padded)."""
+    chunks = []     # (output rows (R,), idx (K, R), w (j, K, R))
+    stencils = [plan.vertex_stencil] + list(plan.vertex_tangents or ())
+    for parts in zip(*(s.tap_groups() for s in stencils)):
+        rows, idx, _ = parts[0]
+        if any(not (np.array_equal(r, rows) and np.array_equal(i, idx)) for r, i, _ in parts):
+            raise AssertionError("vertex tangent stencils do not share the position taps")
+        chunks.append((rows.astype(np.int64), internal[idx], np.stack([w for _, _, w in parts])))
+    for g in small:
+        tab = plan.tables[g.config]
+        S = tab.weights.shape[1]
+        ctrl = internal[plan.patches.controls[g.patches, :S]]          # (n, S)
+        P, n = len(g.rows), len(g.patches)
+        ws = [tab.weights] + ([tab.tangent_u, tab.tangent_v] if plan.normals == "limit" else [])
+        # Output point offset + r * n + k is table row rows[r] of patch k.
+        w = np.stack([np.repeat(t[g.rows].T, n, axis=1) for t in ws])  # (j, S, P n)
+        chunks.append((g.offset + np.arange(P * n), np.tile(ctrl.T, (1, P)), w))
+    out = []
+    for b in _buckets([c[1].shape[0] for c in chunks]):
+        K = max(chunks[i][1].shape[0] for i in b)
+        pad = [K - chunks[i][1].shape[0] for i in b]
+        rows = np.concatenate([chunks[i][0] for i in b])
+        idx = np.concatenate([np.pad(chunks[i][1], ((0, k), (0, 0))) for i, k in zip(b, pad)], 1)
+        w = np.concatenate([np.pad(chunks[i][2], ((0, 0), (0, k), (0, 0))) for i, k in zip(b, pad)], 2)
+        order = np.argsort(rows, kind="stable")
+        out.append((idx[:, order], w[:, :, order], rows[order]))
+    return out
 
 
 def _device(plan: Plan) -> _Device:
     taps, order = [], []
-    for rows, idx, w in plan.stencil.tap_groups():
-        taps.append((idx, w))
-        order.append(rows)
+    groups = plan.stencil.tap_groups()
+    for b in _buckets([idx.shape[0] for _, idx, _ in groups]):
+        K = max(groups[i][1].shape[0] for i in b)
+        pad = [((0, K - groups[i][1].shape[0]), (0, 0)) for i in b]
+        taps.append((np.concatenate([np.pad(groups[i][1], p) for i, p in zip(b, pad)], 1),
+                     np.concatenate([np.pad(groups[i][2], p) for i, p in zip(b, pad)], 1)))
+        order.extend(groups[i][0] for i in b)
     order = np.concatenate(order)
-    internal = np.empty(len(order), np.int64)
-    internal[order] = np.arange(len(order))
+    Vk = len(order)
+    internal = np.empty(Vk, np.int64)
+    internal[order] = np.arange(Vk)
     faces = internal[plan.coarse_faces]
-    normal_taps = []
+    normal_taps, normal_order = [], np.arange(Vk)
     if plan.normals == "shading":
         F = len(faces)
-        inc = np.argsort(plan.coarse_faces.ravel(), kind="stable") // faces.shape[1]
-        counts = np.bincount(plan.coarse_faces.ravel(), minlength=len(order))
+        flat = faces.ravel()
+        inc = np.argsort(flat, kind="stable") // faces.shape[1]       # faces by internal vertex
+        counts = np.bincount(flat, minlength=Vk)
         off = np.concatenate([[0], np.cumsum(counts)])
-        start = 0
-        for idx, _ in taps:
-            rows = order[start:start + idx.shape[1]]
-            start += idx.shape[1]
-            K = max(int(counts[rows].max()), 1)
-            slot = off[rows][None, :] + np.arange(K)[:, None]
-            valid = np.arange(K)[:, None] < counts[rows][None, :]
+        done = []
+        for b in _buckets(counts):
+            K = max(int(counts[b].max()), 1)
+            slot = off[b][None, :] + np.arange(K)[:, None]
+            valid = np.arange(K)[:, None] < counts[b][None, :]
             normal_taps.append(np.where(valid, inc[np.minimum(slot, len(inc) - 1)], F))
-    vst = [plan.vertex_stencil] + list(plan.vertex_tangents or ())
-    vertex_taps = []
-    expect = 0
-    for j, (rows, idx, w) in enumerate(vst[0].tap_groups()):
-        if rows[0] != expect or np.any(np.diff(rows) != 1):
-            raise AssertionError("vertex stencil rows are not grouped by size")
-        expect = rows[-1] + 1
-        ws = [w] + [t.tap_groups()[j][2] for t in vst[1:]]
-        vertex_taps.append((internal[idx], np.stack(ws)))
-    groups = []
+            done.append(b)
+        normal_order = np.empty(Vk, np.int64)
+        normal_order[np.concatenate(done)] = np.arange(Vk)
+    small, groups = [], []
     for g in plan.groups:
         tab = plan.tables[g.config]
         S = tab.weights.shape[1]
+        if g.size * S <= SMALL_GROUP_TAPS:
+            small.append(g)
+            continue
         gather = internal[plan.patches.controls[g.patches, :S]].T
         w = tab.weights[g.rows]
         if plan.normals == "limit":
             w = np.concatenate([w, tab.tangent_u[g.rows], tab.tangent_v[g.rows]])
-        groups.append((gather, w, len(g.rows)))
-    return _Device(taps, internal, faces, normal_taps, vertex_taps, groups)
+        groups.append((gather, w, g.offset))
+    return _Device(taps, internal, faces, normal_taps, normal_order,
+                   _row_taps(plan, internal, small), groups)
 
 
 def _coarse(dev: _Device, v: jax.Array):
     """Coarse positions (V_k, 3) in internal order and 1 / their scale."""
-    p1 = jnp.concatenate([_tap_sum(v, idx, w) for idx, w in dev.taps])
+    p1 = jnp.concatenate([_taps(v, idx, w) for idx, w in dev.taps])
     inv_s = 1.0 / jnp.maximum(jnp.max(jnp.abs(p1)), jnp.finfo(v.dtype).tiny)
     return p1, inv_s
 
 
 def _sources(plan: Plan, dev: _Device, v: jax.Array):
-    """The coarse vertices' output points and a function computing each group's.
+    """The tap rows' output points and a function computing each large group's.
 
-    Returns ([(positions (m, 3), normals (m, 3)) per vertex tap group], group) where
-    ``group(i)`` -> (positions, normals, first element of its gather) of group ``i``."""
+    Returns ([(output rows (R,), positions (R, 3), normals (R, 3) or None) per tap bucket],
+    group) where ``group(i)`` -> (positions, normals, first element of its gather) of group
+    ``i`` (output rows from its offset on)."""
     p1, inv_s = _coarse(dev, v)
     if plan.normals == "none":
         def position_group(i):
@@ -167,23 +226,23 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
             x, first = _gather(p1, gather)
             return _dot(jnp.asarray(tab, v.dtype), x).reshape(-1, 3), None, first
 
-        return [(_tap_sum(p1, idx, w[0]), None) for idx, w in dev.vertex_taps], position_group
+        return [(rows, _taps(p1, idx, w)[0], None) for idx, w, rows in dev.rows], position_group
     if plan.normals == "limit":
         def limit_group(i):
-            gather, tab, rows = dev.groups[i]
+            gather, tab, _ = dev.groups[i]
             x, first = _gather(p1, gather)
             pos, tu, tv = _dot(jnp.asarray(tab, v.dtype), x).reshape(3, -1, 3)
             return pos, _unit(jnp.cross(tu * inv_s, tv * inv_s)), first
 
         verts = []
-        for idx, w in dev.vertex_taps:
-            pos, tu, tv = (_tap_sum(p1, idx, w[j]) for j in range(3))
-            verts.append((pos, _unit(jnp.cross(tu * inv_s, tv * inv_s))))
+        for idx, w, rows in dev.rows:
+            pos, tu, tv = _taps(p1, idx, w)
+            verts.append((rows, pos, _unit(jnp.cross(tu * inv_s, tv * inv_s))))
         return verts, limit_group
     n1 = _shading_normals(dev, p1, inv_s)
     pn = jnp.concatenate([p1, n1], axis=1)   # (V_k, 6)
-    rows = plan.num_vertices - (plan.groups[0].offset if plan.groups else 0)
-    shared = rows * 6 * v.dtype.itemsize <= SHARED_MATMUL_BYTES
+    out_rows = sum(tab.shape[0] * gather.shape[1] for gather, tab, _ in dev.groups)
+    shared = out_rows * 6 * v.dtype.itemsize <= SHARED_MATMUL_BYTES
 
     def shading_group(i):
         gather, tab, _ = dev.groups[i]
@@ -199,9 +258,9 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
         return _dot(w, xp).reshape(-1, 3), _unit(_dot(w, xn).reshape(-1, 3)), first_p + first_n
 
     verts = []
-    for idx, w in dev.vertex_taps:
-        o = _tap_sum(pn, idx, w[0])
-        verts.append((o[:, :3], _unit(o[:, 3:])))
+    for idx, w, rows in dev.rows:
+        o = _taps(pn, idx, w)[0]
+        verts.append((rows, o[:, :3], _unit(o[:, 3:])))
     return verts, shading_group
 
 
@@ -215,19 +274,20 @@ def _write(plan: Plan, dev: _Device, v: jax.Array, out: Subdivided, frame=None) 
     def put(a, b, row):
         return jax.lax.dynamic_update_slice(a, b.reshape((1,) * len(lead) + b.shape), lead + (row, 0))
 
+    def scatter(a, b, rows):
+        # rows: sorted, distinct output rows (host constants); in place like the slices.
+        return a.at[lead + (rows,)].set(b, indices_are_sorted=True, unique_indices=True)
+
     pos, nrm = out
-    row = 0
-    for p, n in verts:
-        pos = put(pos, p, row)
-        nrm = nrm if n is None else put(nrm, n, row)
-        row += p.shape[0]
-    for i in range(len(dev.groups)):
+    for rows, p, n in verts:
+        pos = scatter(pos, p, rows)
+        nrm = nrm if n is None else scatter(nrm, n, rows)
+    for i, (_, _, row) in enumerate(dev.groups):
         p, n, first = group(i)
         # The gather's second user (see _gather), overwritten at once.
         pos = put(pos, jnp.zeros((1, 3), v.dtype) * first, row)
         pos = put(pos, p, row)
         nrm = nrm if n is None else put(nrm, n, row)
-        row += p.shape[0]
     return Subdivided(pos, nrm)
 
 

@@ -55,9 +55,11 @@ def test_nested_in_jit_equals_the_top_level_program(T):
                                                ("cube", 2, "catmark")])
 def test_separate_matmuls_equal_the_shared_one(x64, monkeypatch, name, level, scheme):
     # The shared (S, n, 6) matmul serves small outputs; above SHARED_MATMUL_BYTES positions and
-    # normals get one matmul each. Forced here on small meshes, in float64: the same values.
+    # normals get one matmul each. Forced here on small meshes (every group a matmul, none
+    # evaluated as tap rows), in float64: the same values.
     import jaxrtg
 
+    monkeypatch.setattr(E, "SMALL_GROUP_TAPS", 0)
     m = jaxrtg.mesh.cube(quads=True) if name == "cube" else mesh(name)
     p = plan(m.faces, level=level, scheme=scheme)
     V = jnp.asarray(_frames(m, 2, np.float64))
