@@ -1,22 +1,25 @@
 """Per-frame evaluation of a subdivision plan: one jit program of (plan, vertices, out).
 
-1. Initial steps M0 -> M_k: per stencil tap count K, ``sum_t w[t] * V[idx[t]]`` unrolled (XLA
-   fuses it into one loop; an einsum over gathered taps does not fuse).
+1. Initial steps M0 -> M_k: per bucket of similar stencil tap counts K (zero-padded), one row
+   gather of the K x n taps and one weighted sum over them (XLA:CPU runs every gather as its
+   own kernel: K unrolled gathers were K kernels to compile).
 2. Coarse normals (``normals="shading"``): face normals (cross products of the positions scaled
    by 1 / max |coordinate|, so that no product overflows or underflows in float32), summed over
-   each vertex's incident faces, normalized.
-3. The coarse vertices' own output points: short stencils over their stars, unrolled like step
-   1. Then per configuration group one gather of the control points and one dense matmul with
-   the group's table rows (P' x S). With shading normals the coarse positions and normals are
-   gathered side by side, (S, n, 6), so one matmul gives both while a frame's matmul outputs stay
-   within :data:`SHARED_MATMUL_BYTES`; with limit normals the position and two tangent tables
-   are stacked into one (3P' x S) matmul and the normal is the normalized cross product of the
+   each vertex's incident faces the same way, normalized.
+3. Tap rows: the coarse vertices' own output points (short stencils over their stars) and every
+   point of the small groups (:data:`~jaxrtg.subdiv.device.SMALL_GROUP_TAPS`), in buckets as in
+   step 1, each bucket written by one scatter. Then per remaining configuration group one gather
+   of the control points and one dense matmul with the group's table rows (P' x S). With shading
+   normals the coarse positions and normals are gathered side by side, (S, n, 6), so one matmul
+   gives both while a frame's matmul outputs stay within :data:`SHARED_MATMUL_BYTES`; with limit
+   normals the position and two tangent tables are stacked into one (3P' x S) matmul (tap rows:
+   three weight sets over the same taps) and the normal is the normalized cross product of the
    (rescaled) tangents.
-4. Each part is written at its offset into the welded output with ``dynamic_update_slice``,
+4. Each group is written at its offset into the welded output with ``dynamic_update_slice``,
    which XLA performs in place; the normals are normalized on the way.
 
-The device form of the plan (tap groups, gathers, table rows) is derived from the plan's host
-tables while tracing, so the plan holds every table once. Frames are a leading axis: (T, V, 3)
+The device form of the plan (:mod:`jaxrtg.subdiv.device`: tap buckets, gathers, table rows) is
+derived from the plan's host tables while tracing, so the plan holds every table once. Frames are a leading axis: (T, V, 3)
 runs the per-frame program over the frames (a ``fori_loop`` writing frame t in place);
 ``jax.vmap`` of :func:`evaluate` batches it instead. ``evaluate(..., out=previous)`` donates the
 previous result's memory to the new one (see :func:`evaluate`).
@@ -31,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
+from jaxrtg.subdiv.device import _Device, _device
 from jaxrtg.subdiv.plan import Plan
 
 
@@ -92,118 +96,10 @@ def _gather(x, idx: np.ndarray):
 #: instead of one for both (see docs/subdivision.md, "How evaluate spends its time").
 SHARED_MATMUL_BYTES = 16 << 20
 
-#: A group with at most this many (output points x control points) is evaluated with the coarse
-#: vertices' own points, as padded tap rows (one fused loop for all of them), instead of a
-#: gather + matmul + writes of its own: fewer XLA ops (compile time) for a little more work.
-SMALL_GROUP_TAPS = 32768
-
 #: Compile option of the top-level program on CPU: XLA's memory-optimized schedule writes each
 #: matmul output into the output right after computing it, which bounds the temporaries by about
 #: one group's output (see docs/subdivision.md). Off the CPU the backend's default is used.
 CPU_COMPILER_OPTIONS = {"xla_cpu_scheduler_type": "CPU_SCHEDULER_TYPE_MEMORY_OPTIMIZED"}
-
-
-class _Device(NamedTuple):
-    """The plan's tables in the layout the program reads (NumPy, derived while tracing)."""
-
-    taps: list          # [(idx (K, n) into V0, w (K, n))] per tap count, internal row order
-    internal: np.ndarray  # (V_k,) internal row of each coarse vertex
-    faces: np.ndarray   # (F_k, d) coarse faces over internal rows
-    normal_taps: list   # [idx (K, n) into faces (F_k = zero pad)] per bucket of coarse vertices
-    normal_order: np.ndarray  # (V_k,) row of each internal row in the buckets' concatenation
-    rows: list          # [(idx (K, R) internal rows, w (j, K, R), out (R,) output rows)]
-    groups: list        # [(gather (S, n) internal rows, table (P' or 3P', S), offset)]
-
-
-def _buckets(counts) -> list:
-    """Indices into ``counts`` (ascending count) in buckets whose counts are within 2x of the
-    bucket's smallest: padding every member to the bucket's largest count at most doubles it."""
-    counts = np.asarray(counts, np.int64)
-    order = np.argsort(counts, kind="stable")
-    c = counts[order]
-    out, start = [], 0
-    while start < len(c):
-        stop = int(np.searchsorted(c, 2 * max(int(c[start]), 1), side="right"))
-        out.append(order[start:stop])
-        start = stop
-    return out
-
-
-def _row_taps(plan: Plan, internal: np.ndarray, small: list) -> list:
-    """The coarse vertices' own output points and the points of the ``small`` groups as tap
-    rows over the internal coarse rows, in buckets of similar tap counts (zero-padded)."""
-    chunks = []     # (output rows (R,), idx (K, R), w (j, K, R))
-    stencils = [plan.vertex_stencil] + list(plan.vertex_tangents or ())
-    for parts in zip(*(s.tap_groups() for s in stencils)):
-        rows, idx, _ = parts[0]
-        if any(not (np.array_equal(r, rows) and np.array_equal(i, idx)) for r, i, _ in parts):
-            raise AssertionError("vertex tangent stencils do not share the position taps")
-        chunks.append((rows.astype(np.int64), internal[idx], np.stack([w for _, _, w in parts])))
-    for g in small:
-        tab = plan.tables[g.config]
-        S = tab.weights.shape[1]
-        ctrl = internal[plan.patches.controls[g.patches, :S]]          # (n, S)
-        P, n = len(g.rows), len(g.patches)
-        ws = [tab.weights] + ([tab.tangent_u, tab.tangent_v] if plan.normals == "limit" else [])
-        # Output point offset + r * n + k is table row rows[r] of patch k.
-        w = np.stack([np.repeat(t[g.rows].T, n, axis=1) for t in ws])  # (j, S, P n)
-        chunks.append((g.offset + np.arange(P * n), np.tile(ctrl.T, (1, P)), w))
-    out = []
-    for b in _buckets([c[1].shape[0] for c in chunks]):
-        K = max(chunks[i][1].shape[0] for i in b)
-        pad = [K - chunks[i][1].shape[0] for i in b]
-        rows = np.concatenate([chunks[i][0] for i in b])
-        idx = np.concatenate([np.pad(chunks[i][1], ((0, k), (0, 0))) for i, k in zip(b, pad)], 1)
-        w = np.concatenate([np.pad(chunks[i][2], ((0, 0), (0, k), (0, 0))) for i, k in zip(b, pad)], 2)
-        order = np.argsort(rows, kind="stable")
-        out.append((idx[:, order], w[:, :, order], rows[order]))
-    return out
-
-
-def _device(plan: Plan) -> _Device:
-    taps, order = [], []
-    groups = plan.stencil.tap_groups()
-    for b in _buckets([idx.shape[0] for _, idx, _ in groups]):
-        K = max(groups[i][1].shape[0] for i in b)
-        pad = [((0, K - groups[i][1].shape[0]), (0, 0)) for i in b]
-        taps.append((np.concatenate([np.pad(groups[i][1], p) for i, p in zip(b, pad)], 1),
-                     np.concatenate([np.pad(groups[i][2], p) for i, p in zip(b, pad)], 1)))
-        order.extend(groups[i][0] for i in b)
-    order = np.concatenate(order)
-    Vk = len(order)
-    internal = np.empty(Vk, np.int64)
-    internal[order] = np.arange(Vk)
-    faces = internal[plan.coarse_faces]
-    normal_taps, normal_order = [], np.arange(Vk)
-    if plan.normals == "shading":
-        F = len(faces)
-        flat = faces.ravel()
-        inc = np.argsort(flat, kind="stable") // faces.shape[1]       # faces by internal vertex
-        counts = np.bincount(flat, minlength=Vk)
-        off = np.concatenate([[0], np.cumsum(counts)])
-        done = []
-        for b in _buckets(counts):
-            K = max(int(counts[b].max()), 1)
-            slot = off[b][None, :] + np.arange(K)[:, None]
-            valid = np.arange(K)[:, None] < counts[b][None, :]
-            normal_taps.append(np.where(valid, inc[np.minimum(slot, len(inc) - 1)], F))
-            done.append(b)
-        normal_order = np.empty(Vk, np.int64)
-        normal_order[np.concatenate(done)] = np.arange(Vk)
-    small, groups = [], []
-    for g in plan.groups:
-        tab = plan.tables[g.config]
-        S = tab.weights.shape[1]
-        if g.size * S <= SMALL_GROUP_TAPS:
-            small.append(g)
-            continue
-        gather = internal[plan.patches.controls[g.patches, :S]].T
-        w = tab.weights[g.rows]
-        if plan.normals == "limit":
-            w = np.concatenate([w, tab.tangent_u[g.rows], tab.tangent_v[g.rows]])
-        groups.append((gather, w, g.offset))
-    return _Device(taps, internal, faces, normal_taps, normal_order,
-                   _row_taps(plan, internal, small), groups)
 
 
 def _coarse(dev: _Device, v: jax.Array):

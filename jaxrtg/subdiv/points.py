@@ -10,7 +10,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.subdiv.evaluate import _coarse, _device, _shading_normals, _unit
+from jaxrtg.subdiv.device import _device
+from jaxrtg.subdiv.evaluate import _coarse, _shading_normals, _unit
 from jaxrtg.subdiv.layout import Plan
 from jaxrtg.subdiv.tables import dyadic_points, point_rows
 

@@ -59,7 +59,7 @@ def test_separate_matmuls_equal_the_shared_one(x64, monkeypatch, name, level, sc
     # evaluated as tap rows), in float64: the same values.
     import jaxrtg
 
-    monkeypatch.setattr(E, "SMALL_GROUP_TAPS", 0)
+    monkeypatch.setattr(importlib.import_module("jaxrtg.subdiv.device"), "SMALL_GROUP_TAPS", 0)
     m = jaxrtg.mesh.cube(quads=True) if name == "cube" else mesh(name)
     p = plan(m.faces, level=level, scheme=scheme)
     V = jnp.asarray(_frames(m, 2, np.float64))
