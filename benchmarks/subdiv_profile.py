@@ -74,12 +74,22 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default="loop4,catmark3,catmark4", help=f"of {','.join(CASES)}")
     ap.add_argument("--top", type=int, default=8, help="ops listed per program")
+    ap.add_argument("--set", action="append", default=[], metavar="MODULE.NAME=INT",
+                    help="set a jaxrtg.subdiv module constant first (an experiment), e.g. "
+                         "evaluate.SHARED_MATMUL_BYTES=0")
+    ap.add_argument("--normals", default="none,shading", help="plans' normals options to run")
     args = ap.parse_args(argv)
+    import importlib
+    for item in args.set:
+        name, value = item.split("=")
+        mod, attr = name.rsplit(".", 1)
+        setattr(importlib.import_module(f"jaxrtg.subdiv.{mod}"), attr, int(value))
+        print(f"jaxrtg.subdiv.{name} = {int(value)}")
     for name in args.cases.split(","):
         rel, scheme, L = CASES[name]
         m = jaxrtg.mesh.load(SHARED_DATA / "meshes" / rel)
         V = jnp.asarray(np.asarray(m.vertices, np.float32))
-        for normals in ("none", "shading"):
+        for normals in args.normals.split(","):
             p = jaxrtg.subdiv.plan(m, level=L, scheme=scheme, normals=normals,
                                    **({"beta": "loop"} if scheme == "loop" else {}))
             state = [block(jaxrtg.subdiv.evaluate(p, V))]

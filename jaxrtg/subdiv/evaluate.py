@@ -89,7 +89,7 @@ def _gather(x, idx: np.ndarray):
     gather a second user, which keeps XLA from fusing the (S, n, C) -> (S, n * C) reshape into
     the gather's loop (measured 2-4x slower, see docs/subdivision.md)."""
     g = x[idx]
-    return g.reshape(idx.shape[0], -1), g[0, 0, 0]
+    return g.reshape(idx.shape[0], -1), g[(0,) * g.ndim]
 
 
 #: Above this many bytes of matmul outputs per frame positions and normals get one matmul each
@@ -110,39 +110,38 @@ def _coarse(dev: _Device, v: jax.Array):
 
 
 def _sources(plan: Plan, dev: _Device, v: jax.Array):
-    """The tap rows' output points and a function computing each large group's.
+    """The tap rows' output points and a function computing each group's.
 
-    Returns ([(output rows (R,), positions (R, 3), normals (R, 3) or None) per tap bucket],
-    group) where ``group(i)`` -> (positions, normals, first element of its gather) of group
-    ``i`` (output rows from its offset on)."""
+    Returns (verts, group, src): verts [(output rows (R,), positions (R, 3), normals (R, 3) or
+    None)] per tap bucket; ``group(i, src)`` -> (positions, normals, first element of its
+    gather) of group ``i`` (output rows from its offset on); ``src`` = (coarse positions,
+    coarse normals, both side by side (V_k, 6)), the last two None without shading normals."""
     p1, inv_s = _coarse(dev, v)
-    if plan.normals == "none":
-        def position_group(i):
-            gather, tab, _ = dev.groups[i]
-            x, first = _gather(p1, gather)
-            return _dot(jnp.asarray(tab, v.dtype), x).reshape(-1, 3), None, first
-
-        return [(rows, _taps(p1, idx, w)[0], None) for idx, w, rows in dev.rows], position_group
-    if plan.normals == "limit":
-        def limit_group(i):
-            gather, tab, _ = dev.groups[i]
-            x, first = _gather(p1, gather)
-            pos, tu, tv = _dot(jnp.asarray(tab, v.dtype), x).reshape(3, -1, 3)
-            return pos, _unit(jnp.cross(tu * inv_s, tv * inv_s)), first
-
-        verts = []
-        for idx, w, rows in dev.rows:
-            pos, tu, tv = _taps(p1, idx, w)
-            verts.append((rows, pos, _unit(jnp.cross(tu * inv_s, tv * inv_s))))
-        return verts, limit_group
-    n1 = _shading_normals(dev, p1, inv_s)
-    pn = jnp.concatenate([p1, n1], axis=1)   # (V_k, 6)
+    n1 = _shading_normals(dev, p1, inv_s) if plan.normals == "shading" else None
+    src = (p1, n1, None if n1 is None else jnp.concatenate([p1, n1], axis=1),
+           None if n1 is None else jnp.concatenate([p1, n1], axis=0))
     out_rows = sum(tab.shape[0] * gather.shape[1] for gather, tab, _ in dev.groups)
     shared = out_rows * 6 * v.dtype.itemsize <= SHARED_MATMUL_BYTES
 
-    def shading_group(i):
+    def tangent_normals(tu, tv):
+        return _unit(jnp.cross(tu * inv_s, tv * inv_s))
+
+    def group(i, src):
+        p1, n1, pn, stack = src
         gather, tab, _ = dev.groups[i]
         w = jnp.asarray(tab, v.dtype)
+        if plan.normals == "none":
+            x, first = _gather(p1, gather)
+            return _dot(w, x).reshape(-1, 3), None, first
+        if plan.normals == "limit":
+            x, first = _gather(p1, gather)
+            pos, tu, tv = _dot(w, x).reshape(3, -1, 3)
+            return pos, tangent_normals(tu, tv), first
+        if shared and BLOCK_LAYOUT:
+            S, n = gather.shape
+            x, first = _gather(stack, np.stack([gather, gather + len(dev.internal)], 1))
+            o = _dot(w, x).reshape(-1, 2, n, 3)     # (P', 2, n, 3)
+            return o[:, 0].reshape(-1, 3), _unit(o[:, 1].reshape(-1, 3)), first
         if shared:
             x, first = _gather(pn, gather)
             o = _dot(w, x).reshape(-1, 6)     # (P' n, 6)
@@ -155,16 +154,28 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
 
     verts = []
     for idx, w, rows in dev.rows:
-        o = _taps(pn, idx, w)[0]
-        verts.append((rows, o[:, :3], _unit(o[:, 3:])))
-    return verts, shading_group
+        if plan.normals == "none":
+            verts.append((rows, _taps(p1, idx, w)[0], None))
+        elif plan.normals == "limit":
+            pos, tu, tv = _taps(p1, idx, w)
+            verts.append((rows, pos, tangent_normals(tu, tv)))
+        else:
+            o = _taps(src[2], idx, w)[0]
+            verts.append((rows, o[:, :3], _unit(o[:, 3:])))
+    return verts, group, src
+
+
+#: Experiment switch: make each group's gather wait for the previous group's writes.
+ORDERED_GROUPS = False
+#: Experiment switch: shared matmul output as (P', 2, n, 3) blocks instead of (P' n, 6) rows.
+BLOCK_LAYOUT = False
 
 
 def _write(plan: Plan, dev: _Device, v: jax.Array, out: Subdivided, frame=None) -> Subdivided:
     """One frame (V0, 3) written over ``out``: (N, 3) arrays, or (T, N, 3) arrays and the frame
     index ``frame``. Every output row is written exactly once, so ``out``'s values are never
     read (only its memory is reused)."""
-    verts, group = _sources(plan, dev, v)
+    verts, group, src = _sources(plan, dev, v)
     lead = () if frame is None else (frame,)
 
     def put(a, b, row):
@@ -179,11 +190,13 @@ def _write(plan: Plan, dev: _Device, v: jax.Array, out: Subdivided, frame=None) 
         pos = scatter(pos, p, rows)
         nrm = nrm if n is None else scatter(nrm, n, rows)
     for i, (_, _, row) in enumerate(dev.groups):
-        p, n, first = group(i)
+        p, n, first = group(i, src)
         # The gather's second user (see _gather), overwritten at once.
         pos = put(pos, jnp.zeros((1, 3), v.dtype) * first, row)
         pos = put(pos, p, row)
         nrm = nrm if n is None else put(nrm, n, row)
+        if ORDERED_GROUPS:
+            pos, nrm, src = jax.lax.optimization_barrier((pos, nrm, src))
     return Subdivided(pos, nrm)
 
 
