@@ -24,6 +24,8 @@ from jaxrtg.subdiv.layout import Plan
 #: vertices' own points, as padded tap rows (one fused loop for all of them), instead of a
 #: gather + matmul + writes of its own: fewer XLA ops (compile time) for a little more work.
 SMALL_GROUP_TAPS = 32768
+#: At most this many taps of small groups in all (their weights are program constants).
+SMALL_TAPS_TOTAL = 1 << 20
 
 
 class _Device(NamedTuple):
@@ -113,12 +115,13 @@ def _device(plan: Plan) -> _Device:
             done.append(b)
         normal_order = np.empty(Vk, np.int64)
         normal_order[np.concatenate(done)] = np.arange(Vk)
-    small, groups = [], []
+    small, groups, budget = [], [], SMALL_TAPS_TOTAL
     for g in plan.groups:
         tab = plan.tables[g.config]
         S = tab.weights.shape[1]
-        if g.size * S <= SMALL_GROUP_TAPS:
+        if g.size * S <= min(SMALL_GROUP_TAPS, budget):
             small.append(g)
+            budget -= g.size * S
             continue
         gather = internal[plan.patches.controls[g.patches, :S]].T
         w = tab.weights[g.rows]
