@@ -26,6 +26,8 @@ from jaxrtg.subdiv.layout import Plan
 SMALL_GROUP_TAPS = 32768
 #: At most this many taps of small groups in all (their weights are program constants).
 SMALL_TAPS_TOTAL = 1 << 20
+#: Padding (taps) that a tap count may add to a bucket instead of opening its own (_buckets).
+BUCKET_TAPS = 4096
 
 
 class _Device(NamedTuple):
@@ -40,17 +42,27 @@ class _Device(NamedTuple):
     groups: list        # [(gather (S, n) internal rows, table (P' or 3P', S), offset)]
 
 
-def _buckets(counts) -> list:
-    """Indices into ``counts`` (ascending count) in buckets whose counts are within 2x of the
-    bucket's smallest: padding every member to the bucket's largest count at most doubles it."""
+def _buckets(counts, rows=None) -> list:
+    """Items (tap count ``counts[i]``, ``rows[i]`` rows, default 1) in buckets of ascending
+    count, each padded to its largest count. Greedy from the smallest count: the next count
+    joins the current bucket while padding the bucket's rows up to it adds at most
+    :data:`BUCKET_TAPS` taps (a bucket of its own costs a few more XLA ops: one gather, one sum
+    and the writes)."""
     counts = np.asarray(counts, np.int64)
+    rows = np.ones(len(counts), np.int64) if rows is None else np.asarray(rows, np.int64)
     order = np.argsort(counts, kind="stable")
-    c = counts[order]
-    out, start = [], 0
-    while start < len(c):
-        stop = int(np.searchsorted(c, 2 * max(int(c[start]), 1), side="right"))
-        out.append(order[start:stop])
-        start = stop
+    values, start = np.unique(counts[order], return_index=True)
+    per_value = np.add.reduceat(rows[order], start) if len(order) else np.zeros(0, np.int64)
+    bounds = list(start) + [len(order)]
+    out, first, total, top = [], 0, 0, None
+    for v, k, r in zip(range(len(values)), values, per_value):
+        if top is not None and (k - top) * total > BUCKET_TAPS:
+            out.append(order[bounds[first]:bounds[v]])
+            first, total = v, 0
+        total += int(r)
+        top = int(k)
+    if len(order):
+        out.append(order[bounds[first]:])
     return out
 
 
@@ -74,7 +86,7 @@ def _row_taps(plan: Plan, internal: np.ndarray, small: list) -> list:
         w = np.stack([np.repeat(t[g.rows].T, n, axis=1) for t in ws])  # (j, S, P n)
         chunks.append((g.offset + np.arange(P * n), np.tile(ctrl.T, (1, P)), w))
     out = []
-    for b in _buckets([c[1].shape[0] for c in chunks]):
+    for b in _buckets([c[1].shape[0] for c in chunks], [len(c[0]) for c in chunks]):
         K = max(chunks[i][1].shape[0] for i in b)
         pad = [K - chunks[i][1].shape[0] for i in b]
         rows = np.concatenate([chunks[i][0] for i in b])
@@ -88,7 +100,7 @@ def _row_taps(plan: Plan, internal: np.ndarray, small: list) -> list:
 def _device(plan: Plan) -> _Device:
     taps, order = [], []
     groups = plan.stencil.tap_groups()
-    for b in _buckets([idx.shape[0] for _, idx, _ in groups]):
+    for b in _buckets([idx.shape[0] for _, idx, _ in groups], [len(r) for r, _, _ in groups]):
         K = max(groups[i][1].shape[0] for i in b)
         pad = [((0, K - groups[i][1].shape[0]), (0, 0)) for i in b]
         taps.append((np.concatenate([np.pad(groups[i][1], p) for i, p in zip(b, pad)], 1),

@@ -69,13 +69,16 @@ def _shading_normals(dev, p1, inv_s):
 def _taps(x, idx: np.ndarray, w: np.ndarray | None = None):
     """``sum_t w[..., t, :] * x[idx[t]]`` for idx (K, R): (R, C), or (j, R, C) for w (j, K, R);
     w None sums the rows unweighted. One row gather of all K * R rows (XLA:CPU runs every gather
-    as a kernel of its own, so K gathers would be K kernels to compile), then one weighted sum
-    over the taps."""
+    as a kernel of its own, so K gathers would be K kernels to compile), then the K terms added
+    one by one (one fused loop; a multiply + reduce over the taps would become a dot batched
+    over the R rows, measured 10x slower)."""
     K, R = idx.shape
     g = x[idx.reshape(-1)].reshape(K, R, x.shape[-1])
-    if w is None:
-        return g.sum(0)
-    return (jnp.asarray(w, x.dtype)[..., None] * g).sum(-3)
+    acc = None
+    for t in range(K):
+        term = g[t] if w is None else jnp.asarray(w[..., t, :], x.dtype)[..., None] * g[t]
+        acc = term if acc is None else acc + term
+    return acc
 
 
 def _dot(a, b):
@@ -118,8 +121,7 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
     coarse normals, both side by side (V_k, 6)), the last two None without shading normals."""
     p1, inv_s = _coarse(dev, v)
     n1 = _shading_normals(dev, p1, inv_s) if plan.normals == "shading" else None
-    src = (p1, n1, None if n1 is None else jnp.concatenate([p1, n1], axis=1),
-           None if n1 is None else jnp.concatenate([p1, n1], axis=0))
+    src = (p1, n1, None if n1 is None else jnp.concatenate([p1, n1], axis=1))
     out_rows = sum(tab.shape[0] * gather.shape[1] for gather, tab, _ in dev.groups)
     shared = out_rows * 6 * v.dtype.itemsize <= SHARED_MATMUL_BYTES
 
@@ -127,7 +129,7 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
         return _unit(jnp.cross(tu * inv_s, tv * inv_s))
 
     def group(i, src):
-        p1, n1, pn, stack = src
+        p1, n1, pn = src
         gather, tab, _ = dev.groups[i]
         w = jnp.asarray(tab, v.dtype)
         if plan.normals == "none":
@@ -137,11 +139,6 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
             x, first = _gather(p1, gather)
             pos, tu, tv = _dot(w, x).reshape(3, -1, 3)
             return pos, tangent_normals(tu, tv), first
-        if shared and BLOCK_LAYOUT:
-            S, n = gather.shape
-            x, first = _gather(stack, np.stack([gather, gather + len(dev.internal)], 1))
-            o = _dot(w, x).reshape(-1, 2, n, 3)     # (P', 2, n, 3)
-            return o[:, 0].reshape(-1, 3), _unit(o[:, 1].reshape(-1, 3)), first
         if shared:
             x, first = _gather(pn, gather)
             o = _dot(w, x).reshape(-1, 6)     # (P' n, 6)
@@ -163,12 +160,6 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
             o = _taps(src[2], idx, w)[0]
             verts.append((rows, o[:, :3], _unit(o[:, 3:])))
     return verts, group, src
-
-
-#: Experiment switch: make each group's gather wait for the previous group's writes.
-ORDERED_GROUPS = False
-#: Experiment switch: shared matmul output as (P', 2, n, 3) blocks instead of (P' n, 6) rows.
-BLOCK_LAYOUT = False
 
 
 def _write(plan: Plan, dev: _Device, v: jax.Array, out: Subdivided, frame=None) -> Subdivided:
@@ -195,8 +186,6 @@ def _write(plan: Plan, dev: _Device, v: jax.Array, out: Subdivided, frame=None) 
         pos = put(pos, jnp.zeros((1, 3), v.dtype) * first, row)
         pos = put(pos, p, row)
         nrm = nrm if n is None else put(nrm, n, row)
-        if ORDERED_GROUPS:
-            pos, nrm, src = jax.lax.optimization_barrier((pos, nrm, src))
     return Subdivided(pos, nrm)
 
 
@@ -262,7 +251,8 @@ def check_vertex_frames(vertices, rows: int, mismatch: str):
                 bad = np.argwhere(big)[0]
                 raise InputError(f"vertices at index {tuple(int(b) for b in bad)} ({host[tuple(bad)]:.3g}) "
                                  "is beyond float32's range (enable jax_enable_x64 for float64)")
-    return jnp.asarray(vertices)
+    # An Array passes as it is: jnp.asarray of one dispatches a conversion (measured +40 us).
+    return vertices if isinstance(vertices, jax.Array) else jnp.asarray(vertices)
 
 
 def _check_out(out, shape, dtype, normals: str) -> None:
