@@ -23,9 +23,10 @@ from jaxrtg.subdiv.layout import Plan
 #: A group with at most this many (output points x control points) is evaluated with the coarse
 #: vertices' own points, as padded tap rows (one fused loop for all of them), instead of a
 #: gather + matmul + writes of its own: fewer XLA ops (compile time) for a little more work.
-SMALL_GROUP_TAPS = 32768
-#: At most this many taps of small groups in all (their weights are program constants).
-SMALL_TAPS_TOTAL = 1 << 20
+SMALL_GROUP_TAPS = 4096
+#: At most this many taps of small groups in all (their weights are program constants; their
+#: gathers, unlike a group's, fetch every control point once per output point).
+SMALL_TAPS_TOTAL = 1 << 16
 #: Padding (taps) that a tap count may add to a bucket instead of opening its own (_buckets).
 BUCKET_TAPS = 4096
 
