@@ -67,8 +67,8 @@ def _shading_normals(dev, p1, inv_s):
 
 
 def _taps(x, idx: np.ndarray, w: np.ndarray | None = None):
-    """``sum_t w[..., t, :] * x[idx[t]]`` for idx (K, R): (R, C), or (j, R, C) for w (j, K, R);
-    w None sums the rows unweighted. One row gather of all K * R rows (XLA:CPU runs every gather
+    """``sum_t w[:, t] * x[idx[t]]`` for idx (K, R), w (j, K, R): (j, R, C); w None sums the
+    rows unweighted: (R, C). One row gather of all K * R rows (XLA:CPU runs every gather
     as a kernel of its own, so K gathers would be K kernels to compile), then the K terms added
     one by one (one fused loop; a multiply + reduce over the taps would become a dot batched
     over the R rows, measured 10x slower)."""
@@ -76,7 +76,7 @@ def _taps(x, idx: np.ndarray, w: np.ndarray | None = None):
     g = x[idx.reshape(-1)].reshape(K, R, x.shape[-1])
     acc = None
     for t in range(K):
-        term = g[t] if w is None else jnp.asarray(w[..., t, :], x.dtype)[..., None] * g[t]
+        term = g[t] if w is None else jnp.asarray(w[:, t], x.dtype)[..., None] * g[t][None]
         acc = term if acc is None else acc + term
     return acc
 
@@ -107,7 +107,7 @@ CPU_COMPILER_OPTIONS = {"xla_cpu_scheduler_type": "CPU_SCHEDULER_TYPE_MEMORY_OPT
 
 def _coarse(dev: _Device, v: jax.Array):
     """Coarse positions (V_k, 3) in internal order and 1 / their scale."""
-    p1 = jnp.concatenate([_taps(v, idx, w) for idx, w in dev.taps])
+    p1 = jnp.concatenate([_taps(v, idx, w[None])[0] for idx, w in dev.taps])
     inv_s = 1.0 / jnp.maximum(jnp.max(jnp.abs(p1)), jnp.finfo(v.dtype).tiny)
     return p1, inv_s
 
