@@ -128,12 +128,10 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
     def tangent_normals(tu, tv):
         return _unit(jnp.cross(tu * inv_s, tv * inv_s))
 
-    def group(i, src, after=None):
+    def group(i, src):
         p1, n1, pn = src
         gather, tab, _ = dev.groups[i]
         w = jnp.asarray(tab, v.dtype)
-        if after is not None:
-            w = w + 0 * after       # a data dependency: this matmul after the previous writes
         if plan.normals == "none":
             x, first = _gather(p1, gather)
             return _dot(w, x).reshape(-1, 3), None, first
@@ -179,18 +177,12 @@ def _write(plan: Plan, dev: _Device, v: jax.Array, out: Subdivided, frame=None) 
         return a.at[lead + (rows,)].set(b, indices_are_sorted=True, unique_indices=True)
 
     pos, nrm = out
-    after = None
     for i, (_, _, row) in enumerate(dev.groups):
-        p, n, first = group(i, src, after)
+        p, n, first = group(i, src)
         # The gather's second user (see _gather), overwritten at once.
         pos = put(pos, jnp.zeros((1, 3), v.dtype) * first, row)
         pos = put(pos, p, row)
         nrm = nrm if n is None else put(nrm, n, row)
-        # The next group's matmul reads one written element of each output: XLA's schedule then
-        # writes this group's matmul output (positions and normals) before computing the next,
-        # so at most one group's output is alive (the memory-optimized schedule alone wrote all
-        # the positions first and held every matmul output until the normals were written).
-        after = pos[lead + (row, 0)] + (0 if nrm is None else nrm[lead + (row, 0)])
     # The scatters last: scattered into fresh zeros (out=None under a trace) first, XLA would
     # materialize the zeros as a temporary of the output's size.
     for rows, p, n in verts:
