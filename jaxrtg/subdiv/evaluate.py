@@ -1,22 +1,25 @@
 """Per-frame evaluation of a subdivision plan: one jit program of (plan, vertices, out).
 
-1. Initial steps M0 -> M_k: per stencil tap count K, ``sum_t w[t] * V[idx[t]]`` unrolled (XLA
-   fuses it into one loop; an einsum over gathered taps does not fuse).
+1. Initial steps M0 -> M_k: per bucket of similar stencil tap counts K (zero-padded), one row
+   gather of the K x n taps and one weighted sum over them (XLA:CPU runs every gather as its
+   own kernel: K unrolled gathers were K kernels to compile).
 2. Coarse normals (``normals="shading"``): face normals (cross products of the positions scaled
    by 1 / max |coordinate|, so that no product overflows or underflows in float32), summed over
-   each vertex's incident faces, normalized.
-3. The coarse vertices' own output points: short stencils over their stars, unrolled like step
-   1. Then per configuration group one gather of the control points and one dense matmul with
-   the group's table rows (P' x S). With shading normals the coarse positions and normals are
-   gathered side by side, (S, n, 6), so one matmul gives both while a frame's matmul outputs stay
-   within :data:`SHARED_MATMUL_BYTES`; with limit normals the position and two tangent tables
-   are stacked into one (3P' x S) matmul and the normal is the normalized cross product of the
+   each vertex's incident faces the same way, normalized.
+3. Tap rows: the coarse vertices' own output points (short stencils over their stars) and every
+   point of the small groups (:data:`~jaxrtg.subdiv.device.SMALL_GROUP_TAPS`), in buckets as in
+   step 1, each bucket written by one scatter. Then per remaining configuration group one gather
+   of the control points and one dense matmul with the group's table rows (P' x S). With shading
+   normals the coarse positions and normals are gathered side by side, (S, n, 6), so one matmul
+   gives both while a frame's matmul outputs stay within :data:`SHARED_MATMUL_BYTES`; with limit
+   normals the position and two tangent tables are stacked into one (3P' x S) matmul (tap rows:
+   three weight sets over the same taps) and the normal is the normalized cross product of the
    (rescaled) tangents.
-4. Each part is written at its offset into the welded output with ``dynamic_update_slice``,
+4. Each group is written at its offset into the welded output with ``dynamic_update_slice``,
    which XLA performs in place; the normals are normalized on the way.
 
-The device form of the plan (tap groups, gathers, table rows) is derived from the plan's host
-tables while tracing, so the plan holds every table once. Frames are a leading axis: (T, V, 3)
+The device form of the plan (:mod:`jaxrtg.subdiv.device`: tap buckets, gathers, table rows) is
+derived from the plan's host tables while tracing, so the plan holds every table once. Frames are a leading axis: (T, V, 3)
 runs the per-frame program over the frames (a ``fori_loop`` writing frame t in place);
 ``jax.vmap`` of :func:`evaluate` batches it instead. ``evaluate(..., out=previous)`` donates the
 previous result's memory to the new one (see :func:`evaluate`).
@@ -31,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrtg.errors import InputError
+from jaxrtg.subdiv.device import _Device, _device
 from jaxrtg.subdiv.plan import Plan
 
 
@@ -58,13 +62,21 @@ def _shading_normals(dev, p1, inv_s):
     else:
         fn = jnp.cross(q[f[:, 2]] - q[f[:, 0]], q[f[:, 3]] - q[f[:, 1]])
     fn = jnp.concatenate([fn, jnp.zeros((1, 3), p1.dtype)])          # padding face
-    return _unit(jnp.concatenate([_tap_sum(fn, idx, None) for idx in dev.normal_taps]))
+    sums = jnp.concatenate([_taps(fn, idx) for idx in dev.normal_taps])
+    return _unit(sums[dev.normal_order])
 
 
-def _tap_sum(x, idx: np.ndarray, w: np.ndarray | None):
+def _taps(x, idx: np.ndarray, w: np.ndarray | None = None):
+    """``sum_t w[:, t] * x[idx[t]]`` for idx (K, R), w (j, K, R): (j, R, C); w None sums the
+    rows unweighted: (R, C). One row gather of all K * R rows (XLA:CPU runs every gather
+    as a kernel of its own, so K gathers would be K kernels to compile), then the K terms added
+    one by one (one fused loop; a multiply + reduce over the taps would become a dot batched
+    over the R rows, measured 10x slower)."""
+    K, R = idx.shape
+    g = x[idx.reshape(-1)].reshape(K, R, x.shape[-1])
     acc = None
-    for t in range(idx.shape[0]):
-        term = x[idx[t]] if w is None else jnp.asarray(w[t], x.dtype)[:, None] * x[idx[t]]
+    for t in range(K):
+        term = g[t] if w is None else jnp.asarray(w[:, t], x.dtype)[..., None] * g[t][None]
         acc = term if acc is None else acc + term
     return acc
 
@@ -80,7 +92,7 @@ def _gather(x, idx: np.ndarray):
     gather a second user, which keeps XLA from fusing the (S, n, C) -> (S, n * C) reshape into
     the gather's loop (measured 2-4x slower, see docs/subdivision.md)."""
     g = x[idx]
-    return g.reshape(idx.shape[0], -1), g[0, 0, 0]
+    return g.reshape(idx.shape[0], -1), g[(0,) * g.ndim]
 
 
 #: Above this many bytes of matmul outputs per frame positions and normals get one matmul each
@@ -93,101 +105,40 @@ SHARED_MATMUL_BYTES = 16 << 20
 CPU_COMPILER_OPTIONS = {"xla_cpu_scheduler_type": "CPU_SCHEDULER_TYPE_MEMORY_OPTIMIZED"}
 
 
-class _Device(NamedTuple):
-    """The plan's tables in the layout the program reads (NumPy, derived while tracing)."""
-
-    taps: list          # [(idx (K, n) into V0, w (K, n))] per tap count, internal row order
-    internal: np.ndarray  # (V_k,) internal row of each coarse vertex
-    faces: np.ndarray   # (F_k, d) coarse faces over internal rows
-    normal_taps: list   # [idx (K, n) into faces (F_k = zero pad)] per tap group
-    vertex_taps: list   # [(idx (K, m) internal rows, w (j, K, m))], j = 1 or 3
-    groups: list        # [(gather (S, n) internal rows, table (P' or 3P', S), rows)]
-
-
-def _device(plan: Plan) -> _Device:
-    taps, order = [], []
-    for rows, idx, w in plan.stencil.tap_groups():
-        taps.append((idx, w))
-        order.append(rows)
-    order = np.concatenate(order)
-    internal = np.empty(len(order), np.int64)
-    internal[order] = np.arange(len(order))
-    faces = internal[plan.coarse_faces]
-    normal_taps = []
-    if plan.normals == "shading":
-        F = len(faces)
-        inc = np.argsort(plan.coarse_faces.ravel(), kind="stable") // faces.shape[1]
-        counts = np.bincount(plan.coarse_faces.ravel(), minlength=len(order))
-        off = np.concatenate([[0], np.cumsum(counts)])
-        start = 0
-        for idx, _ in taps:
-            rows = order[start:start + idx.shape[1]]
-            start += idx.shape[1]
-            K = max(int(counts[rows].max()), 1)
-            slot = off[rows][None, :] + np.arange(K)[:, None]
-            valid = np.arange(K)[:, None] < counts[rows][None, :]
-            normal_taps.append(np.where(valid, inc[np.minimum(slot, len(inc) - 1)], F))
-    vst = [plan.vertex_stencil] + list(plan.vertex_tangents or ())
-    vertex_taps = []
-    expect = 0
-    for j, (rows, idx, w) in enumerate(vst[0].tap_groups()):
-        if rows[0] != expect or np.any(np.diff(rows) != 1):
-            raise AssertionError("vertex stencil rows are not grouped by size")
-        expect = rows[-1] + 1
-        ws = [w] + [t.tap_groups()[j][2] for t in vst[1:]]
-        vertex_taps.append((internal[idx], np.stack(ws)))
-    groups = []
-    for g in plan.groups:
-        tab = plan.tables[g.config]
-        S = tab.weights.shape[1]
-        gather = internal[plan.patches.controls[g.patches, :S]].T
-        w = tab.weights[g.rows]
-        if plan.normals == "limit":
-            w = np.concatenate([w, tab.tangent_u[g.rows], tab.tangent_v[g.rows]])
-        groups.append((gather, w, len(g.rows)))
-    return _Device(taps, internal, faces, normal_taps, vertex_taps, groups)
-
-
 def _coarse(dev: _Device, v: jax.Array):
     """Coarse positions (V_k, 3) in internal order and 1 / their scale."""
-    p1 = jnp.concatenate([_tap_sum(v, idx, w) for idx, w in dev.taps])
+    p1 = jnp.concatenate([_taps(v, idx, w[None])[0] for idx, w in dev.taps])
     inv_s = 1.0 / jnp.maximum(jnp.max(jnp.abs(p1)), jnp.finfo(v.dtype).tiny)
     return p1, inv_s
 
 
 def _sources(plan: Plan, dev: _Device, v: jax.Array):
-    """The coarse vertices' output points and a function computing each group's.
+    """The tap rows' output points and a function computing each group's.
 
-    Returns ([(positions (m, 3), normals (m, 3)) per vertex tap group], group) where
-    ``group(i)`` -> (positions, normals, first element of its gather) of group ``i``."""
+    Returns (verts, group, src): verts [(output rows (R,), positions (R, 3), normals (R, 3) or
+    None)] per tap bucket; ``group(i, src)`` -> (positions, normals, first element of its
+    gather) of group ``i`` (output rows from its offset on); ``src`` = (coarse positions,
+    coarse normals, both side by side (V_k, 6)), the last two None without shading normals."""
     p1, inv_s = _coarse(dev, v)
-    if plan.normals == "none":
-        def position_group(i):
-            gather, tab, _ = dev.groups[i]
-            x, first = _gather(p1, gather)
-            return _dot(jnp.asarray(tab, v.dtype), x).reshape(-1, 3), None, first
+    n1 = _shading_normals(dev, p1, inv_s) if plan.normals == "shading" else None
+    src = (p1, n1, None if n1 is None else jnp.concatenate([p1, n1], axis=1))
+    out_rows = sum(tab.shape[0] * gather.shape[1] for gather, tab, _ in dev.groups)
+    shared = out_rows * 6 * v.dtype.itemsize <= SHARED_MATMUL_BYTES
 
-        return [(_tap_sum(p1, idx, w[0]), None) for idx, w in dev.vertex_taps], position_group
-    if plan.normals == "limit":
-        def limit_group(i):
-            gather, tab, rows = dev.groups[i]
-            x, first = _gather(p1, gather)
-            pos, tu, tv = _dot(jnp.asarray(tab, v.dtype), x).reshape(3, -1, 3)
-            return pos, _unit(jnp.cross(tu * inv_s, tv * inv_s)), first
+    def tangent_normals(tu, tv):
+        return _unit(jnp.cross(tu * inv_s, tv * inv_s))
 
-        verts = []
-        for idx, w in dev.vertex_taps:
-            pos, tu, tv = (_tap_sum(p1, idx, w[j]) for j in range(3))
-            verts.append((pos, _unit(jnp.cross(tu * inv_s, tv * inv_s))))
-        return verts, limit_group
-    n1 = _shading_normals(dev, p1, inv_s)
-    pn = jnp.concatenate([p1, n1], axis=1)   # (V_k, 6)
-    rows = plan.num_vertices - (plan.groups[0].offset if plan.groups else 0)
-    shared = rows * 6 * v.dtype.itemsize <= SHARED_MATMUL_BYTES
-
-    def shading_group(i):
+    def group(i, src):
+        p1, n1, pn = src
         gather, tab, _ = dev.groups[i]
         w = jnp.asarray(tab, v.dtype)
+        if plan.normals == "none":
+            x, first = _gather(p1, gather)
+            return _dot(w, x).reshape(-1, 3), None, first
+        if plan.normals == "limit":
+            x, first = _gather(p1, gather)
+            pos, tu, tv = _dot(w, x).reshape(3, -1, 3)
+            return pos, tangent_normals(tu, tv), first
         if shared:
             x, first = _gather(pn, gather)
             o = _dot(w, x).reshape(-1, 6)     # (P' n, 6)
@@ -199,35 +150,44 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
         return _dot(w, xp).reshape(-1, 3), _unit(_dot(w, xn).reshape(-1, 3)), first_p + first_n
 
     verts = []
-    for idx, w in dev.vertex_taps:
-        o = _tap_sum(pn, idx, w[0])
-        verts.append((o[:, :3], _unit(o[:, 3:])))
-    return verts, shading_group
+    for idx, w, rows in dev.rows:
+        if plan.normals == "none":
+            verts.append((rows, _taps(p1, idx, w)[0], None))
+        elif plan.normals == "limit":
+            pos, tu, tv = _taps(p1, idx, w)
+            verts.append((rows, pos, tangent_normals(tu, tv)))
+        else:
+            o = _taps(src[2], idx, w)[0]
+            verts.append((rows, o[:, :3], _unit(o[:, 3:])))
+    return verts, group, src
 
 
 def _write(plan: Plan, dev: _Device, v: jax.Array, out: Subdivided, frame=None) -> Subdivided:
     """One frame (V0, 3) written over ``out``: (N, 3) arrays, or (T, N, 3) arrays and the frame
     index ``frame``. Every output row is written exactly once, so ``out``'s values are never
     read (only its memory is reused)."""
-    verts, group = _sources(plan, dev, v)
+    verts, group, src = _sources(plan, dev, v)
     lead = () if frame is None else (frame,)
 
     def put(a, b, row):
         return jax.lax.dynamic_update_slice(a, b.reshape((1,) * len(lead) + b.shape), lead + (row, 0))
 
+    def scatter(a, b, rows):
+        # rows: sorted, distinct output rows (host constants); in place like the slices.
+        return a.at[lead + (rows,)].set(b, indices_are_sorted=True, unique_indices=True)
+
     pos, nrm = out
-    row = 0
-    for p, n in verts:
-        pos = put(pos, p, row)
-        nrm = nrm if n is None else put(nrm, n, row)
-        row += p.shape[0]
-    for i in range(len(dev.groups)):
-        p, n, first = group(i)
+    for i, (_, _, row) in enumerate(dev.groups):
+        p, n, first = group(i, src)
         # The gather's second user (see _gather), overwritten at once.
         pos = put(pos, jnp.zeros((1, 3), v.dtype) * first, row)
         pos = put(pos, p, row)
         nrm = nrm if n is None else put(nrm, n, row)
-        row += p.shape[0]
+    # The scatters last: scattered into fresh zeros (out=None under a trace) first, XLA would
+    # materialize the zeros as a temporary of the output's size.
+    for rows, p, n in verts:
+        pos = scatter(pos, p, rows)
+        nrm = nrm if n is None else scatter(nrm, n, rows)
     return Subdivided(pos, nrm)
 
 
@@ -293,7 +253,8 @@ def check_vertex_frames(vertices, rows: int, mismatch: str):
                 bad = np.argwhere(big)[0]
                 raise InputError(f"vertices at index {tuple(int(b) for b in bad)} ({host[tuple(bad)]:.3g}) "
                                  "is beyond float32's range (enable jax_enable_x64 for float64)")
-    return jnp.asarray(vertices)
+    # An Array passes as it is: jnp.asarray of one dispatches a conversion (measured +40 us).
+    return vertices if isinstance(vertices, jax.Array) else jnp.asarray(vertices)
 
 
 def _check_out(out, shape, dtype, normals: str) -> None:
