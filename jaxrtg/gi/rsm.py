@@ -108,30 +108,25 @@ def reflective_shadow_maps(scene, *, resolution: int = 128) -> RSM:
                        jnp.asarray(texel_solid_angles(s), jnp.float32))
 
 
-@functools.partial(jax.jit, static_argnames=("n",))
-def _sample_flat(position, normal, flux, key, n: int):
-    """One inverse CDF over all texels (R, S) in row-major order, stratified."""
-    position, normal, flux = (a.reshape(-1, 3) for a in (position, normal, flux))
-    weight = jnp.mean(flux, axis=-1)
-    cdf = jnp.cumsum(weight)
+def _texels_flat(weight, key, n: int):
+    """One stratified inverse CDF over all texels (R, S) in row-major order: (n,) flat texel
+    indices and the total weight."""
+    w = weight.reshape(-1)
+    cdf = jnp.cumsum(w)
     total = cdf[-1]
-    u = (jnp.arange(n) + jax.random.uniform(key, (n,), flux.dtype)) / n * total
-    idx = jnp.clip(jnp.searchsorted(cdf, u, side="right"), 0, weight.shape[0] - 1)
-    p = weight[idx] / jnp.maximum(total, 1e-30)
-    f = flux[idx] / (n * jnp.maximum(p, 1e-30))[:, None]
-    return VPLs(position[idx], normal[idx], jnp.where((p > 0)[:, None], f, 0.0)), idx
+    u = (jnp.arange(n) + jax.random.uniform(key, (n,), weight.dtype)) / n * total
+    return jnp.clip(jnp.searchsorted(cdf, u, side="right"), 0, w.shape[0] - 1), total
 
 
-@functools.partial(jax.jit, static_argnames=("n",))
-def _sample(position, normal, flux, key, n: int):
-    """Two-step inverse CDF over texel rows (R, S): a row by its flux (stratified u1), then a
-    texel of that row by its flux (u2, one of n strata in a fixed random order)."""
-    weight = jnp.mean(flux, axis=-1)                        # (R, S)
+def _texels_coherent(weight, key, n: int):
+    """Two-step inverse CDF over texel rows (R, S): a row by its weight (stratified u1), then a
+    texel of that row by its weight (u2, one of n strata in a fixed random order): (n,) flat
+    texel indices and the total weight."""
     rows, s = weight.shape
     row_cdf = jnp.cumsum(jnp.sum(weight, axis=1))
     total = row_cdf[-1]
     k1, k2 = jax.random.split(key)
-    u1 = (jnp.arange(n) + jax.random.uniform(k1, (n,), flux.dtype)) / n * total
+    u1 = (jnp.arange(n) + jax.random.uniform(k1, (n,), weight.dtype)) / n * total
     r = jnp.clip(jnp.searchsorted(row_cdf, u1, side="right"), 0, rows - 1)
     # u2: the van der Corput radical inverse of the stratum, shifted by one uniform (mod 1):
     # each u2 is uniform on [0, 1) and independent of u1, and (u1, u2) is a Hammersley set,
@@ -141,13 +136,20 @@ def _sample(position, normal, flux, key, n: int):
     for shift, mask in ((1, 0x55555555), (2, 0x33333333), (4, 0x0F0F0F0F), (8, 0x00FF00FF)):
         bits = ((bits >> shift) & mask) | ((bits & mask) << shift)
     bits = (bits >> 16) | (bits << 16)
-    u2 = jnp.mod(bits.astype(flux.dtype) * (1.0 / 4294967296.0)
-                 + jax.random.uniform(k2, (), flux.dtype), 1.0)
+    u2 = jnp.mod(bits.astype(weight.dtype) * (1.0 / 4294967296.0)
+                 + jax.random.uniform(k2, (), weight.dtype), 1.0)
     col_cdf = jnp.cumsum(weight[r], axis=1)                 # (n, S)
     c = jax.vmap(lambda cdf, u: jnp.searchsorted(cdf, u * cdf[-1], side="right"))(col_cdf, u2)
-    idx = r * s + jnp.clip(c, 0, s - 1)
-    w = weight.reshape(-1)
-    p = w[idx] / jnp.maximum(total, 1e-30)
+    return r * s + jnp.clip(c, 0, s - 1), total
+
+
+@functools.partial(jax.jit, static_argnames=("n", "coherent"))
+def _sample(position, normal, flux, key, n: int, coherent: bool):
+    """n VPLs from texel rows (R, S, 3), each carrying flux / (n p) (p its texel's probability),
+    and their flat texel indices."""
+    weight = jnp.mean(flux, axis=-1)                        # (R, S)
+    idx, total = (_texels_coherent if coherent else _texels_flat)(weight, key, n)
+    p = weight.reshape(-1)[idx] / jnp.maximum(total, 1e-30)
     flat = lambda a: a.reshape(-1, 3)  # noqa: E731
     f = flat(flux)[idx] / (n * jnp.maximum(p, 1e-30))[:, None]
     return VPLs(flat(position)[idx], flat(normal)[idx], jnp.where((p > 0)[:, None], f, 0.0)), idx
@@ -192,7 +194,6 @@ def sample_vpls(rsm: RSM, n: int, *, seed: int = 0, coherent: bool = False,
         raise InputError(f"sample_vpls: n must be an integer >= 1, got {n!r}")
     s = rsm.resolution
     rows = lambda a: a.reshape(-1, s, 3)  # noqa: E731
-    fn = _sample if coherent else _sample_flat
-    vpls, idx = fn(rows(rsm.position), rows(rsm.normal), rows(rsm.flux),
-                   jax.random.key(int(seed)), int(n))
+    vpls, idx = _sample(rows(rsm.position), rows(rsm.normal), rows(rsm.flux),
+                        jax.random.key(int(seed)), int(n), bool(coherent))
     return (vpls, idx) if return_texels else vpls
