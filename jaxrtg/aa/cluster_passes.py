@@ -37,8 +37,9 @@ MAX_SAMPLES = 256
 OFFSET_GRID = 4096
 #: Clusters grown per pixel (loners aside); samples left over are shaded one by one.
 GROWN_CLUSTERS = 4
-#: Smallest row bucket of the compacted passes.
+#: Smallest row bucket of the compacted passes, and bucket sizes per octave above it.
 MIN_ROWS = 64
+BUCKET_STEPS = 4
 
 
 def _rows(a):
@@ -46,9 +47,13 @@ def _rows(a):
     return a.reshape((a.shape[0] * a.shape[1],) + a.shape[2:])
 
 
-def bucket(n: int) -> int:
-    """Rows of a compacted pass for ``n`` pixels: the next power of two, at least MIN_ROWS."""
-    return max(MIN_ROWS, 1 << max(0, int(n) - 1).bit_length())
+def bucket(n: int, steps: int = BUCKET_STEPS) -> int:
+    """Rows of a compacted pass for ``n`` pixels: the next of ``steps`` sizes per octave
+    (``(steps + j) * 2**k``, j < steps; ``steps`` a power of two), at least MIN_ROWS; at most ``1 / steps`` of the rows are padding
+    (the passes cost about their rows; a power of two wasted up to half)."""
+    n = max(int(n), MIN_ROWS)
+    unit = 1 << max(0, (n - 1).bit_length() - steps.bit_length())  # rows per step in n's octave
+    return -(-n // unit) * unit
 
 
 class Tolerances(NamedTuple):
@@ -182,7 +187,9 @@ def pixel_pass(tri, mat, depth, normal, position, shin, spec, textured, light_po
     tri, mat, depth, normal, position = (_rows(a) for a in (tri, mat, depth, normal, position))
     f = samples(tri, mat, depth, normal, shin, spec)
     s = tri.shape[1]
-    first = Samples(*(a[:, :1] for a in f))
+    # Sample 0's features from its own slice, not sliced from ``f``: the same elementwise values,
+    # and ``f`` then has one consumer, so XLA fuses it into the test instead of writing it out.
+    first = samples(tri[:, :1], mat[:, :1], depth[:, :1], normal[:, :1], shin, spec)
     one = jnp.all(compatible(f, first, tol) | (jnp.arange(s) == 0), axis=1)
     any_bg = jnp.any(f.bg, axis=1)
     candidate = jnp.where(any_bg, jnp.all(f.bg, axis=1), one)
@@ -203,8 +210,10 @@ def light_flags(tri, position, light_pos, point, tol):
     px, py, pz = position[..., 0], position[..., 1], position[..., 2]
     x0, y0, z0 = px[:, 0], py[:, 0], pz[:, 0]
     same = (tri == tri[:, :1]) & (tri >= 0)
-    r2 = jnp.max(jnp.where(same, (px - x0[:, None]) ** 2 + (py - y0[:, None]) ** 2 + (pz - z0[:, None]) ** 2,
-                           0.0), axis=1)
+    d2 = jnp.where(same, (px - x0[:, None]) ** 2 + (py - y0[:, None]) ** 2 + (pz - z0[:, None]) ** 2, 0.0)
+    # A max over the S columns one by one (exact, like jnp.max): XLA fuses it with the distances
+    # instead of writing the (N, S) distances out for a separate reduction.
+    r2 = functools.reduce(jnp.maximum, (d2[:, i] for i in range(d2.shape[1])))
 
     def nearest(i, d2):  # one light at a time: (N,) planes vectorise; an (N, L) array would not
         lx, ly, lz = light_pos[i, 0], light_pos[i, 1], light_pos[i, 2]

@@ -8,10 +8,12 @@ import types
 import numpy as np
 import pytest
 from hypothesis import given
+from hypothesis import strategies as st
 
 import jaxrtg
 import reference.aa as ref
 from jaxrtg.aa import classify
+from jaxrtg.aa import cluster_passes as passes
 from tests.strategies.gbuffer import SyntheticGBuffer, gbuffers, synthetic_gbuffer
 
 PLAN_FIELDS = ("cluster", "rep", "count", "shade", "num_clusters")
@@ -149,3 +151,19 @@ def test_synthetic_type_is_duck_typed():
     # The classifier needs only the fields, not the rasterizer's class.
     assert isinstance(_good(), SyntheticGBuffer)
     assert classify(_good()).cluster.shape == (3, 4, 4)
+
+
+@given(st.integers(0, 1 << 22), st.sampled_from([1, 2, 4, 8]))
+def test_row_buckets_bound_the_padding(n, steps):
+    """A compacted pass gets at least its rows, at most 1/steps of them padding, and only
+    ``steps`` sizes per octave (so frames with similar counts share a compiled program)."""
+    rows = passes.bucket(n, steps)
+    assert rows >= max(n, passes.MIN_ROWS)
+    assert n <= passes.MIN_ROWS or rows - n < rows / steps
+    assert passes.bucket(rows, steps) == rows and passes.bucket(n + 1, steps) >= rows
+    octave = 1 << max(n - 1, passes.MIN_ROWS).bit_length()
+    assert len({passes.bucket(m, steps) for m in range(octave // 2 + 1, octave + 1, max(1, octave // 64))}) == steps
+
+
+def test_row_buckets_pinned():
+    assert [passes.bucket(n) for n in (0, 64, 65, 129, 20640, 37439, 32768)] == [64, 64, 80, 160, 24576, 40960, 32768]
