@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ["raster.py", "subdiv.py", "subdiv_substitutes.py", "lod.py", "aa.py", "gi.py"]
+SCRIPTS = ["raster.py", "subdiv.py", "subdiv_substitutes.py", "lod.py", "aa.py", "gi.py", "pages.py"]
 
 
 def main(names: list[str]) -> int:
