@@ -7,7 +7,7 @@ For a receiver x (normal n_x, albedo rho) and a VPL at y (normal n_y, flux Phi),
 (W / (m^2 sr) in scene units: radiance when Phi is in W and lengths in the scene's unit). The
 clamp d_min bounds the 1/d^2 singularity of nearby VPLs (the usual bias bound; default 2 % of
 the scene's bounding-box diagonal, see :func:`default_clamp`). The gather runs over fixed
-chunks of VPLs in a loop, so memory stays (receivers x chunk); the VPL axis shards over
+chunks of VPLs one after the other (unrolled), so memory stays (receivers x chunk); the VPL axis shards over
 devices (``devices=``), each device summing its share and the partial sums added by ``psum``.
 
 Visibility V per (VPL, receiver) pair:
@@ -31,15 +31,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.gi.paraboloid import dot, frame, pixel_angle, project
+from jaxrtg.gi.paraboloid import frame, pixel_angle
 
 __all__ = ["gather", "default_clamp", "pair_mask", "ism_pair_visibility", "ISM_BIAS", "CHUNK"]
 
 #: scale of the ISM depth bias, in texel footprints: the best common value of a sweep over
 #: 0.25-2 for both point sets at R = 16, 32, 64 (docs/gi.md)
 ISM_BIAS = 0.7
-#: VPLs per gather step
-CHUNK = 32
+#: VPLs per gather step (fewer when a device has fewer; the steps are unrolled, so compile time
+#: grows with VPLs / CHUNK)
+CHUNK = 128
 _MAX_TAN = 16.0
 
 
@@ -49,57 +50,91 @@ def default_clamp(scene) -> float:
     return 0.02 * float(np.linalg.norm(hi - lo))
 
 
-def _geometry(x, nx, p, n, t, b, resolution: int):
-    """Pairs (M receivers x C VPLs): (cos_x, cos_y, d, xy (M, C, 2) continuous texel
-    coordinates, m2)."""
-    xy, d, lz, m2 = project(x[:, None], p[None], n[None], t[None], b[None], resolution)
+def _vdot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _terms(x, nx, p, n, t, b):
+    """Pair geometry of receivers (x, nx) and VPLs (p, n, t, b), each a list of 3 component
+    arrays that broadcast against each other (e.g. (M, 1) against (1, C)): the offset
+    w = x - p, distance d, 1/d, l_z = cos_y, cos_x, and the VPL frame's (l_x, l_y).
+
+    Vectors are held as three arrays, not (..., 3) stacks, and nothing is stacked, so the
+    gather's whole pair computation is one XLA:CPU loop (a stack or a sum over a minor axis of 3
+    splits it into loops that write (M, C) arrays between them)."""
+    w = [x[j] - p[j] for j in range(3)]
+    d = jnp.sqrt(_vdot(w, w))
     inv = 1.0 / jnp.maximum(d, 1e-30)
-    cos_x = -dot(nx[:, None], x[:, None] - p[None]) * inv
-    return cos_x, lz, d, xy, m2
+    lz = _vdot(w, n) * inv
+    cos_x = -_vdot(nx, w) * inv
+    return d, lz, cos_x, _vdot(w, t) * inv, _vdot(w, b) * inv
 
 
-def _ism_test(depth_maps, vpl_index, xy, d, cos_x, m2, resolution: int):
-    """Fraction (M, C) of the 2 x 2 texels around ``xy`` (bilinear weights: percentage-closer
-    filtering) whose depth plus bias reaches the receiver."""
+def _weight(d, lz, cos_x, c2):
+    """max(0, cos_x) max(0, cos_y) / (pi max(d^2, d_min^2)) (the 1e-30 floor: clamp=0 with a
+    VPL on a receiver gives 0, not 0/0)."""
+    return jnp.maximum(cos_x, 0.0) * jnp.maximum(lz, 0.0) / (
+        math.pi * jnp.maximum(jnp.maximum(d * d, c2), 1e-30))
+
+
+def _ism_test(flat, base, d, lz, cos_x, lx, ly, resolution: int):
+    """Fraction of the 2 x 2 texels around the receiver's projection (bilinear weights:
+    percentage-closer filtering) whose depth plus bias reaches it. ``flat``: the maps
+    flattened (N R R,); ``base``: each pair's map offset (its VPL's index x R^2), so each tap
+    is one scalar lookup."""
+    r = resolution
+    s = 1.0 / (1.0 + jnp.maximum(lz, 0.0))
+    mx, my = lx * s, ly * s
+    px, py = (mx + 1.0) * (0.5 * r), (1.0 - my) * (0.5 * r)
     c = jnp.clip(cos_x, 1e-6, 1.0)
     tan = jnp.minimum(jnp.sqrt(jnp.maximum(1.0 - c * c, 0.0)) / c, _MAX_TAN)
-    reach = d - d * pixel_angle(m2, resolution) * (1.0 + tan) * ISM_BIAS
-    g = xy - 0.5
-    g0 = jnp.floor(g)
-    f = g - g0
-    i0 = g0.astype(jnp.int32)
+    reach = d - d * pixel_angle(mx * mx + my * my, r) * (1.0 + tan) * ISM_BIAS
+    gx, gy = px - 0.5, py - 0.5
+    x0, y0 = jnp.floor(gx), jnp.floor(gy)
+    fx, fy = gx - x0, gy - y0
+    ix, iy = x0.astype(jnp.int32), y0.astype(jnp.int32)
     out = 0.0
     for dy in (0, 1):
         for dx in (0, 1):
-            tx = jnp.clip(i0[..., 0] + dx, 0, resolution - 1)
-            ty = jnp.clip(i0[..., 1] + dy, 0, resolution - 1)
-            w = (f[..., 0] if dx else 1.0 - f[..., 0]) * (f[..., 1] if dy else 1.0 - f[..., 1])
-            out = out + w * (reach <= depth_maps[vpl_index[None], ty, tx])
+            tx = jnp.clip(ix + dx, 0, r - 1)
+            ty = jnp.clip(iy + dy, 0, r - 1)
+            w = (fx if dx else 1.0 - fx) * (fy if dy else 1.0 - fy)
+            out = out + w * (reach <= flat[base + ty * r + tx])
     return out
 
 
+def _columns(a):
+    """(K, 3) -> three (K, 1) columns; :func:`_rows` -> three (1, K) rows."""
+    return [a[:, j:j + 1] for j in range(3)]
+
+
+def _rows(a):
+    return [a[None, :, j] for j in range(3)]
+
+
 def _local(x, nx, rho, vp, vn, vflux, vis, clamp, mode: str, chunk: int, resolution: int):
-    """One device's share: the gather over its VPLs (a multiple of ``chunk``)."""
+    """One device's share: the gather over its VPLs (a multiple of ``chunk``).
+
+    The chunks are unrolled in Python (static slices), not a ``fori_loop``: XLA:CPU runs the
+    loops inside a while body several times slower than the same loops at the top level
+    (measured 2-3x on the gather's pairs)."""
     num = vp.shape[0]
     t_all, b_all = frame(vn)
     c2 = clamp * clamp
-
-    def step(i, acc):
-        s = i * chunk
-        sl = lambda a: jax.lax.dynamic_slice_in_dim(a, s, chunk)  # noqa: E731
-        p, n, t, b, f = sl(vp), sl(vn), sl(t_all), sl(b_all), sl(vflux)
-        cos_x, cos_y, d, xy, m2 = _geometry(x, nx, p, n, t, b, resolution)
-        # (the 1e-30 floor: clamp=0 with a VPL on a receiver gives 0, not 0/0)
-        g = jnp.maximum(cos_x, 0.0) * jnp.maximum(cos_y, 0.0) / (
-            math.pi * jnp.maximum(jnp.maximum(d * d, c2), 1e-30))
+    rr = resolution * resolution
+    flat = vis.reshape(-1)
+    xs, ns = _columns(x), _columns(nx)
+    acc = jnp.zeros(x.shape[:1] + (3,), x.dtype)
+    for s in range(0, num, chunk):
+        sl = lambda a: _rows(a[s:s + chunk])  # noqa: E731
+        d, lz, cos_x, lx, ly = _terms(xs, ns, sl(vp), sl(vn), sl(t_all), sl(b_all))
+        g = _weight(d, lz, cos_x, c2)
         if mode == "ism":
-            idx = jnp.arange(chunk) + s
-            g = g * _ism_test(vis, idx, xy, d, cos_x, m2, resolution)
+            base = (jnp.arange(s, s + chunk, dtype=jnp.int32) * rr)[None]
+            g = g * _ism_test(flat, base, d, lz, cos_x, lx, ly, resolution)
         elif mode == "exact":
-            g = g * jax.lax.dynamic_slice_in_dim(vis, s, chunk).T.astype(g.dtype)
-        return acc + g @ f
-
-    acc = jax.lax.fori_loop(0, num // chunk, step, jnp.zeros(x.shape[:1] + (3,), x.dtype))
+            g = g * vis[s:s + chunk].T.astype(g.dtype)
+        acc = acc + g @ vflux[s:s + chunk]
     return rho / math.pi * acc
 
 
@@ -137,12 +172,13 @@ def gather(points, normals, albedo, vpls, *, visibility: str = "ism", data=None,
             (N, M) 0/1 mask) or ``"none"``.
         clamp: d_min (scene units, >= 0).
         resolution: R of the ISMs (``"ism"``).
-        chunk: VPLs per loop step.
+        chunk: VPLs per step (at most; fewer when there are fewer VPLs per device).
         devices: a sequence of devices to shard the VPL axis over (``jax.sharding``); the
             result equals one device's up to float summation order.
     """
     num = len(vpls)
     ndev = 1 if devices is None else len(devices)
+    chunk = min(int(chunk), 8 * -(-num // (8 * ndev)))
     per = chunk * ndev
     pad = (-num) % per
     vp, vn, vf = vpls.position, vpls.normal, vpls.flux
@@ -176,11 +212,11 @@ def gather(points, normals, albedo, vpls, *, visibility: str = "ism", data=None,
 def pair_mask(points, normals, vpl_position, vpl_normal, *, resolution: int = 1):
     """(M, N) bool: pairs of VPLs (``vpl_position``, ``vpl_normal`` (M, 3)) and receivers
     (``points``, ``normals`` (N, 3)) where both cosines are > 0 (the only pairs that carry
-    light). ``resolution``: the ISM resolution the shared geometry helper is built for
-    (it does not change the mask)."""
+    light). ``resolution`` is not used (kept for callers that pass the ISM's)."""
     t, b = frame(vpl_normal)
-    cos_x, cos_y, *_ = _geometry(points, normals, vpl_position, vpl_normal, t, b, resolution)
-    return ((cos_x > 0) & (cos_y > 0)).T
+    _, lz, cos_x, _, _ = _terms(_rows(points), _rows(normals), _columns(vpl_position),
+                                _columns(vpl_normal), _columns(t), _columns(b))
+    return (cos_x > 0) & (lz > 0)
 
 
 @functools.partial(jax.jit, static_argnames=("resolution",))
@@ -188,9 +224,10 @@ def ism_pair_visibility(depth_maps, vpl_position, vpl_normal, points, normals, r
     """(N, M) float32 in [0, 1]: the ISM shadow test of every (VPL, receiver) pair, as the
     gather weighs it (lit when >= 0.5 for agreement counts)."""
     t, b = frame(vpl_normal)
-    cos_x, _, d, xy, m2 = _geometry(points, normals, vpl_position, vpl_normal, t, b, resolution)
-    idx = jnp.arange(vpl_position.shape[0])
-    return _ism_test(depth_maps, idx, xy, d, cos_x, m2, resolution).T
+    terms = _terms(_rows(points), _rows(normals), _columns(vpl_position), _columns(vpl_normal),
+                   _columns(t), _columns(b))
+    base = (jnp.arange(vpl_position.shape[0], dtype=jnp.int32) * resolution * resolution)[:, None]
+    return _ism_test(depth_maps.reshape(-1), base, *terms, resolution)
 
 
 def exact_visibility(caster, vpls, points, normals) -> np.ndarray:

@@ -37,8 +37,8 @@ import numpy as np
 
 from jaxrtg import lod
 from jaxrtg.errors import CapacityError, InputError
-from jaxrtg.gi.node_splat import (MAX_FOOTPRINT, bucket, node_tables, representatives, splat_centres,
-                                  splat_footprints, splat_uniform)
+from jaxrtg.gi.node_splat import (MAX_FOOTPRINT, block_layout, bucket, node_tables, num_blocks,
+                                  representatives, splat_centres, splat_footprints, splat_uniform)
 from jaxrtg.gi.rsm import VPLs
 
 __all__ = ["ISM", "ism", "pull_push", "MAX_FOOTPRINT", "POINT_SETS", "TAU", "hemisphere_views"]
@@ -199,15 +199,18 @@ def ism(tree, vpls: VPLs, resolution: int, *, points: str = "cut", tau: float = 
     t0 = time.perf_counter()
     if points == "cut":
         pairs = len(the_cut)
-        size = bucket(pairs)
-        view = np.full(size, -1, np.int32)
-        node = np.zeros(size, np.int32)
-        view[:pairs] = np.asarray(the_cut.view)
-        node[:pairs] = np.asarray(the_cut.node)
+        if the_cut.state is not None:
+            # the capacity-sized buffer the pairs are a prefix of: a static shape, no copy
+            node_buf = the_cut.state.lists.node
+        else:  # (a multi-device cut's exact-length arrays, padded to a bucket on the host)
+            node_buf = np.zeros(bucket(pairs), np.int32)
+            node_buf[:pairs] = np.asarray(the_cut.node)
+        view, node = block_layout(node_buf, the_cut.offsets, the_cut.count,
+                                  blocks=num_blocks(pairs, num))
         nodes, vtab = node_tables(tree.center, tree.radius, tree.normal,
                               jnp.asarray(representatives(tree)), jnp.asarray(tree.left < 0),
                               vpls.position, vpls.normal)
-        pair = (nodes, vtab, jnp.asarray(view), jnp.asarray(node))
+        pair = (nodes, vtab, view, node)
         count = None
         cap = footprint_capacity
         while True:

@@ -79,32 +79,18 @@ def node_tables(center, radius, normal, rep, leaf, vpl_p, vpl_n):
     return nodes, jnp.concatenate([vpl_p, vpl_n, t, b], axis=1)
 
 
-def _node_discs(nodes, vpls, view, node):
-    """Per (VPL, node) pair: the VPL's frame (p, n, t, b) and the node's disc (centre, unit
-    normal, radius), each (..., 3) or (...), from the row tables of :func:`node_tables`."""
-    nd = nodes[node]
-    vr = vpls[jnp.maximum(view, 0)]
-    return (vr[..., 0:3], vr[..., 3:6], vr[..., 6:9], vr[..., 9:12], nd[..., 0:3], nd[..., 3:6],
-            nd[..., 6])
-
-
 def _vdot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _pass1_pairs(nodes, vpls, view, node, resolution: int):
-    """Pass 1's arithmetic, one (VPL, node) pair per element, on vectors held as three
-    arrays: XLA:CPU fuses scalar gathers ``table[i, k]`` into the loop that uses them, where
-    a gather of whole rows (or a stack of columns) runs as separate, ~10x slower loops. The
-    same operations in the same order as :func:`~jaxrtg.gi.paraboloid.project`,
-    :func:`~jaxrtg.gi.paraboloid.unproject` and :func:`disc_hits` (bit-identical results).
-    Returns the texel centre (cx, cy), the hit depth (+inf on a miss), whether it hit, and
-    whether the node needs a footprint (projected radius > one texel)."""
-    v = jnp.maximum(view, 0)
-    p, n, t, b = ([vpls[v, 3 * k + j] for j in range(3)] for k in range(4))
-    c = [nodes[node, j] for j in range(3)]
-    dn = [nodes[node, 3 + j] for j in range(3)]
-    r = nodes[node, 6]
+def _pass1(p, n, t, b, c, dn, r, resolution: int):
+    """Pass 1's arithmetic, one (VPL, node) pair per element: the VPL frame (p, n, t, b) and
+    the node's disc (centre c, unit normal dn, radius r), vectors as lists of three arrays
+    that broadcast against each other. The same operations in the same order as
+    :func:`~jaxrtg.gi.paraboloid.project`, :func:`~jaxrtg.gi.paraboloid.unproject` and
+    :func:`disc_hits` (bit-identical results). Returns the texel centre (cx, cy), the hit
+    depth (+inf on a miss), whether it hit, and whether the node needs a footprint (projected
+    radius > one texel)."""
     half = 0.5 * resolution
     w = [c[j] - p[j] for j in range(3)]
     d = jnp.sqrt(_vdot(w, w))
@@ -120,6 +106,14 @@ def _pass1_pairs(nodes, vpls, view, node, resolution: int):
     sin_pa = pa * (1.0 - p2 / 6.0 * (1.0 - p2 / 20.0 * (1.0 - p2 / 42.0 * (1.0 - p2 / 72.0))))
     big = (pa < 0.5 * math.pi) & (r / jnp.maximum(d, 1e-30) > sin_pa)
     cx, cy = jnp.floor(px) + 0.5, jnp.floor(py) + 0.5
+    hit, inside = _ray_disc(cx, cy, p, n, t, b, c, dn, r, resolution)
+    return cx, cy, hit, inside, big
+
+
+def _ray_disc(cx, cy, p, n, t, b, c, dn, r, resolution: int):
+    """The ray through texel centre (cx, cy) of VPL (p, n, t, b) against disc (c, dn, r),
+    component by component (:func:`disc_hits`'s operations): hit distance (+inf on a miss)
+    and whether it hit."""
     ux, uy = 2.0 * cx / resolution - 1.0, 1.0 - 2.0 * cy / resolution
     u2 = ux * ux + uy * uy
     uz = (1.0 - u2) / (1.0 + u2)
@@ -129,7 +123,7 @@ def _pass1_pairs(nodes, vpls, view, node, resolution: int):
     hit = _vdot([c[j] - p[j] for j in range(3)], dn) / jnp.where(denom == 0, 1e-30, denom)
     off = [p[j] + hit * ray[j] - c[j] for j in range(3)]
     inside = (u2 <= 1.0) & (hit > 0) & (_vdot(off, off) <= r * r)
-    return cx, cy, jnp.where(inside, hit, jnp.inf), inside, big
+    return jnp.where(inside, hit, jnp.inf), inside
 
 
 def _texel_index(cx, cy, view, ok, resolution: int):
@@ -141,50 +135,108 @@ def _texel_index(cx, cy, view, ok, resolution: int):
     return jnp.where(on, (view * resolution + yi) * resolution + xi, -1)
 
 
+#: pairs per block of :func:`block_layout` (every block holds pairs of one VPL)
+BLOCK = 128
+
+
+def num_blocks(pairs: int, views: int) -> int:
+    """A static block count that holds ``pairs`` pairs of ``views`` views (each view's last
+    block partly empty): :func:`bucket` of pairs / BLOCK + views."""
+    return bucket(-(-int(pairs) // BLOCK) + int(views))
+
+
+@functools.partial(jax.jit, static_argnames=("blocks",))
+def block_layout(node_buf, offsets, count, blocks: int):
+    """The cut's pairs in ``blocks`` blocks of :data:`BLOCK` pairs of one view each, so a
+    VPL's frame is read once per block and broadcast over its pairs instead of gathered per
+    pair. ``node_buf`` (E,): the nodes of the pairs sorted by view (a buffer the cut's pairs are
+    a prefix of; rows past them are not read), ``offsets`` (K+1,), ``count`` (K,) per view.
+    Returns the view of each block (blocks,) int32 (-1: unused) and the node of each slot
+    (blocks, BLOCK) int32 (-1: empty). Within a view the pairs keep their order."""
+    k = count.shape[0]
+    per = (count + BLOCK - 1) // BLOCK
+    start = jnp.cumsum(per) - per
+    bid = jnp.arange(blocks, dtype=jnp.int32)
+    # each view marks its first block; views without pairs share the next one's start (the
+    # max keeps the view that has blocks there)
+    marks = jnp.zeros(blocks, jnp.int32).at[start].max(jnp.arange(k, dtype=jnp.int32),
+                                                        mode="drop")
+    view = jax.lax.cummax(marks)
+    used = bid < jnp.sum(per)
+    lane = (bid - start[view])[:, None] * BLOCK + jnp.arange(BLOCK, dtype=jnp.int32)[None]
+    full = used[:, None] & (lane < count[view][:, None])
+    node = node_buf[jnp.where(full, offsets[view][:, None] + lane, 0)]
+    return jnp.where(used, view, -1), jnp.where(full, node, -1)
+
+
+def _block_inputs(nodes, vpls, view, node):
+    """The pass-1 inputs of blocks: the VPL frame per block (blocks, 1) (one row gather per
+    block, broadcast over its pairs) and each slot's disc (blocks, BLOCK) (scalar gathers)."""
+    vr = vpls[jnp.maximum(view, 0)]
+    p, n, t, b = ([vr[:, 3 * k + j, None] for j in range(3)] for k in range(4))
+    nd = jnp.maximum(node, 0)
+    return (p, n, t, b, [nodes[nd, j] for j in range(3)], [nodes[nd, 3 + j] for j in range(3)],
+            nodes[nd, 6])
+
+
 @functools.partial(jax.jit, static_argnames=("num", "resolution"))
 def splat_centres(nodes, vpls, view, node, num: int, resolution: int):
-    """Pass 1 over the pairs (P,): each node within a texel min-ed into the texel of its
-    projected centre (flat maps (num R R,)), texels written per map (num,), which pairs need
-    a footprint (P,) bool and how many."""
-    ok = view >= 0
+    """Pass 1 over the blocks of :func:`block_layout` (view (B,), node (B, BLOCK)): each node
+    within a texel min-ed into the texel of its projected centre (flat maps (num R R,)),
+    texels written per map (num,), which slots need a footprint (B, BLOCK) bool and how many."""
+    ok = node >= 0
     # a node within a texel: one splat, the texel of its projected centre, written only where
     # that texel's centre ray hits the node's disc, at the hit's distance (a node that spills
     # over its texel's centre would shadow what lies behind it)
-    cx, cy, depth, hit, big = _pass1_pairs(nodes, vpls, view, node, resolution)
+    cx, cy, depth, hit, big = _pass1(*_block_inputs(nodes, vpls, view, node), resolution)
     big = ok & big
-    idx = _texel_index(cx, cy, view, ok & ~big & hit, resolution)
+    idx = _texel_index(cx, cy, view[:, None], ok & ~big & hit, resolution)
     size = num * resolution * resolution
-    zbuf = scatter_min(jnp.full((size,), jnp.inf, jnp.float32), jnp.where(idx < 0, size, idx),
-                       depth)
-    per_map = jax.ops.segment_sum((idx >= 0).astype(jnp.int32), jnp.where(ok, view, num),
-                                  num + 1, indices_are_sorted=True)[:num]
+    zbuf = scatter_min(jnp.full((size,), jnp.inf, jnp.float32),
+                       jnp.where(idx < 0, size, idx).reshape(-1), depth.reshape(-1))
+    written = jnp.sum((idx >= 0).astype(jnp.int32), axis=1)
+    per_map = jax.ops.segment_sum(written, jnp.where(view >= 0, view, num), num + 1,
+                                  indices_are_sorted=True)[:num]
     return zbuf, per_map, big, jnp.sum(big)
 
 
 @functools.partial(jax.jit, static_argnames=("resolution", "capacity"), donate_argnums=(4, 5))
 def splat_footprints(nodes, vpls, view, node, zbuf, per_map, big, resolution: int,
                       capacity: int):
-    """Pass 2: the footprint pairs compacted into ``capacity`` rows, the (2K+1)^2 texel
-    centres around each node's, min-ed into ``zbuf`` (donated) where their rays hit the
-    node's disc. Returns raw maps (num, R, R), texels written per map (num,) (``per_map``
-    donated), overflow."""
-    rows, num = view.shape[0], per_map.shape[0]
-    sel = jnp.nonzero(big, size=capacity, fill_value=rows)[0]
+    """Pass 2: the footprint slots (``big``, (B, BLOCK)) compacted into ``capacity`` rows in
+    slot order, the (2K+1)^2 texel centres around each node's, min-ed into ``zbuf``
+    (donated) where their rays hit the node's disc. Returns raw maps (num, R, R), texels
+    written per map (num,) (``per_map`` donated), overflow."""
+    rows, num = big.size, per_map.shape[0]
+    sel = jnp.nonzero(big.reshape(-1), size=capacity, fill_value=rows)[0]
     live = sel < rows
     sel = jnp.minimum(sel, rows - 1)
-    v = view[sel]
-    disc = _node_discs(nodes, vpls, v, node[sel])
-    xy, *_ = project(disc[4], *disc[:4], resolution)
-    far = (jnp.floor(xy) + 0.5)[:, None, :] + jnp.asarray(_STAMP, xy.dtype)[None]
-    fhit, fdepth = disc_hits(far, *(a[:, None] for a in disc), resolution)
-    idx = _texel_index(far[..., 0], far[..., 1], v[:, None], live[:, None] & fhit, resolution)
+    v = jnp.maximum(view[sel // BLOCK], 0)
+    nd = jnp.maximum(node.reshape(-1)[sel], 0)
+    p, n, t, b = ([vpls[v, 3 * k + j, None] for j in range(3)] for k in range(4))
+    c = [nodes[nd, j, None] for j in range(3)]
+    dn = [nodes[nd, 3 + j, None] for j in range(3)]
+    r = nodes[nd, 6, None]
+    # the projected centre (project's operations), then the stamp's texel centres around it
+    w = [c[j] - p[j] for j in range(3)]
+    d = jnp.sqrt(_vdot(w, w))
+    inv = 1.0 / jnp.maximum(d, 1e-30)
+    lx, ly, lz = _vdot(w, t) * inv, _vdot(w, b) * inv, _vdot(w, n) * inv
+    s = 1.0 / (1.0 + jnp.maximum(lz, 0.0))
+    half = 0.5 * resolution
+    px, py = (lx * s + 1.0) * half, (1.0 - ly * s) * half
+    stamp = jnp.asarray(_STAMP, px.dtype)
+    fx = (jnp.floor(px) + 0.5) + stamp[None, :, 0]
+    fy = (jnp.floor(py) + 0.5) + stamp[None, :, 1]
+    fdepth, fhit = _ray_disc(fx, fy, p, n, t, b, c, dn, r, resolution)
+    idx = _texel_index(fx, fy, v[:, None], live[:, None] & fhit, resolution)
     size = zbuf.shape[0]
     zbuf = scatter_min(zbuf, jnp.where(idx < 0, size, idx).reshape(-1), fdepth.reshape(-1))
     per_map = per_map + jax.ops.segment_sum(jnp.sum(idx >= 0, axis=1, dtype=jnp.int32),
                                             jnp.where(live, v, num), num + 1,
                                             indices_are_sorted=True)[:num]
-    r = resolution
-    return zbuf.reshape(num, r, r), per_map, jnp.sum(big) > capacity
+    rr = resolution
+    return zbuf.reshape(num, rr, rr), per_map, jnp.sum(big) > capacity
 
 
 @functools.partial(jax.jit, static_argnames=("budget", "resolution"))

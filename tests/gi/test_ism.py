@@ -82,3 +82,27 @@ def test_ir_with_isms_matches_ir_with_exact_visibility(frame_ism, frame_exact_fe
     assert np.all(np.abs(st["mean_rel"]) <= 0.05), st
     assert st["block_rms"] <= 0.10, st
     assert frame_ism.stats["empty_after"] <= 0.01
+
+
+@given(st.lists(st.integers(0, 300), min_size=1, max_size=12), st.integers(0, 2**31 - 1))
+def test_block_layout_holds_every_pair_once_in_order(counts, seed):
+    """The splat's blocks (one view each, BLOCK slots) hold exactly the cut's pairs, view by
+    view in their order, whatever the counts (views without pairs, a view of several blocks)
+    and whatever lies past the pairs in the buffer."""
+    from jaxrtg.gi.node_splat import BLOCK, block_layout, num_blocks
+
+    rng = np.random.default_rng(seed)
+    count = np.asarray(counts, np.int32)
+    offsets = np.concatenate([[0], np.cumsum(count)]).astype(np.int32)
+    pairs = int(offsets[-1])
+    buf = rng.integers(-5, 1 << 20, pairs + 37).astype(np.int32)   # garbage past the pairs
+    buf[:pairs] = rng.integers(0, 1 << 20, pairs)
+    view, node = (np.asarray(a) for a in block_layout(jnp.asarray(buf), jnp.asarray(offsets),
+                                                      jnp.asarray(count),
+                                                      blocks=num_blocks(pairs, len(count))))
+    assert node.shape[1] == BLOCK
+    full = node >= 0
+    assert np.all(view[full.any(axis=1)] >= 0) and np.all(~full[view < 0])
+    np.testing.assert_array_equal(np.repeat(view, BLOCK)[full.reshape(-1)],
+                                  np.repeat(np.arange(len(count)), count))
+    np.testing.assert_array_equal(node[full], buf[:pairs])
