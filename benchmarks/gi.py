@@ -139,38 +139,45 @@ def speed(args, rep: Report):
     load0 = os.getloadavg()
     scene = gi.gi_cornell_box(width=args.size, height=args.size)
     out = {}
-    for vis in ("ism", "exact"):
-        r = gi.Renderer(vpls=args.vpls, visibility=vis, surfels=args.surfels)
+    # "ism": the tree kept, a fresh cut every frame; "ism_kept": the whole state kept, as a
+    # frame loop keeps it (the same VPLs again: the cut by lod.update of the last one)
+    for vis in ("ism", "ism_kept", "exact"):
+        r = gi.Renderer(vpls=args.vpls, visibility=vis.split("_")[0], surfels=args.surfels)
         t0 = time.perf_counter()
         first, state = r.frame(scene)
         t_first = time.perf_counter() - t0
         runs = []
         with _Compiles() as compiles:
             for _ in range(args.repeat):
+                if vis == "ism":
+                    state = gi.FrameState(state.vertices, state.faces, state.surfels, state.tree,
+                                          None)
                 t0 = time.perf_counter()
-                res, _ = r.frame(scene, state=None if vis == "exact" else
-                                 gi.FrameState(state.vertices, state.faces, state.surfels,
-                                               state.tree, None))
+                res, state = r.frame(scene, state=state)
                 runs.append((time.perf_counter() - t0, res.stats["ms"]))
         wall = statistics.median(t for t, _ in runs)
         stages = {k: statistics.median(ms[k] for _, ms in runs) for k in runs[0][1]}
         out[vis] = (wall, stages)
-        rep.add(case=f"{vis} frame, {args.vpls} VPLs, {args.size}^2, {args.surfels} surfels "
-                     "(tree kept)", first_call_s=round(t_first, 2), steady_s=round(wall, 3),
-                compiles=compiles.n,
+        how = {"ism": "tree kept, fresh cut", "ism_kept": "state kept, cut by lod.update",
+               "exact": "Embree"}[vis]
+        rep.add(case=f"{vis.split('_')[0]} frame, {args.vpls} VPLs, {args.size}^2, "
+                     f"{args.surfels} surfels ({how})", first_call_s=round(t_first, 2),
+                steady_s=round(wall, 3), compiles=compiles.n,
                 stages_ms=", ".join(f"{k} {v:.0f}" for k, v in stages.items()))
-    g_ism = out["ism"][1]
-    ism_vis = sum(g_ism.get(k, 0) for k in ("cut", "ism_splat", "pull_push", "gather"))
-    ex_vis = out["exact"][1]["visibility"] + out["exact"][1]["gather"]
-    rep.note(f"visibility + gather, same VPLs and receivers: ISM {ism_vis:.0f} ms (cut "
-             f"{g_ism['cut']:.0f} + splat {g_ism['ism_splat']:.0f} + pull-push "
-             f"{g_ism['pull_push']:.0f} + gather {g_ism['gather']:.0f}) vs Embree {ex_vis:.0f} "
-             f"ms (shadow rays {out['exact'][1]['visibility']:.0f} + gather "
-             f"{out['exact'][1]['gather']:.0f}) = {ex_vis / ism_vis:.2f}x (target >= 10x, i.e. "
-             f"ISM <= {ex_vis / 10:.0f} ms: the ISM gather alone is {g_ism['gather']:.0f} ms, "
-             f"the cut alone {g_ism['cut']:.0f} ms)")
-    rep.note(f"full ISM frame {out['ism'][0]:.3f} s steady (target <= 1 s at 1024 VPLs, 128^2, "
-             f"2^18 surfels); compiles: XLA compilations during the steady frames (0 = none)")
+    ex = out["exact"][1]
+    ex_vis = ex["visibility"] + ex["gather"]
+    for vis, how in (("ism", "fresh cut"), ("ism_kept", "state kept")):
+        g = out[vis][1]
+        ism_vis = sum(g.get(k, 0) for k in ("cut", "ism_splat", "pull_push", "gather"))
+        rep.note(f"visibility + gather, same VPLs and receivers ({how}): ISM {ism_vis:.0f} ms "
+                 f"(cut {g['cut']:.0f} + splat {g['ism_splat']:.0f} + pull-push "
+                 f"{g['pull_push']:.0f} + gather {g['gather']:.0f}) vs Embree {ex_vis:.0f} ms "
+                 f"(shadow rays {ex['visibility']:.0f} + gather {ex['gather']:.0f}) = "
+                 f"{ex_vis / ism_vis:.2f}x (target >= 10x, i.e. ISM <= {ex_vis / 10:.0f} ms)")
+    rep.note(f"full ISM frame {out['ism'][0]:.3f} s steady with a fresh cut, "
+             f"{out['ism_kept'][0]:.3f} s with the state kept (target <= 1 s at 1024 VPLs, "
+             "128^2, 2^18 surfels); compiles: XLA compilations during the steady frames "
+             "(0 = none)")
     # dynamic frames: the light moves 2 mm per frame
     r = gi.Renderer(vpls=args.vpls, surfels=args.surfels)
     _, state = r.frame(scene)

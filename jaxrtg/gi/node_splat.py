@@ -228,11 +228,13 @@ def splat_footprints(nodes, vpls, view, node, zbuf, per_map, big, resolution: in
     stamp = jnp.asarray(_STAMP, px.dtype)
     fx = (jnp.floor(px) + 0.5) + stamp[None, :, 0]
     fy = (jnp.floor(py) + 0.5) + stamp[None, :, 1]
-    fdepth, fhit = _ray_disc(fx, fy, p, n, t, b, c, dn, r, resolution)
-    idx = _texel_index(fx, fy, v[:, None], live[:, None] & fhit, resolution)
+    fdepth, _ = _ray_disc(fx, fy, p, n, t, b, c, dn, r, resolution)
+    # misses carry +inf (a min with +inf writes nothing), so the texel index needs no hit test
+    idx = _texel_index(fx, fy, v[:, None], live[:, None], resolution)
     size = zbuf.shape[0]
     zbuf = scatter_min(zbuf, jnp.where(idx < 0, size, idx).reshape(-1), fdepth.reshape(-1))
-    per_map = per_map + jax.ops.segment_sum(jnp.sum(idx >= 0, axis=1, dtype=jnp.int32),
+    written = (idx >= 0) & (fdepth < jnp.inf)
+    per_map = per_map + jax.ops.segment_sum(jnp.sum(written, axis=1, dtype=jnp.int32),
                                             jnp.where(live, v, num), num + 1,
                                             indices_are_sorted=True)[:num]
     rr = resolution
