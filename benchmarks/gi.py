@@ -146,6 +146,10 @@ def speed(args, rep: Report):
         t0 = time.perf_counter()
         first, state = r.frame(scene)
         t_first = time.perf_counter() - t0
+        if vis == "ism_kept":  # (the first update compiles lod.update's program: not steady)
+            t0 = time.perf_counter()
+            _, state = r.frame(scene, state=state)
+            warm_update = time.perf_counter() - t0
         runs = []
         with _Compiles() as compiles:
             for _ in range(args.repeat):
@@ -174,6 +178,8 @@ def speed(args, rep: Report):
                  f"{g['pull_push']:.0f} + gather {g['gather']:.0f}) vs Embree {ex_vis:.0f} ms "
                  f"(shadow rays {ex['visibility']:.0f} + gather {ex['gather']:.0f}) = "
                  f"{ex_vis / ism_vis:.2f}x (target >= 10x, i.e. ISM <= {ex_vis / 10:.0f} ms)")
+    rep.note(f"state kept: the first frame after the first one (its lod.update compiles the "
+             f"update program) took {warm_update:.2f} s, not counted in steady_s")
     rep.note(f"full ISM frame {out['ism'][0]:.3f} s steady with a fresh cut, "
              f"{out['ism_kept'][0]:.3f} s with the state kept (target <= 1 s at 1024 VPLs, "
              "128^2, 2^18 surfels); compiles: XLA compilations during the steady frames "
