@@ -18,6 +18,10 @@
 4. Each group is written at its offset into the welded output with ``dynamic_update_slice``,
    which XLA performs in place; the normals are normalized on the way.
 
+Every value that gathers read (the coarse positions, the coarse normals and both side by side,
+the face normals) is written once into a buffer of its own (:func:`_materialize`): fused into
+the gathers, it would be recomputed for every gathered row.
+
 The device form of the plan (:mod:`jaxrtg.subdiv.device`: tap buckets, gathers, table rows) is
 derived from the plan's host tables while tracing, so the plan holds every table once. Frames are a leading axis: (T, V, 3)
 runs the per-frame program over the frames (a ``fori_loop`` writing frame t in place);
@@ -52,6 +56,18 @@ def _unit(x):
     return x * jax.lax.rsqrt(jnp.maximum(sq, jnp.finfo(x.dtype).tiny))[..., None]
 
 
+def _materialize(x):
+    """``x`` written once into a buffer of its own (a scatter over all its rows).
+
+    XLA fuses a cheap producer into each of its consumers, and a gather that fuses its operand
+    recomputes it for every gathered row: the coarse positions' initial taps were evaluated about
+    14 times per coarse vertex at Catmull-Clark L3, half of a positions frame (measured: 0.89 ->
+    0.47 ms). An optimization barrier does not stop it (XLA:CPU removes barriers before fusion);
+    a scatter is never fused into its consumers."""
+    rows = np.arange(x.shape[0])
+    return jnp.zeros_like(x).at[rows].set(x, indices_are_sorted=True, unique_indices=True)
+
+
 def _shading_normals(dev, p1, inv_s):
     """(V_k, 3) unit vertex normals of the initial-steps mesh ``p1`` (scaled by ``inv_s``):
     the sum of its incident faces' normals (triangles: edge cross product; quads: diagonals)."""
@@ -61,9 +77,9 @@ def _shading_normals(dev, p1, inv_s):
         fn = jnp.cross(q[f[:, 1]] - q[f[:, 0]], q[f[:, 2]] - q[f[:, 0]])
     else:
         fn = jnp.cross(q[f[:, 2]] - q[f[:, 0]], q[f[:, 3]] - q[f[:, 1]])
-    fn = jnp.concatenate([fn, jnp.zeros((1, 3), p1.dtype)])          # padding face
+    fn = _materialize(jnp.concatenate([fn, jnp.zeros((1, 3), p1.dtype)]))   # + padding face
     sums = jnp.concatenate([_taps(fn, idx) for idx in dev.normal_taps])
-    return _unit(sums[dev.normal_order])
+    return _materialize(_unit(sums[dev.normal_order]))
 
 
 def _taps(x, idx: np.ndarray, w: np.ndarray | None = None):
@@ -107,7 +123,7 @@ CPU_COMPILER_OPTIONS = {"xla_cpu_scheduler_type": "CPU_SCHEDULER_TYPE_MEMORY_OPT
 
 def _coarse(dev: _Device, v: jax.Array):
     """Coarse positions (V_k, 3) in internal order and 1 / their scale."""
-    p1 = jnp.concatenate([_taps(v, idx, w[None])[0] for idx, w in dev.taps])
+    p1 = _materialize(jnp.concatenate([_taps(v, idx, w[None])[0] for idx, w in dev.taps]))
     inv_s = 1.0 / jnp.maximum(jnp.max(jnp.abs(p1)), jnp.finfo(v.dtype).tiny)
     return p1, inv_s
 
@@ -121,7 +137,7 @@ def _sources(plan: Plan, dev: _Device, v: jax.Array):
     coarse normals, both side by side (V_k, 6)), the last two None without shading normals."""
     p1, inv_s = _coarse(dev, v)
     n1 = _shading_normals(dev, p1, inv_s) if plan.normals == "shading" else None
-    src = (p1, n1, None if n1 is None else jnp.concatenate([p1, n1], axis=1))
+    src = (p1, n1, None if n1 is None else _materialize(jnp.concatenate([p1, n1], axis=1)))
     out_rows = sum(tab.shape[0] * gather.shape[1] for gather, tab, _ in dev.groups)
     shared = out_rows * 6 * v.dtype.itemsize <= SHARED_MATMUL_BYTES
 
