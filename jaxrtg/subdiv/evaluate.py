@@ -61,8 +61,8 @@ def _materialize(x):
 
     XLA fuses a cheap producer into each of its consumers, and a gather that fuses its operand
     recomputes it for every gathered row: the coarse positions' initial taps were evaluated about
-    14 times per coarse vertex at Catmull-Clark L3, half of a positions frame (measured: 0.89 ->
-    0.47 ms). An optimization barrier does not stop it (XLA:CPU removes barriers before fusion);
+    14 times per coarse vertex at Catmull-Clark L3, half of a positions frame (A/B: 0.89 ->
+    0.51 ms). An optimization barrier does not stop it (XLA:CPU removes barriers before fusion);
     a scatter is never fused into its consumers."""
     rows = np.arange(x.shape[0])
     return jnp.zeros_like(x).at[rows].set(x, indices_are_sorted=True, unique_indices=True)
