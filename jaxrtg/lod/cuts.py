@@ -64,8 +64,18 @@ def make_config(tree, num_views: int, capacity: int, cull_backfaces: bool,
                   cull_backfaces=bool(cull_backfaces))
 
 
+def home(tr) -> jax.Device:
+    """The device of a one-device cut or update: its tree arrays' (``tr``). The buffers the
+    calls create are committed to it: a jitted program compiles anew when an argument's
+    committedness changes, and a buffer recycled from an earlier call's outputs is committed,
+    so a fresh uncommitted one would compile every program twice (the first frame and the
+    second)."""
+    return next(iter(tr.sphere.devices()))
+
+
 def fresh_lists(cfg: Config, margin_dtype, device=None) -> Lists:
-    """New :class:`~jaxrtg.lod.state.Lists` for ``cfg`` (-1, margins 0 of ``margin_dtype``)."""
+    """New :class:`~jaxrtg.lod.state.Lists` for ``cfg`` (-1, margins 0 of ``margin_dtype``),
+    committed to ``device`` (see :func:`home`)."""
     E, C = cfg.emit_capacity, cfg.cull_capacity
 
     def ints(n):
@@ -107,7 +117,7 @@ def run_cut(tr, va, s, num_real, cfg: Config, outs: Lists, device=None) -> dict:
     a cut computes none, and a pass-through output could cost a copy, so they are attached
     to the result as they are)."""
     key = ("workspace", cfg, device)
-    ws = SCRATCH.take(key, lambda: jax.device_put(workspace(cfg), device))
+    ws = SCRATCH.take(key, lambda: jax.device_put(workspace(cfg), device or home(tr)))
     out, ws = _cut_jit(tr, va, s, num_real, cfg, ws, tuple(outs[:4]))
     SCRATCH.give(key, ws)
     out["lists"] = Lists(*out["lists"], outs.margin, outs.culled_margin)
@@ -204,7 +214,7 @@ def cut(tree, views: Views, tau: float = 1.0, *, capacity: int | None = None,
             if out is not None and ost.spare.matches(cfg):
                 outs = ost.spare
             else:
-                outs = fresh_lists(cfg, tree.dtype)
+                outs = fresh_lists(cfg, tree.dtype, home(tree.arrays))
             va = views.arrays(tree.dtype)
             res = run_cut(tree.arrays, va, jnp.asarray(s), jnp.int32(K), cfg, outs)
             del outs

@@ -16,8 +16,8 @@ from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.lod.assemble import SMALL, assemble
 from jaxrtg.lod.certify import ITEM_CHUNK, choose_kappa, suspect_capacity, view_motion
 from jaxrtg.lod.criterion import check_tau, sin_half_angle
-from jaxrtg.lod.cuts import check_unconsumed, check_views, cut, fresh_lists, make_config, pow2, \
-    sized, state_of
+from jaxrtg.lod.cuts import check_unconsumed, check_views, cut, fresh_lists, home, make_config, \
+    pow2, sized, state_of
 from jaxrtg.lod.engine import Config, workspace
 from jaxrtg.lod.resources import ROOM, SCRATCH
 from jaxrtg.lod.sizing import needed_capacity, walk_counts
@@ -126,8 +126,8 @@ def _update(tree, previous: Cut, st: CutState, views, tau: float, cbf: bool,
             # valid; the motion then only predicts whether next frame's suspects fit)
             kappa = st.kappa if certified else choose_kappa(st.pose, pose, root[:3], root[3])
             motion = view_motion(st.pose, pose, root[:3], root[3], kappa)
-            lists = st.lists if same_shape else _resized(previous, cfg)
-            outs = _outputs(spare, cfg, tree.dtype)
+            lists = st.lists if same_shape else _resized(previous, cfg, home(tree.arrays))
+            outs = _outputs(spare, cfg, tree.dtype, home(tree.arrays))
             spare = None
             out = _run(tree, views, s, lists, previous, active, motion, kappa, cfg, certified,
                        cfg.frontier_capacity if wide else seed_rows(cfg), outs)
@@ -168,10 +168,11 @@ def _update(tree, previous: Cut, st: CutState, views, tau: float, cbf: bool,
 def _run(tree, views, s, lists: Lists, previous: Cut, active, motion, kappa, cfg: Config,
          certified: bool, x_rows: int, outs: Lists) -> dict:
     """One update program call, its workspace and temporaries from the scratch arena."""
-    fdt = tree.dtype
+    fdt, dev = tree.dtype, home(tree.arrays)
+    # (new buffers committed to the tree's device, as recycled ones are: see cuts.home)
     wkey, skey = ("workspace", cfg, None), ("update scratch", cfg, fdt.name)
-    ws = SCRATCH.take(wkey, lambda: workspace(cfg))
-    scratch = SCRATCH.take(skey, lambda: _scratch(cfg, fdt))
+    ws = SCRATCH.take(wkey, lambda: jax.device_put(workspace(cfg), dev))
+    scratch = SCRATCH.take(skey, lambda: _scratch(cfg, fdt, dev))
     # the host inputs in one transfer (each transfer has a fixed cost; the device arrays are
     # passed as they are)
     va = {k: np.asarray(v, fdt) for k, v in views.arrays_host().items()}
@@ -188,15 +189,15 @@ def _run(tree, views, s, lists: Lists, previous: Cut, active, motion, kappa, cfg
     return out
 
 
-def _outputs(spare: Lists | None, cfg: Config, dtype) -> Lists:
+def _outputs(spare: Lists | None, cfg: Config, dtype, device) -> Lists:
     """The update's output lists: ``spare``'s buffers where they have ``cfg``'s shapes, else
-    new ones."""
+    new ones on ``device``."""
     if spare is None or not spare.matches(cfg):
-        return fresh_lists(cfg, dtype)
+        return fresh_lists(cfg, dtype, device)
     return spare
 
 
-def _scratch(cfg: Config, dtype) -> dict:
+def _scratch(cfg: Config, dtype, device=None) -> dict:
     """The update's capacity-sized temporaries for ``cfg`` (contents ignored): margins by row
     and the suspects' view, node and row (certified or not: one program's inputs)."""
     specs = {}
@@ -205,7 +206,7 @@ def _scratch(cfg: Config, dtype) -> dict:
         n = suspect_capacity(rows)
         specs.update({pre + "sus_view": (n, jnp.int32), pre + "sus_node": (n, jnp.int32),
                       pre + "sus_pos": (n, jnp.int32)})
-    return {k: jnp.zeros(n, dt) for k, (n, dt) in specs.items()}
+    return {k: jnp.zeros(n, dt, device=device) for k, (n, dt) in specs.items()}
 
 
 def _certifiable(st: CutState, previous: Cut, tree, views, tau: float, cull_backfaces: bool,
@@ -220,7 +221,7 @@ def _certifiable(st: CutState, previous: Cut, tree, views, tau: float, cull_back
             and st.kind == "hemisphere" and views.resolution == st.resolution)
 
 
-def _resized(previous: Cut, cfg: Config) -> Lists:
+def _resized(previous: Cut, cfg: Config, device) -> Lists:
     """The previous pairs padded / cut to the list shapes of ``cfg`` (-1 past the end)."""
     def fit(x, n):
         x = x[:n]
@@ -229,8 +230,9 @@ def _resized(previous: Cut, cfg: Config) -> Lists:
     e, c = cfg.emit_capacity, cfg.cull_capacity
     # (margins are not read: the previous ones do not apply to other shapes)
     return Lists(fit(previous.view, e), fit(previous.node, e), fit(previous.culled.view, c),
-                 fit(previous.culled.node, c), jnp.zeros(e, previous.state.lists.margin.dtype),
-                 jnp.zeros(c, previous.state.lists.margin.dtype))
+                 fit(previous.culled.node, c),
+                 jnp.zeros(e, previous.state.lists.margin.dtype, device=device),
+                 jnp.zeros(c, previous.state.lists.margin.dtype, device=device))
 
 
 # ----------------------------------------------------------------------------- amortized
@@ -274,7 +276,8 @@ def _amortized(tree, previous: Cut, st: CutState, views, tau, sub, capacity, cbf
     okey = ("subset outputs", scfg)
     # (its margins are not read, has_margins is False: zeros of their shapes, kept for reuse)
     mkey = ("subset margins", scfg, tree.dtype.name)
-    zeros = SCRATCH.take(mkey, lambda: tuple(jnp.zeros(n, tree.dtype) for n in
+    dev = home(tree.arrays)
+    zeros = SCRATCH.take(mkey, lambda: tuple(jnp.zeros(n, tree.dtype, device=dev) for n in
                                              (scfg.emit_capacity, scfg.cull_capacity)))
     sub_state = CutState(scfg, Lists(ev, en, cv, cn, *zeros),
                          SCRATCH.take(okey, lambda: no_buffers(tree.dtype)), st.pose[sub], 1.0,
@@ -308,11 +311,12 @@ def _amortized(tree, previous: Cut, st: CutState, views, tau, sub, capacity, cbf
     # no margins (the kept views' items have none for this frame's pose): the buffers of the
     # margins of the cut two frames back (nobody holds them), else new ones
     margins = (st.spare.margin, st.spare.culled_margin) if st.spare.matches(st.config) else \
-        tuple(jnp.zeros(n, tree.dtype) for n in (st.config.emit_capacity,
-                                                 st.config.cull_capacity))
+        tuple(jnp.zeros(n, tree.dtype, device=dev) for n in (st.config.emit_capacity,
+                                                             st.config.cull_capacity))
     state = CutState(st.config, Lists(v, n, cv2, cn2, *margins), st.lists,
                      pose, 1.0, np.bool_(False), tree.fingerprint, views.kind, views.resolution)
     total = int(o[-1]), int(co2[-1])
-    return Cut(v[:total[0]], n[:total[0]], jnp.asarray(o), jnp.asarray(c),
-               Pairs(cv2[:total[1]], cn2[:total[1]], jnp.asarray(co2), jnp.asarray(cc2)),
+    # (offsets and counts committed, as an update's are: the next update's inputs)
+    o, c, co2, cc2 = jax.device_put((o, c, co2, cc2), dev)
+    return Cut(v[:total[0]], n[:total[0]], o, c, Pairs(cv2[:total[1]], cn2[:total[1]], co2, cc2),
                bool(new.overflow), new.stats, tau, cbf, state)

@@ -36,8 +36,8 @@ def tree257():
 @pytest.fixture(scope="session")
 def sphere4096():
     """A 4096-surfel sphere tree (float32), 48 views inside it at resolution 64 and their cut at
-    tau 0.25 (more pairs than two item chunks): the several-chunks tests share its programs
-    (pass ``capacity=cut.stats["capacity"]`` to their fresh cuts)."""
+    tau 0.25 (more pairs than two item chunks): the several-chunks tests and the amortized
+    tests share its programs (pass ``capacity=cut.stats["capacity"]`` to their cuts)."""
     from tests.lod.checks import sphere_tree
 
     rng = np.random.default_rng(11)

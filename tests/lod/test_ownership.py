@@ -37,14 +37,18 @@ def _ptr(c):
 
 @pytest.fixture(scope="module")
 def scene():
+    """A 257-surfel sphere tree in float64 and 6 views (the update tests' tree size, view count,
+    dtype and capacity: their compiled cut and update programs are shared; the tests using it
+    take the ``x64`` fixture)."""
     rng = np.random.default_rng(3)
-    tree = sphere_tree(257, rng)
-    frames = _frames(5, rng)
-    held = [lod.cut(tree, v, 1.0, capacity=CAPACITY) for v in frames]  # all held
-    return tree, frames, held, [_host(c) for c in held]
+    with jax.enable_x64(True):
+        tree = sphere_tree(257, rng)
+        frames = _frames(5, rng)
+        held = [lod.cut(tree, v, 1.0, capacity=CAPACITY) for v in frames]  # all held
+        return tree, frames, held, [_host(c) for c in held]
 
 
-def test_frame_loops_alternate_two_buffer_sets_and_equal_held_results(scene):
+def test_frame_loops_alternate_two_buffer_sets_and_equal_held_results(scene, x64):
     tree, frames, held, want = scene
     for step in ("cut", "update"):
         seen, c = [], lod.cut(tree, frames[0], 1.0, capacity=CAPACITY)
@@ -64,7 +68,7 @@ def test_frame_loops_alternate_two_buffer_sets_and_equal_held_results(scene):
             np.testing.assert_array_equal(a, b)
 
 
-def test_a_consumed_cut_is_refused(scene):
+def test_a_consumed_cut_is_refused(scene, x64):
     tree, frames, _, _ = scene
     # (the first cut is not held: its buffers, c1's spare, can be donated)
     c1 = lod.update(tree, lod.cut(tree, frames[0], 1.0, capacity=CAPACITY), frames[1])
@@ -76,7 +80,7 @@ def test_a_consumed_cut_is_refused(scene):
     assert lod.update(tree, c2, frames[3]).stats["certified_update"]
 
 
-def test_pairs_held_after_their_cut_was_consumed_are_never_written(scene):
+def test_pairs_held_after_their_cut_was_consumed_are_never_written(scene, x64):
     tree, frames, held, want = scene
     c = lod.cut(tree, frames[0], 1.0, capacity=CAPACITY)
     kept = _host(c)
@@ -86,7 +90,7 @@ def test_pairs_held_after_their_cut_was_consumed_are_never_written(scene):
     np.testing.assert_array_equal(np.asarray(node), kept[1])
 
 
-def test_cut_is_a_pytree_with_a_typed_state(scene):
+def test_cut_is_a_pytree_with_a_typed_state(scene, x64):
     tree, frames, _, _ = scene
     c = lod.update(tree, lod.cut(tree, frames[0], 1.0, capacity=CAPACITY), frames[1])
     st = c.state
@@ -117,7 +121,7 @@ def _signature(args, kwargs):
             kwargs.get("x_rows", args[9] if len(args) > 9 else None))
 
 
-def test_update_is_one_program_from_a_fresh_cut_on(scene, monkeypatch):
+def test_update_is_one_program_from_a_fresh_cut_on(scene, x64, monkeypatch):
     """The first update after a cut (every item tested) and the certified ones after it call the
     update program with one signature (one compile): a fresh cut's state has the structure of
     an updated one's (margins as arrays, a has_margins flag, a spare set), and certified or not
@@ -150,7 +154,7 @@ def test_update_is_one_program_from_a_fresh_cut_on(scene, monkeypatch):
     assert update_kernel.update_jit._cache_size() == compiled
 
 
-def test_tree_is_frozen_and_its_arrays_are_made_once(scene):
+def test_tree_is_frozen_and_its_arrays_are_made_once(scene, x64):
     tree, frames, _, _ = scene
     names = {f.name for f in dataclasses.fields(tree)}
     arrays = tree.arrays
@@ -177,10 +181,11 @@ def test_float64_tree_arrays_keep_the_tree_dtype():
     assert tree32.arrays.sphere.dtype == np.float32
 
 
-def test_multi_device_cuts_have_no_state():
+def test_multi_device_cuts_have_no_state(x64):
+    # (float64, 64 surfels, 6 views: the one-device cut shares the cut tests' program)
     rng = np.random.default_rng(2)
     tree = sphere_tree(64, rng)
-    views = _frames(1, rng, k=3)[0]
+    views = _frames(1, rng)[0]
     c = lod.cut(tree, views, 1.0, capacity=CAPACITY, devices=jax.devices()[:1])
     assert c.state is None
     with pytest.raises(jaxrtg.InputError, match="no state"):

@@ -101,14 +101,23 @@ def test_amortized_update(surf, vw, per_frame):
     _amortized_update(surf, vw, per_frame)
 
 
-@pytest.mark.parametrize("per_frame", [2, K - 1])
-def test_amortized_update_bounded(tree257, per_frame):
-    """Bounded form of :func:`test_amortized_update`: one tree, views from seed 9."""
-    rng = np.random.default_rng(9)
-    pos = rng.uniform(-0.5, 1.5, (K, 3))
-    d = rng.normal(size=(K, 3))
-    _amortized_update(tree257[1], (pos, d / np.linalg.norm(d, axis=1, keepdims=True)),
-                      per_frame)
+# (the subsets' previous items, times 1.5, are 4096 to 8192 in every frame: one power-of-2
+# subset capacity, one compiled subset program for both cases)
+@pytest.mark.parametrize("num_views, subsets", [(48, [[0, 1], [2, 4], [3, 5]]),
+                                                (3, [[0, 1], [2, 0], [1, 2]])])
+def test_amortized_update_bounded(sphere4096, num_views, subsets):
+    """Bounded form of :func:`test_amortized_update`: the shared 4096-surfel sphere tree
+    (float32), 2 views updated per frame of its 48 views (few; more pairs than one merge chunk
+    of 32k, so the merge's chunk boundaries are exercised) and of 3 (all but one). One subset
+    size and one tree: one compiled subset program for both (a subset size is a shape)."""
+    tree, pos, d, first = sphere4096
+    cap = first.stats["capacity"]
+    pos, d = pos[:num_views], d[:num_views]
+    c = lod.cut(tree, lod.Views(pos, d, 64), 0.25, capacity=cap)
+    if num_views == 48:
+        assert len(c) > 1 << 15
+    _amortized_frames(tree, c, pos, d, subsets, lambda v: lod.cut(tree, v, 0.25, capacity=cap),
+                      resolution=64, tau=0.25, step=0.05, one_program=True)
 
 
 def _amortized_update(surf, vw, per_frame):
@@ -116,17 +125,41 @@ def _amortized_update(surf, vw, per_frame):
         tree = lod.build_tree(*surf)
         pos, d = vw
         c = lod.cut(tree, lod.Views(pos, d, 32), 1.0, capacity=CAPACITY)
-        for frame in range(3):
-            pos = pos + 0.1
-            views = lod.Views(pos, d, 32)
-            subset = lod.round_robin(K, per_frame, frame)
-            new = lod.update(tree, c, views, 1.0, views_subset=subset)
-            fresh = lod.cut(tree, views, 1.0, capacity=CAPACITY)
-            for k in range(K):
-                want = fresh if k in subset else c
-                for a_, b_ in ((new, want), (new.culled, want.culled)):
-                    assert np.array_equal(per_view(a_, k), per_view(b_, k)), (frame, k)
-            c = new
+        _amortized_frames(tree, c, pos, d, [lod.round_robin(K, per_frame, f) for f in range(3)],
+                          lambda v: lod.cut(tree, v, 1.0, capacity=CAPACITY))
+
+
+def _amortized_frames(tree, c, pos, d, subsets, fresh_cut, *, resolution=32, tau=1.0,
+                      step=0.1, one_program=False):
+    """Frames of moving views, the views ``subsets[frame]`` updated: they equal a fresh cut,
+    the others keep their pairs, the lists stay sorted by view. ``one_program``: subsets of
+    one size and capacity compile nothing after the first frame (the first frame's new
+    buffers were uncommitted and the recycled ones committed: two programs each)."""
+    from jaxrtg.lod import update_kernel
+    from jaxrtg.lod.resources import ROOM
+
+    k_views = len(pos)
+    for frame, subset in enumerate(subsets):
+        if frame == 1:
+            compiled = (update_kernel.update_jit._cache_size(),
+                        update_kernel.merge_jit._cache_size(), ROOM.cleared)
+        pos = pos + step
+        views = lod.Views(pos, d, resolution)
+        new = lod.update(tree, c, views, tau, views_subset=subset)
+        fresh = fresh_cut(views)
+        assert new.stats["updated_views"] == len(subset)  # (the amortized path)
+        assert np.array_equal(np.asarray(new.view),
+                              np.repeat(np.arange(k_views), np.asarray(new.count)))
+        for k in range(k_views):
+            want = fresh if k in subset else c
+            for a_, b_ in ((new, want), (new.culled, want.culled)):
+                assert np.array_equal(per_view(a_, k), per_view(b_, k)), (frame, k)
+        c = new
+    if one_program:
+        now = (update_kernel.update_jit._cache_size(), update_kernel.merge_jit._cache_size(),
+               ROOM.cleared)
+        # (unless the room for compiled code dropped the programs in between)
+        assert now == compiled or now[2] != compiled[2], (compiled, now)
 
 
 @given(surfel_sets(sizes=(257,)), view_sets(), st.sampled_from(["move", "rotate", "tau"]),
@@ -194,24 +227,6 @@ def test_update_counts_its_work(tree257):
     assert same.stats["expanded"] == 0 and same.stats["collapsed"] == 0
     assert same.stats["tests"] == 2 * (len(c) + len(c.culled))
     assert_same_cut(same, c, K)
-
-
-def test_amortized_update_over_several_chunks(sphere4096):
-    """More pairs than one merge chunk (32k): the merge's chunk boundaries are exercised (the
-    several-chunks tree, views and capacity of tests/lod/test_certify.py: shared programs)."""
-    tree, pos, d, first = sphere4096
-    k, cap = len(pos), first.stats["capacity"]
-    c = lod.cut(tree, lod.Views(pos, d, 64), 0.25, capacity=cap)
-    assert len(c) > 1 << 15
-    moved = lod.Views(pos + 0.05, d + 0.1, 64)
-    fresh = lod.cut(tree, moved, 0.25, capacity=cap)
-    subset = lod.round_robin(k, 10, 1)
-    u = lod.update(tree, c, moved, 0.25, views_subset=subset)
-    assert np.array_equal(np.asarray(u.view), np.repeat(np.arange(k), np.asarray(u.count)))
-    for v in range(k):
-        want = fresh if v in subset else c
-        for a_, b_ in ((u, want), (u.culled, want.culled)):
-            assert np.array_equal(per_view(a_, v), per_view(b_, v)), v
 
 
 @given(surfel_sets(sizes=(257,)), view_sets(), st.sampled_from([1e-4, 1e-3, 1e-2]),
