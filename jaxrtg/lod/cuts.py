@@ -69,8 +69,9 @@ def home(tr) -> jax.Device:
     calls create are committed to it: a jitted program compiles anew when an argument's
     committedness changes, and a buffer recycled from an earlier call's outputs is committed,
     so a fresh uncommitted one would compile every program twice (the first frame and the
-    second)."""
-    return next(iter(tr.sphere.devices()))
+    second). None for arrays spread over several devices (buffers left uncommitted)."""
+    devices = tr.sphere.devices()
+    return next(iter(devices)) if len(devices) == 1 else None
 
 
 def fresh_lists(cfg: Config, margin_dtype, device=None) -> Lists:

@@ -1,4 +1,5 @@
-"""Fixtures for the lod tests: trees and views shared across tests (one program per configuration), and the room for compiled code at three quarters of the mapping cap."""
+"""Fixtures for the lod tests: trees and views shared across tests (one compiled program per
+configuration), and the room for compiled code at three quarters of the mapping cap."""
 
 from __future__ import annotations
 
