@@ -15,7 +15,7 @@ and no flag makes loners. Those pixels need no clustering at all, so classificat
 Per-cluster sizes and representatives come from masked reductions per grown cluster (at most
 ``GROWN_CLUSTERS`` + the background one; every other cluster is a single sample), and the
 per-cluster arrays are placed with one scatter per pass over the compacted rows only. Shapes of
-passes 2 and 3 are powers of two (:func:`bucket`), so frames reuse their compiles.
+passes 2 and 3 come in a few sizes per octave (:func:`bucket`), so frames reuse their compiles.
 
 The passes take G-buffer fields as (H, W, S[, C]) and work on ``(R, S)`` rows (R pixels) inside;
 normals are split into three planes, since reductions over a minor axis of length 3 are slow on CPU.
@@ -48,9 +48,10 @@ def _rows(a):
 
 
 def bucket(n: int, steps: int = BUCKET_STEPS) -> int:
-    """Rows of a compacted pass for ``n`` pixels: the next of ``steps`` sizes per octave
-    (``(steps + j) * 2**k``, j < steps; ``steps`` a power of two), at least MIN_ROWS; at most ``1 / steps`` of the rows are padding
-    (the passes cost about their rows; a power of two wasted up to half)."""
+    """Rows of a compacted pass for ``n`` pixels, at least MIN_ROWS: the next of ``steps``
+    sizes per octave, ``(steps + j) * 2**k`` for j < steps (``steps`` a power of two). At most
+    ``1 / steps`` of the rows are padding (a pass costs about its rows; powers of two, the
+    former buckets, wasted up to half)."""
     n = max(int(n), MIN_ROWS)
     unit = 1 << max(0, (n - 1).bit_length() - steps.bit_length())  # rows per step in n's octave
     return -(-n // unit) * unit
