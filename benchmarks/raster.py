@@ -13,6 +13,8 @@ Run: ``.venv/bin/python benchmarks/raster.py`` (about 3 minutes on 2 cores).
 
 from __future__ import annotations
 
+import argparse
+
 import functools
 import os
 import sys
@@ -133,7 +135,11 @@ def stages(vertices, faces, cam, spp, pattern):
     return out
 
 
-def main():
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-first-calls", action="store_true",
+                    help="skip the fresh-process first-call table of raster_summary.md")
+    args = ap.parse_args(argv)
     report = Report("raster", "Rasterizer: jaxrtg.raster vs reference.raster at 1280x720",
                     ["scene", "triangles", "spp", "pairs", "blocks", "host_ms", "compile_s", "steady_ms", "Msamples_s",
                      "culled_ms", "Msamples_s_culled", "reference_s", "speedup"])
@@ -197,7 +203,7 @@ def main():
     ax.set_title("1280x720 rasterization")
     ax.legend(fontsize=7)
     report.write(plots=[("throughput", fig)])
-    first = [] if "--no-first-calls" in sys.argv else first_calls()
+    first = [] if args.no_first_calls else first_calls()
     (RESULTS / "raster_summary.md").write_text(summary_markdown(rows, stage_rows, first))
 
 
