@@ -56,18 +56,16 @@ def _median_ms(fn, repeat):
 
 def child(repeat: int) -> dict:
     """Time every workload in this process; returns {workload: ms, "AnonHugePages kB": ...}."""
-    import jax
     import jax.numpy as jnp
 
     from benchmarks.aa import scenes as aa_scenes
-    from benchmarks.raster import H, W
+    from benchmarks.raster import H, W, write_only
     from benchmarks.raster import scenes as raster_scenes
     from jaxrtg.aa import render
     from jaxrtg.raster import rasterize
 
-    write = jax.jit(lambda t, z: (t + 1, z * 2.0, jnp.broadcast_to(z[..., None], z.shape + (3,)) * 3.0))
     inputs = (jnp.zeros((H, W, 16), jnp.int32), jnp.ones((H, W, 16), jnp.float32))
-    out = {WORKLOADS[0]: _median_ms(lambda: write(*inputs), repeat)}
+    out = {WORKLOADS[0]: _median_ms(lambda: write_only(*inputs), repeat)}
     _, v, f, cam, _ = raster_scenes()[0]
     out[WORKLOADS[1]] = _median_ms(lambda: rasterize(v, f, cam, spp=16), repeat)
     scene, make_lights = aa_scenes(640, 480)["spot"]

@@ -41,6 +41,13 @@ SPPS = (1, 4, 16)
 REF_SUBSET = 8
 
 
+@jax.jit
+def write_only(tri, z):
+    """The output's memory roofline: (tri_id, depth, bary)-shaped arrays written from (H, W, S)
+    inputs and nothing else computed (fresh buffers each call)."""
+    return tri + 1, z * 2.0, jnp.broadcast_to(z[..., None], z.shape + (3,)) * 3.0
+
+
 def scenes():
     ico = trimesh.creation.icosphere(subdivisions=6)
     cam = Camera.look_at([0.0, 0.3, 2.6], [0, 0, 0], [0, 1, 0], 50.0, W, H)
@@ -116,8 +123,7 @@ def stages(vertices, faces, cam, spp, pattern):
     out["depth pass: coverage math alone"] = time_call(coverage_only, cls, cam, repeat=5).median
     out["depth pass: scatter-min alone"] = time_call(scatter_only, fy, fx, fd, repeat=5).median
     del fy, fx, fd
-    write = jax.jit(lambda t, z: (t + 1, z * 2.0, jnp.broadcast_to(z[..., None], z.shape + (3,)) * 3.0))
-    out["write only (roofline)"] = time_call(write, tri, zbuf, repeat=5).median
+    out["write only (roofline)"] = time_call(write_only, tri, zbuf, repeat=5).median
     # The same writes into donated buffers of the output's shapes: XLA reuses them, so no fresh
     # (never touched) pages are faulted in. The gap to the line above is what fresh outputs cost.
     donated = jax.jit(lambda t, z, b: (t + 1, z * 2.0, b * 3.0), donate_argnums=(0, 1, 2))
