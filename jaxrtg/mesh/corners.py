@@ -8,6 +8,36 @@ import numpy as np
 
 from jaxrtg.errors import InputError
 
+INT32_MIN, INT32_MAX = (int(x) for x in (np.iinfo(np.int32).min, np.iinfo(np.int32).max))
+
+
+def beyond_int32(a) -> tuple[tuple[int, ...], int | float] | None:
+    """(index, value) of the first entry of ``a`` outside the int32 range, or None.
+
+    ``astype(np.int32)`` wraps such an entry silently (2**32 + 1 becomes 1, and the error, if
+    any, then names the wrong element), so every reader of faces and tags checks first.
+    """
+    a = np.asarray(a)
+    if not a.size or a.dtype.kind not in "iuf":
+        return None
+    big = a > INT32_MAX if a.dtype.kind == "u" else (a > INT32_MAX) | (a < INT32_MIN)
+    if not big.any():
+        return None
+    at = tuple(int(i) for i in np.argwhere(big)[0])
+    return at, a[at].item()
+
+
+def to_int32(a, what: str) -> np.ndarray:
+    """``a`` as int32 after checking every entry: InputError naming the first one beyond the
+    int32 range, or the array when it holds non-integers (``what`` names it in messages)."""
+    a = np.asarray(a)
+    if a.size and a.dtype.kind == "f" and not np.all(np.isfinite(a) & (np.mod(a, 1) == 0)):
+        raise InputError(f"{what} must hold integers, got {a.dtype} values that are not")
+    hit = beyond_int32(a)
+    if hit is not None:
+        raise InputError(f"{what}{list(hit[0])} = {hit[1]} is beyond the int32 range")
+    return a.astype(np.int32)
+
 
 def _as_faces(faces, face_sizes=None, num_vertices=None) -> tuple[np.ndarray, np.ndarray, int]:
     """(faces (F,k) int32, sizes (F,) int32, V) from an array or a Mesh."""
@@ -17,11 +47,11 @@ def _as_faces(faces, face_sizes=None, num_vertices=None) -> tuple[np.ndarray, np
     f = np.asarray(faces)
     if f.ndim != 2:
         raise InputError(f"faces must be (F, k), got shape {f.shape}")
-    f = f.astype(np.int32)
+    f = to_int32(f, "faces")
     if face_sizes is None:
         s = np.full(len(f), f.shape[1], dtype=np.int32)
     else:
-        s = np.asarray(face_sizes).astype(np.int32).reshape(-1)
+        s = to_int32(face_sizes, "face_sizes").reshape(-1)
         if s.shape != (len(f),):
             raise InputError(f"face_sizes must be ({len(f)},), got {s.shape}")
     valid = np.arange(f.shape[1])[None, :] < s[:, None]

@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 
 from jaxrtg.errors import InputError
+from jaxrtg.mesh.corners import beyond_int32, to_int32
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -96,12 +97,11 @@ class Mesh:
         if f.size and not np.issubdtype(f.dtype, np.integer):
             if not np.all(np.mod(f, 1) == 0):
                 raise InputError(f"mesh {self.name!r}: faces must hold integer indices, got {f.dtype}")
-        if f.size:
-            big = np.abs(f.astype(np.float64) if f.dtype.kind == "f" else f) > np.iinfo(np.int32).max
-            if np.any(big):
-                fi, ci = (int(x) for x in np.argwhere(big)[0])
-                raise InputError(f"mesh {self.name!r}: face {fi} corner {ci} has index "
-                                 f"{int(f[fi, ci])}, beyond the int32 range")
+        hit = beyond_int32(f)
+        if hit is not None:
+            (fi, ci), value = hit
+            raise InputError(f"mesh {self.name!r}: face {fi} corner {ci} has index "
+                             f"{int(value)}, beyond the int32 range")
         f = f.astype(np.int32)
         if self.face_sizes is None:
             if np.any(f < 0):
@@ -110,7 +110,7 @@ class Mesh:
                     f"{int(np.argwhere(f < 0)[0, 0])}); pass face_sizes for -1 padded polygons")
             s = np.full(len(f), f.shape[1], dtype=np.int32)
         else:
-            s = np.asarray(self.face_sizes).astype(np.int32).reshape(-1)
+            s = to_int32(self.face_sizes, f"mesh {self.name!r}: face_sizes").reshape(-1)
             if s.shape != (len(f),):
                 raise InputError(f"mesh {self.name!r}: face_sizes must be ({len(f)},), got {s.shape}")
             if len(s) and (s.min() < 1 or s.max() > f.shape[1]):
@@ -136,7 +136,7 @@ class Mesh:
         for key, skey, shape in (("creases", "crease_sharpness", (-1, 2)),
                                  ("corners", "corner_sharpness", (-1,))):
             idx = np.zeros((0, 2) if shape == (-1, 2) else (0,), np.int32) if getattr(self, key) is None \
-                else np.asarray(getattr(self, key)).astype(np.int32).reshape(shape)
+                else to_int32(getattr(self, key), f"mesh {self.name!r}: {key}").reshape(shape)
             sharp = np.zeros(len(idx)) if getattr(self, skey) is None \
                 else np.asarray(getattr(self, skey), dtype=np.float64).reshape(-1)
             if sharp.shape != (len(idx),):

@@ -70,6 +70,32 @@ def test_mesh_input_errors():
         M.Mesh(vertices=np.zeros((3, 3)), faces=[[0, 1, 2]], corners=[0, 1], corner_sharpness=[1])
 
 
+def test_indices_beyond_int32_are_refused_not_wrapped():
+    """Issue 14's int32 wrap: faces were checked, but face_sizes, crease and corner indices and
+    the topology functions' faces were still cast with astype(np.int32), so 2**32 + 1 became a
+    valid index 1 silently (a crease (0, 2**32 + 1) tagged edge (0, 1)). Every reader refuses
+    them now, naming the input's own entry."""
+    V, F = np.eye(4, 3), np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    big = 2**32 + 1
+    with pytest.raises(InputError, match=r"creases\[0, 1\] = 4294967297 is beyond the int32 range"):
+        M.Mesh(vertices=V, faces=F, creases=np.array([[0, big]]), crease_sharpness=[1.0])
+    with pytest.raises(InputError, match=r"corners\[1\] = 4294967297 is beyond the int32 range"):
+        M.Mesh(vertices=V, faces=F, corners=np.array([0, big]), corner_sharpness=[1.0, 2.0])
+    with pytest.raises(InputError, match=r"face_sizes\[2\] = 4294967299 is beyond the int32 range"):
+        M.Mesh(vertices=V, faces=F, face_sizes=np.array([3, 3, 2**32 + 3, 3]))
+    with pytest.raises(InputError, match=r"corners must hold integers"):
+        M.Mesh(vertices=V, faces=F, corners=[1.5], corner_sharpness=[1.0])
+    wrapped = np.array([[0, 1, 2], [0, 2, big]])
+    for f in (M.edges, M.one_rings, M.valences):
+        with pytest.raises(InputError, match=r"faces\[1, 2\] = 4294967297 is beyond the int32 range"):
+            f(wrapped)
+    with pytest.raises(InputError, match=r"face_sizes\[0\] = 4294967299 is beyond the int32 range"):
+        M.edges(F, np.array([2**32 + 3, 3, 3, 3]))
+    m = M.Mesh(vertices=V, faces=F, creases=np.array([[0, 1]], np.int64), corners=np.array([3], np.uint64),
+               crease_sharpness=[1.0], corner_sharpness=[2.0])
+    assert m.creases.tolist() == [[0, 1]] and m.corners.tolist() == [3] and m.creases.dtype == np.int32
+
+
 def test_builtin_parameter_errors():
     with pytest.raises(InputError, match="torus needs n_major >= 3 and n_minor >= 3, got 2, 8"):
         M.torus(2, 8)
