@@ -45,7 +45,8 @@ def test_random_levels_stay_closed_and_equal_the_uniform_points(name, scheme, le
     m = _mesh(name)
     p = jaxrtg.subdiv.plan(m, level=level, scheme=scheme)
     V = np.asarray(m.vertices, np.float64)
-    uniform = np.asarray(jaxrtg.subdiv.evaluate(p, V).positions)
+    u = jaxrtg.subdiv.evaluate(p, V)
+    uniform, uniform_normals = np.asarray(u.positions), np.asarray(u.normals)
     rng = np.random.default_rng(3)
     for _ in range(2):
         lev = rng.integers(p.initial_steps, level + 1, size=len(p.coarse_edges))
@@ -55,6 +56,8 @@ def test_random_levels_stay_closed_and_equal_the_uniform_points(name, scheme, le
         assert len(t.positions) - e.num_edges + len(t.faces) == \
             len(p.vertices) - len(p.coarse_edges) + len(p.coarse_faces)   # Euler characteristic
         assert np.abs(np.asarray(t.positions) - uniform[t.vertex_ids]).max() < 1e-12 * np.ptp(V)
+        # Normals too (issue 14: every vertex equal to the uniform result at its parameter).
+        assert np.abs(np.asarray(t.normals) - uniform_normals[t.vertex_ids]).max() < 1e-12
         assert len(np.unique(t.vertex_ids)) == len(t.vertex_ids)
         assert t.faces.dtype == np.int32 and t.faces.shape[1] == 3
 

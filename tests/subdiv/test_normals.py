@@ -153,6 +153,23 @@ def test_unit_normals_at_any_finite_float32_scale(normals, scale):
     assert np.all(np.isfinite(np.asarray(out.positions)))
 
 
+@pytest.mark.parametrize("normals", ["shading", "limit"])
+def test_catmark_and_adaptive_unit_normals_at_extreme_scales(normals):
+    """The scale bug for quads and for adaptive's normals: one plan, one program, three scales
+    whose float32 cross products over- or underflow without the rescaling."""
+    m = jaxrtg.mesh.cube(quads=True)
+    p = jaxrtg.subdiv.plan(m, level=2, scheme="catmark", normals=normals)
+    V = np.asarray(m.vertices, np.float64)
+    base = np.asarray(jaxrtg.subdiv.evaluate(p, V.astype(np.float32)).normals)
+    levels = np.full(len(p.coarse_edges), 2)
+    for scale in (1e-20, 1e20, 1e30):
+        Vs = (V * scale).astype(np.float32)
+        for N in (np.asarray(jaxrtg.subdiv.evaluate(p, Vs).normals),
+                  np.asarray(jaxrtg.subdiv.adaptive(p, Vs, levels=levels).normals)):
+            assert np.all(np.isfinite(N)) and np.abs(np.linalg.norm(N, axis=1) - 1).max() < 1e-5, scale
+        assert _angle_deg(np.asarray(jaxrtg.subdiv.evaluate(p, Vs).normals), base).max() < 0.1
+
+
 OSD_TANGENTS = {"catmark_cube": ("creases", "opensubdiv", "catmark_cube.obj"),
                 "loop_icosahedron": ("creases", "opensubdiv", "loop_icosahedron.obj"),
                 "spot_control_mesh": ("quad", "spot_control_mesh.obj"), "irregular": None}
