@@ -63,6 +63,10 @@ def catmark_levels(out: Path) -> Path:
                   footnote="subdivision-shading normals; black lines: the quads' edges (levels 0-2)")
 
 
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}{'' if n == 1 else 's'}"
+
+
 def creases(out: Path) -> Path:
     import jaxrtg
 
@@ -72,14 +76,14 @@ def creases(out: Path) -> Path:
         scheme = "loop" if name.startswith("loop") else "catmark"
         p = jaxrtg.subdiv.plan(m, level=3, scheme=scheme, **({"beta": "loop"} if scheme == "loop" else {}))
         r = jaxrtg.subdiv.evaluate(p, np.asarray(m.vertices, np.float32))
-        cam = camera_for(m.vertices, [1.0, -1.3, 0.9], SIZE)
+        cam = camera_for(m.vertices, [1.0, -1.3, 0.9], SIZE, zoom=0.8)   # the whole cage in view
         img = shade(np.asarray(r.positions), np.asarray(r.normals), p.triangles, cam)
         sharp = m.crease_sharpness
         img = _overlay(img, cam, m.vertices, m.creases, m.corners)
         panels.append(img)
         s = sorted({float(x) for x in np.concatenate([sharp, m.corner_sharpness])})
-        titles.append(f"{label}\n{len(m.creases)} crease edges, {len(m.corners)} corners; "
-                      f"sharpness {', '.join(f'{x:g}' for x in s)}")
+        titles.append(f"{label}\n({name})\n{_count(len(m.creases), 'crease edge')}, "
+                      f"{_count(len(m.corners), 'corner')}\nsharpness {', '.join(f'{x:g}' for x in s)}")
     return figure(panels, titles, Path(out) / "subdiv_creases.png",
                   suptitle="OpenSubdiv crease and corner tags, level 3 (equal to OpenSubdiv 3.5)",
                   footnote="red: the control cage's tagged crease edges and corner vertices; "
