@@ -276,3 +276,15 @@ def test_memory_estimate_refuses_the_levels_that_ran_out_of_memory(monkeypatch):
     with pytest.raises(jaxrtg.InputError, match=r"level 8 output would need about 63\.97 GiB"):
         plan(faces, level=8)
     assert estimate(10, 20) == BASE_BYTES + 10 * BYTES_PER_VERTEX + 20 * BYTES_PER_FACE
+
+
+def test_valence_beyond_the_supported_limit_is_an_input_error():
+    """Issue 14's high-valence bug (loop_pole360 crashed plan with a plain ValueError): high
+    valence works (test_golden's loop_pole360 against OpenSubdiv); beyond the walks' limit
+    (65,536) the plan refuses the vertex by name instead of failing inside NumPy."""
+    n = 66_000
+    fan = np.stack([np.zeros(n, int), np.arange(1, n + 1), np.arange(2, n + 2)], 1)
+    with pytest.raises(jaxrtg.InputError, match="vertex 0 has valence 66000, above the supported 65536"):
+        plan(fan, level=1)
+    p = plan(fan[:300], level=1)                    # a 300-valence boundary pole works
+    assert p.faces.shape == (4 * 300, 3)

@@ -138,7 +138,7 @@ def test_grad_of_normals_is_finite(x64):
 @settings(max_examples=6, suppress_health_check=X64)
 @given(m=triangle_meshes, level=st.integers(1, 2), opts=options)
 def test_random_meshes_match_reference(m, level, opts):
-    """Random closed and open meshes, every option: evaluate == reference.subdiv.loop."""
+    """Random closed and open meshes, every option: the plan (host twin) == reference.subdiv.plan."""
     p = jaxrtg.subdiv.plan(m.faces, level=level, **opts)
     P = p.to_scipy() @ np.asarray(m.vertices)
     Vr, Fr = reference_subdivide(m.faces, m.vertices, level, **opts)
