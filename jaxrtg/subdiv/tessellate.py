@@ -59,6 +59,22 @@ def _canonical_sides(plan: Plan) -> np.ndarray:
     return np.take_along_axis(plan.coarse_side_edge.astype(np.int64), k, 1)
 
 
+def uniform_owners(plan: Plan) -> np.ndarray:
+    """(N,) the coarse face whose table row gives each uniform output vertex in ``evaluate``:
+    a coarse vertex's first live face holding it (``weld.vertex_stage``), a group vertex's
+    patch (output id ``offset + r * len(patches) + j`` is patch ``j``, row ``rows[r]``)."""
+    own = np.full(plan.num_vertices, -1, np.int64)
+    live = np.flatnonzero(~plan.coarse_hole)
+    first = np.full(int(plan.coarse_faces.max()) + 1, len(plan.coarse_faces), np.int64)
+    d = plan.face_size
+    np.minimum.at(first, plan.coarse_faces[live].ravel(), np.repeat(live, d))
+    own[:len(plan.vertices)] = first[plan.vertices]
+    for g in plan.groups:
+        n = len(g.patches)
+        own[g.offset:g.offset + len(g.rows) * n] = np.tile(g.patches, len(g.rows))
+    return own
+
+
 def tessellate(plan: Plan, levels):
     """Host part: (triangles (M, 3) over compacted vertices, uniform vertex id, owner face and
     table row of every compacted vertex, coarse face of every triangle) for per-edge ``levels``
@@ -80,12 +96,16 @@ def tessellate(plan: Plan, levels):
         tri_face.append(np.repeat(fs, len(t)))
         tri_rows.append(np.broadcast_to(t[None], (len(fs),) + t.shape).reshape(-1, 3))
     tris, tri_face, tri_rows = np.concatenate(tris), np.concatenate(tri_face), np.concatenate(tri_rows)
-    # Compact the used uniform vertices with a bitmap (linear time, no sort); any occurrence of
-    # a vertex gives its (face, table row).
+    # Compact the used uniform vertices with a bitmap (linear time, no sort). A vertex's (face,
+    # table row) is its occurrence in the face that evaluates it in ``evaluate`` (its owner,
+    # always among the occurrences): on a sharp crease the faces' one-sided limit normals
+    # differ, and any other occurrence would give a normal unequal to the uniform one.
     flat = tris.ravel()
     at = np.full(plan.num_vertices, -1, np.int64)
     at[flat] = np.arange(len(flat))
     ids = np.flatnonzero(at >= 0)
+    owned = np.flatnonzero(np.repeat(tri_face, 3) == uniform_owners(plan)[flat])
+    at[flat[owned]] = owned
     compact = np.zeros(plan.num_vertices, np.int32)
     compact[ids] = np.arange(len(ids), dtype=np.int32)
     first = at[ids]

@@ -14,6 +14,7 @@ from jaxrtg.mesh.topology import edges
 from jaxrtg.subdiv.adaptive import adaptive
 from jaxrtg.subdiv.tessellate import template
 from jaxrtg.subdiv.tables import dyadic_points
+from tests.conftest import shared_path
 from tests.subdiv.util import mesh
 
 CASES = [("icosahedron", "loop", 3), ("irregular", "loop", 3), ("cube", "catmark", 3),
@@ -60,6 +61,23 @@ def test_random_levels_stay_closed_and_equal_the_uniform_points(name, scheme, le
         assert np.abs(np.asarray(t.normals) - uniform_normals[t.vertex_ids]).max() < 1e-12
         assert len(np.unique(t.vertex_ids)) == len(t.vertex_ids)
         assert t.faces.dtype == np.int32 and t.faces.shape[1] == 3
+
+
+@pytest.mark.parametrize("name,scheme", [("catmark_cube_creases1", "catmark"),
+                                         ("loop_cubes_semisharp", "loop")])
+def test_limit_normals_on_sharp_creases_equal_the_uniform_ones(name, scheme, x64):
+    """On a crease still sharp at the plan's level the faces on either side have different
+    one-sided limit normals; adaptive took a vertex's normal from whichever face used it last
+    (up to 1.41 away from evaluate's on catmark_cube_creases1), now from evaluate's owner face."""
+    m = jaxrtg.mesh.load(shared_path("meshes", "creases", "opensubdiv", name + ".obj"))
+    p = jaxrtg.subdiv.plan(m, level=3, scheme=scheme, limit=True, normals="limit")
+    V = np.asarray(m.vertices, np.float64)
+    u = jaxrtg.subdiv.evaluate(p, V)
+    rng = np.random.default_rng(5)
+    for lev in (rng.integers(p.initial_steps, 4, size=len(p.coarse_edges)), np.full(len(p.coarse_edges), 3)):
+        t = adaptive(p, V, levels=lev)
+        assert np.abs(np.asarray(t.positions) - np.asarray(u.positions)[t.vertex_ids]).max() < 1e-12 * np.ptp(V)
+        assert np.abs(np.asarray(t.normals) - np.asarray(u.normals)[t.vertex_ids]).max() < 1e-12
 
 
 def test_uniform_levels_give_the_uniform_mesh():
