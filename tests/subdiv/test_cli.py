@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import igl
 import numpy as np
@@ -42,13 +41,11 @@ def test_subdivide_command_schemes_limit_and_errors(tmp_path, capsys):
 def test_subdivide_checks_the_output_before_any_work(tmp_path, capsys):
     """The bug: ``jaxrtg subdivide bunny.off o.xyz --level 4`` failed on the extension after
     83 s of work. Now a bad extension or a missing folder is refused before the input is read
-    (here the input does not even exist)."""
-    t0 = time.perf_counter()
+    (here the input does not even exist, so reading it first would give another error)."""
     assert main(["subdivide", str(tmp_path / "missing.off"), str(tmp_path / "o.xyz"), "-L", "4"]) == 2
     assert "unsupported mesh format 'xyz'" in capsys.readouterr().err
     assert main(["subdivide", str(tmp_path / "missing.off"), "/nonexistent/o.obj", "-L", "1"]) == 2
     assert "does not exist" in capsys.readouterr().err
-    assert time.perf_counter() - t0 < 5
 
 
 def test_demo_part_writes_image_and_mesh(tmp_path, monkeypatch):
@@ -62,3 +59,19 @@ def test_demo_part_writes_image_and_mesh(tmp_path, monkeypatch):
     obj = jaxrtg.mesh.load(tmp_path / "subdiv_level1.obj")
     assert obj.faces.shape == (len(jaxrtg.mesh.irregular().faces) * 4, 3)
     assert any("configurations" in r["what"] for r in rows)
+
+
+def test_demo_creases_picture(tmp_path, monkeypatch):
+    """demos.subdiv_schemes.creases (the docs' subdiv_creases.png): every panel rendered, titles
+    with the shape's name and singular counts ('1 corner', not '1 corners')."""
+    from jaxrtg.demos import subdiv as base
+    from jaxrtg.demos import subdiv_schemes as part
+
+    assert part._count(1, "corner") == "1 corner" and part._count(0, "corner") == "0 corners"
+    titles = []
+    monkeypatch.setattr(part, "SIZE", 64)
+    monkeypatch.setattr(part, "figure", lambda panels, t, path, **kw: titles.extend(t) or
+                        base.figure(panels, t, path, **kw))
+    img = jaxrtg.image.read(part.creases(tmp_path))
+    assert img.std() > 0.05 and len(titles) == len(part.CREASES)
+    assert "(catmark_cube_corner3)\n0 crease edges, 1 corner\nsharpness 3" in titles[1]
