@@ -85,11 +85,12 @@ SELECT = ITEM_CHUNK // 16
 TILE = 32
 
 
-def certify(views, nodes, margins, count, motion, out):
+def certify(views, nodes, margins, count, motion, out, dm_base=0):
     """Split the previous items ``nodes[:count]`` (view-sorted) into kept items and suspects.
 
-    ``out``: buffers (contents ignored) ``dm`` (>= len + ITEM_CHUNK rows, margin dtype) and the
-    suspects' ``view``, ``node``, ``position`` (their rows: the suspects' capacity).
+    ``out``: buffers (contents ignored) ``dm`` (>= ``dm_base`` + len + ITEM_CHUNK rows, margin
+    dtype; written from row ``dm_base``) and the suspects' ``view``, ``node``, ``position`` (their
+    rows: the suspects' capacity).
 
     Returns (dm, suspects, n_suspects, overflow): ``dm`` the items' margins less their view's
     motion (what the kept ones carry into the next frame), in item order; ``suspects`` =
@@ -119,7 +120,7 @@ def certify(views, nodes, margins, count, motion, out):
         mt = jnp.where((first == end)[:, None],
                        mo[jnp.clip(first, 0, mo.shape[0] - 1)], top)  # (tiles, 2)
         m = chunk_of(margins, off, cp).reshape(nt, TILE)
-        dm = lax.dynamic_update_slice(dm, (m - mt[:, :1]).reshape(-1), (off,))
+        dm = lax.dynamic_update_slice(dm, (m - mt[:, :1]).reshape(-1), (dm_base + off,))
         words = pack_bits(ok & (m <= mt[:, 1:]).reshape(-1))
         inc = bit_counts(words)
 

@@ -6,7 +6,8 @@ Everything here is traced code (call it inside ``jax.jit``); arrays are int32 un
   gives the words' inclusive prefix counts, and :func:`select_bits` finds the rows of set bits
   number q0, q0 + 1, ... from them: a compaction with no prefix sum over the elements.
 - Chunked reads: :func:`chunk_of` reads a chunk of items as a contiguous slice;
-  :func:`chunked` runs a loop body over a count of items in full chunks, then smaller ones.
+  :func:`chunked` runs a loop body over a count of items in full chunks, then smaller ones
+  (:func:`chunked_lists`: over two lists in one loop).
 - Placement: :func:`place` merges view-sorted sources of (key, node) rows into one view-major
   list (:func:`source_counts` counts each source's key runs, :func:`place_into` scatters them).
 
@@ -21,7 +22,7 @@ from functools import partial
 import jax.numpy as jnp
 from jax import lax
 
-__all__ = ["PLACE_CHUNK", "bit_counts", "chunk_of", "chunked", "pack_bits", "place",
+__all__ = ["PLACE_CHUNK", "bit_counts", "chunk_of", "chunked", "chunked_lists", "pack_bits", "place",
            "place_into", "read_rows", "scatter_pairs", "select_bits", "source_counts"]
 
 #: Rows a placement reads per chunk (then sixteenths of it for the rest).
@@ -81,10 +82,48 @@ def chunked(body, cp: int, count, carry, tail: int = 16):
     """``carry`` through ``body(carry, cp=size)`` (carry[0]: the offset, advanced by the body)
     over ``count`` items: full chunks of ``cp``, then the rest in chunks of ``cp / tail`` (a
     chunk costs its size: a short source, e.g. an update's few new items, would cost a full
-    chunk; smaller chunks cost more iterations)."""
-    c = lax.while_loop(lambda c: c[0] + cp <= count, partial(body, cp=cp), carry)
+    chunk; smaller chunks cost more iterations). ``tail=1``: chunks of ``cp`` only, one loop
+    (the body traced once: a smaller program, for sources that are usually short)."""
     small = max(cp // tail, 1)
-    return lax.while_loop(lambda c: c[0] < count, partial(body, cp=small), c)
+    if small < cp:  # (tail=1: one loop, the body traced once)
+        carry = lax.while_loop(lambda c: c[0] + cp <= count, partial(body, cp=cp), carry)
+    return lax.while_loop(lambda c: c[0] < count, partial(body, cp=small), carry)
+
+
+def chunked_lists(body, cp: int, counts, carry, tail: int = 16):
+    """``carry`` through ``body(carry, g, off, cp=size)`` over the items of two lists of
+    ``counts`` = (n0, n1) items: list 0's (``g`` = 0, traced int32), then list 1's (``g`` = 1),
+    each in full chunks of ``cp`` and then chunks of ``cp / tail`` as :func:`chunked` (``off``:
+    the chunk's first item in its list). One loop for both lists, so the body is traced once
+    per chunk size, not once per list and size (a compiled program's size, and its compile
+    time, follow its traced bodies)."""
+    i32 = jnp.int32
+    n0, n1 = jnp.asarray(counts[0], i32), jnp.asarray(counts[1], i32)
+    small = max(cp // tail, 1)
+    # list 1 from offset a (a multiple of cp, so that no chunk of either size straddles a)
+    a = (n0 + (cp - 1)) // cp * cp
+    total = a + n1
+
+    def place(off):
+        g = (off >= a).astype(i32)
+        return g, off - g * a, jnp.where(g == 1, n1, n0)
+
+    def step(c, size):
+        off, user = c
+        g, loc, _ = place(off)
+        user = body(user, g, loc, cp=size)
+        nxt = off + size
+        return jnp.where((g == 0) & (nxt >= n0), a, nxt), user  # (list 0 done: jump to a)
+
+    def full(c):
+        _, loc, cnt = place(c[0])
+        return loc + cp <= cnt
+
+    def phases(c):
+        c = lax.while_loop(full, partial(step, size=cp), c)
+        return lax.while_loop(lambda c: (c[0] < total) & ~full(c), partial(step, size=small), c)
+
+    return lax.while_loop(lambda c: c[0] < total, phases, (i32(0), carry))[1]
 
 
 def read_rows(rows, start, n: int):
@@ -113,7 +152,7 @@ def _lower_bound(rows, base, count, queries):
     return lax.fori_loop(0, steps, body, (lo, hi))[0]
 
 
-def _histogram_starts(rows, base, count, n_keys: int):
+def _histogram_starts(rows, base, count, n_keys: int, chunk: int = PLACE_CHUNK, tail: int = 16):
     """The first row of each key 0..n_keys (as :func:`_lower_bound`) of ``rows[base:base+count]``
     (sorted keys), from a histogram of the keys (cost ~ count + n_keys)."""
     def body(c, cp):
@@ -124,17 +163,19 @@ def _histogram_starts(rows, base, count, n_keys: int):
         ok = (i >= off) & (i < count)
         return off + cp, hist.at[jnp.where(ok, key, n_keys)].add(1, mode="drop")
 
-    hist = chunked(body, min(PLACE_CHUNK, rows.shape[0]), count,
-                   (jnp.int32(0), jnp.zeros(n_keys, jnp.int32)))[1]
+    hist = chunked(body, min(chunk, rows.shape[0]), count,
+                   (jnp.int32(0), jnp.zeros(n_keys, jnp.int32)), tail)[1]
     return jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(hist, dtype=jnp.int32)])
 
 
-def source_counts(sources, num_views: int, *, short: bool = True):
+def source_counts(sources, num_views: int, *, short: bool = True, chunk: int = PLACE_CHUNK,
+                  tail: int = 16):
     """((G, K) pairs per group and view, [per-source key run starts]) of :func:`place` sources.
 
     Run starts come from a binary search per key; with ``short`` (sources that may be shorter
     than their key range: an update's few expansions over every pass and view) a source shorter
-    than its key range is counted by a histogram instead (a second code path to compile)."""
+    than its key range is counted by a histogram instead (a second code path to compile), read
+    in chunks as :func:`chunked` (``chunk``, ``tail``)."""
     K = num_views
     starts, counts = [], []
     for rows, base, count, groups, *_ in sources:
@@ -145,8 +186,8 @@ def source_counts(sources, num_views: int, *, short: bool = True):
             return _lower_bound(r, b, c, queries)
 
         if short:
-            st = lax.cond(count < n_keys, partial(_histogram_starts, n_keys=n_keys), search,
-                          rows, base, count)
+            st = lax.cond(count < n_keys, partial(_histogram_starts, n_keys=n_keys, chunk=chunk,
+                                                  tail=tail), search, rows, base, count)
         else:
             st = search(rows, base, count)
         starts.append(st)
@@ -183,9 +224,11 @@ def scatter_pairs(out, dest, view, node):
     return out.at[dest].set(jnp.stack([view, node], -1), mode="drop", unique_indices=True)
 
 
-def place_into(out, sources, counts, starts, base, num_views: int):
+def place_into(out, sources, counts, starts, base, num_views: int, *, chunk: int = PLACE_CHUNK,
+               tail: int = 16):
     """Scatter the sources' pairs into ``out`` (see :func:`scatter_pairs`): the pairs of view v
-    go from row ``base[v]`` (K,), group after group (``counts`` from :func:`source_counts`)."""
+    go from row ``base[v]`` (K,), group after group (``counts`` from :func:`source_counts`);
+    each source read in chunks as :func:`chunked` (``chunk``, ``tail``)."""
     K = num_views
     before = jnp.cumsum(counts, 0) - counts  # (G, K) earlier groups of the same view
     n_out = (out[0] if isinstance(out, tuple) else out).shape[0]
@@ -209,6 +252,6 @@ def place_into(out, sources, counts, starts, base, num_views: int):
             node = node_map[0][node] if node_map else node
             return off + cp, scatter_pairs(out, dest, lax.rem(k, jnp.int32(K)), node)
 
-        _, out = chunked(body, min(PLACE_CHUNK, rows.shape[0]), count, (jnp.int32(0), out))
+        _, out = chunked(body, min(chunk, rows.shape[0]), count, (jnp.int32(0), out), tail)
         g0 += groups
     return out

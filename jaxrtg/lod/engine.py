@@ -134,13 +134,15 @@ def workspace(cfg: Config):
     return tuple(jnp.zeros((n, 2), jnp.int32) for _ in range(2))
 
 
-def bfs(tr, va, s, init, init_count, cfg: Config, ws=None) -> State:
+def bfs(tr, va, s, init, init_count, cfg: Config, ws=None, *, small_only: bool = False) -> State:
     """Run passes until the frontier is empty or a buffer would overflow (traced; call in jit).
 
     ``tr``: :class:`~jaxrtg.lod.tree.TreeArrays` (the expansion table); ``init``: (n, 2) rows (view,
     expansion row) of refining pairs, n <= W + chunk, sorted by view, ``init_count`` of them.
     ``ws``: optional :func:`workspace` (contents ignored; pass donated buffers to avoid fresh
-    allocations, whose page faults cost more than the work on small frames).
+    allocations, whose page faults cost more than the work on small frames). ``small_only``:
+    every pass in chunks of :func:`small_chunk` (one traced loop body instead of two: for
+    frontiers that stay short, an update's few expansions).
     """
     C, K = cfg.chunk, cfg.num_views
     W, E, Cc = cfg.frontier_capacity, cfg.emit_capacity, cfg.cull_capacity
@@ -221,8 +223,8 @@ def bfs(tr, va, s, init, init_count, cfg: Config, ws=None) -> State:
     # live or not. Phases alternate in nested loops (no conditional carrying the buffers, which
     # would copy them); each loop iteration runs two passes, so the phases keep the parity.
     small = small_chunk(cfg)
-    if small == C:
-        return lax.while_loop(live, lambda st: two_passes(st, C), st)
+    if small == C or small_only:
+        return lax.while_loop(live, lambda st: two_passes(st, small), st)
 
     def phases(st: State) -> State:
         st = lax.while_loop(lambda st: live(st) & (st.F < C), lambda st: two_passes(st, small),

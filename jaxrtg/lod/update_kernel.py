@@ -27,8 +27,8 @@ import jax.numpy as jnp
 from jax import lax
 
 from jaxrtg.lod.certify import DROP, ITEM_CHUNK, TILE, certify
-from jaxrtg.lod.compaction import bit_counts, chunk_of, chunked, pack_bits, place_into, \
-    select_bits, source_counts
+from jaxrtg.lod.compaction import PLACE_CHUNK, bit_counts, chunk_of, chunked_lists, pack_bits, \
+    place_into, select_bits, source_counts
 from jaxrtg.lod.criterion import CULL, EMIT, REFINE, node_codes
 from jaxrtg.lod.engine import Config, bfs
 from jaxrtg.lod.ranks import computed_once, exclusive_ranks
@@ -36,25 +36,34 @@ from jaxrtg.lod.state import Lists
 
 __all__ = ["bits_before", "merge_jit", "seed_rows", "update_jit"]
 
+#: How the update places its new items and counts their runs: its sources (the appended items,
+#: the expansions' output) are short after small motion, so in chunks of one size, a
+#: sixteenth of the cut's (one traced loop body per source instead of two).
+SHORT = dict(chunk=PLACE_CHUNK // 16, tail=1)
 
-def _outcomes(tr, va, s, items, suspects, certified, count, status, active, cfg: Config, group,
-              appended, bits, dm, kappa):
-    """Settle ``count`` items (all of one ``status``), chunk by chunk: with ``certified`` (a
-    traced bool) the suspects ``suspects`` = (view, node, row in their list), else the whole
-    list ``items`` = (view, node) (rows 0, 1, ...).
+
+def _outcomes(tr, va, s, items, suspects, certified, n_items, active, cfg: Config, appended, bits,
+              dm, kappa, bases):
+    """Settle the items of both lists (list g = 0: the emitted items, status EMIT; g = 1: the
+    culled markers, CULL), ``n_items[g]`` of each, chunk by chunk in one loop
+    (:func:`~jaxrtg.lod.compaction.chunked_lists`): with ``certified`` (a traced bool) list g's
+    suspects ``suspects[g]`` = (view, node, row in their list), else the whole list
+    ``items[g]`` = (view, node) (rows 0, 1, ...).
 
     An item stays where it is (same node, same list: its margin, the smaller of its own and its
     parent's, goes to ``dm`` at its row), or it moves: its row's bit is set in ``bits`` (one bit
     per row, 32 per word), and its outcome, a new item of the emitted or the culled list or an
     item to expand (a new item's margin is 0: the next update re-tests it), is appended as a
-    (group * K + view, node) row to ``appended`` = (rows, counts (3,)): new emitted items from
+    (g * K + view, node) row to ``appended`` = (rows, counts (3,)): new emitted items from
     row 0, new culled markers from row R and items to expand from row 2 R (R = a third of the
     rows less a chunk; counts past R are overflow, their rows dropped); items collapsed into
-    another item vanish. Margins weigh the "small" tests by ``kappa`` (see
-    :func:`~jaxrtg.lod.certify.view_motion`). Every item of a chunk is tested; the moved ones
-    (under small motion a few of the suspects) are then compacted from flag words
-    (:func:`~jaxrtg.lod.certify.select_bits`) and settled on the compacted list (the collapse
-    walk, their bits and their appended rows), so that work does not run over every lane.
+    another item vanish. ``dm`` and ``bits`` hold both lists: list 1's rows start at
+    ``bases`` = (row of ``dm``, bit of ``bits``, a multiple of 32). Margins weigh the "small"
+    tests by ``kappa`` (see :func:`~jaxrtg.lod.certify.view_motion`). Every item of a chunk is
+    tested; the moved ones (under small motion a few of the suspects) are then compacted from
+    flag words (:func:`~jaxrtg.lod.certify.select_bits`) and settled on the compacted list (the
+    collapse walk, their bits and their appended rows), so that work does not run over every
+    lane.
 
     Returns (appended, bits, dm).
     """
@@ -65,19 +74,27 @@ def _outcomes(tr, va, s, items, suspects, certified, count, status, active, cfg:
         return node_codes(tr, va, s, jnp.maximum(n, 0), v, cull_backfaces=cfg.cull_backfaces,
                           with_margin=with_margin, kappa=kappa)
 
-    def read(off, cp):
-        """(view, node, row) of the items off, off + 1, ... (the chunk of one source: a
-        conditional, not a read of both)."""
-        return lax.cond(certified,
-                        lambda: tuple(chunk_of(x, off, cp) for x in suspects),
-                        lambda: tuple(chunk_of(x, off, cp) for x in items)
-                        + (off + jnp.arange(cp, dtype=i32),))
+    def read(g, off, cp):
+        """(view, node, row) of list g's items off, off + 1, ... (the chunk of one source: a
+        switch, not a read of all four)."""
+        def of_items(x):
+            return lambda: tuple(chunk_of(a, off, cp) for a in x) \
+                + (off + jnp.arange(cp, dtype=i32),)
 
-    def body(c, cp):
-        off, appended, bits, dm = c
+        def of_suspects(x):
+            return lambda: tuple(chunk_of(a, off, cp) for a in x)
+
+        return lax.switch(2 * certified.astype(i32) + g,
+                          [of_items(items[0]), of_items(items[1]), of_suspects(suspects[0]),
+                           of_suspects(suspects[1])])
+
+    def body(c, g, off, cp):
+        appended, bits, dm = c
+        status = jnp.where(g == 1, CULL, EMIT)
+        d_base, b_base = g * bases[0], g * bases[1]
         i = off + jnp.arange(cp, dtype=i32)
-        ok = i < count
-        v, n, row = read(off, cp)
+        ok = i < jnp.where(g == 1, n_items[1], n_items[0])
+        v, n, row = read(g, off, cp)
         v, n, row = (jnp.where(ok, x, 0) for x in (v, n, row))
         act = active[v]
         p = tr.parent[n]
@@ -92,9 +109,9 @@ def _outcomes(tr, va, s, items, suspects, certified, count, status, active, cfg:
         # certified: the kept suspects' rows (the moved ones' are never read), a scatter;
         # else the chunk's rows off, off + 1, ...: one contiguous store
         dm = lax.cond(certified,
-                      lambda dm: dm.at[jnp.where(ok & keep, row, dm.shape[0])].set(
+                      lambda dm: dm.at[jnp.where(ok & keep, d_base + row, dm.shape[0])].set(
                           out_m, mode="drop", unique_indices=True),
-                      lambda dm: lax.dynamic_update_slice(dm, out_m, (off,)), dm)
+                      lambda dm: lax.dynamic_update_slice(dm, out_m, (d_base + off,)), dm)
         # the moved items (a few of the suspects) are settled on a compacted list, a round of
         # cp / 4 at a time
         words = pack_bits(ok & ~keep)
@@ -121,12 +138,13 @@ def _outcomes(tr, va, s, items, suspects, certified, count, status, active, cfg:
             out_n = jnp.where(st, nn, a)
             out_c = jnp.where(aa, jnp.where(st, code_n[lanes], code_a), status)
             out_c = jnp.where(live & (st | rep), out_c, DROP)
-            word = jnp.where(live, rr >> 5, bits.shape[0])
-            bits = bits.at[word].add(jnp.left_shift(jnp.uint32(1), (rr & 31).astype(jnp.uint32)),
+            rb = b_base + rr
+            word = jnp.where(live, rb >> 5, bits.shape[0])
+            bits = bits.at[word].add(jnp.left_shift(jnp.uint32(1), (rb & 31).astype(jnp.uint32)),
                                      mode="drop")
             masks = jnp.stack([out_c == EMIT, out_c == CULL, out_c == REFINE])
             ranks, tot = exclusive_ranks(masks)
-            rows = jnp.stack([group * K + vv, out_n], -1)
+            rows = jnp.stack([g * K + vv, out_n], -1)
             # each outcome has one region: one scatter for all three
             region = (buf.shape[0] - ITEM_CHUNK) // 3
             k = jnp.where(masks[0], 0, jnp.where(masks[1], 1, 2))
@@ -138,11 +156,11 @@ def _outcomes(tr, va, s, items, suspects, certified, count, status, active, cfg:
 
         _, appended, bits = lax.while_loop(lambda c: c[0] < inc[-1], one_round,
                                            (i32(0), appended, bits))
-        return off + cp, appended, bits, dm
+        return appended, bits, dm
 
     # full chunks, then the rest in quarters (the few suspects of a small list or the tail of a
     # long one)
-    return chunked(body, ITEM_CHUNK, count, (jnp.int32(0), appended, bits, dm), tail=4)[1:]
+    return chunked_lists(body, ITEM_CHUNK, n_items, (appended, bits, dm), tail=4)
 
 
 def bits_before(bits, rows):
@@ -166,7 +184,7 @@ def _window_scatter(out, starts, windows):
                        mode=lax.GatherScatterMode.FILL_OR_DROP)
 
 
-def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base):
+def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base, dm_base=0):
     """Copy the items of a list that stay where they are (their ``bits`` clear) to the output
     ``outs`` (view, node, margin), view by view from row ``base[v]``, in list order.
 
@@ -199,7 +217,7 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
         start = jnp.where(clean, i0 + shift[v0] - before, n_rows)
         wins = (jnp.broadcast_to(v0[:, None], (nt, TILE)),
                 chunk_of(nodes, off, cp).reshape(nt, TILE),
-                lax.dynamic_slice(dm, (off,), (cp,)).reshape(nt, TILE))
+                lax.dynamic_slice(dm, (dm_base + off,), (cp,)).reshape(nt, TILE))
         if n_rows >= TILE:  # (else no tile is clean)
             outs = tuple(_window_scatter(o, start, w) for o, w in zip(outs, wins))
         is_dirty = (i0 < count) & ~clean
@@ -230,7 +248,7 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
         v = jnp.clip(views[src], 0, shift.shape[0] - 1)
         ok = ok_t[:, None] & (i < count) & (moved == 0)
         dest = jnp.where(ok, i + shift[v] - before[:, None] - earlier.astype(i32), n_rows)
-        vals = (v, nodes[src], dm[jnp.minimum(i, dm.shape[0] - 1)])
+        vals = (v, nodes[src], dm[jnp.minimum(dm_base + i, dm.shape[0] - 1)])
         outs = tuple(o.at[dest.reshape(-1)].set(x.reshape(-1), mode="drop", unique_indices=True)
                      for o, x in zip(outs, vals))
         return j + nt, outs
@@ -238,15 +256,16 @@ def _copy_kept(outs, views, nodes, dm, count, offsets, bits, moved_before, base)
     return lax.while_loop(lambda c: c[0] < n_dirty, dirty_tiles, (i32(0), outs))[1]
 
 
-def _crowded(views, dm, bits, count, motion, K):
-    """Kept items (of ``views``' first ``count`` rows, their ``bits`` clear) whose margin ``dm``
-    is within their view's threshold ``motion[:, 1]``: the suspects of a next frame that moves
+def _crowded(views, dm, bits, count, motion, K, dm_base=0):
+    """Kept items (of ``views``' first ``count`` rows, their ``bits`` clear) whose margin (``dm``
+    from row ``dm_base``) is within their view's threshold ``motion[:, 1]``: the suspects of a next frame that moves
     as much (new items, margin 0, are not counted: after small motion they are few)."""
     n = views.shape[0]
     i = jnp.arange(n, dtype=jnp.int32)
     moved = (bits[i >> 5] >> (i & 31).astype(jnp.uint32)) & 1
     thr = motion[:, 1].astype(dm.dtype)[jnp.clip(views, 0, K - 1)]
-    return jnp.sum((i < count) & (moved == 0) & (dm[:n] <= thr), dtype=jnp.int32)
+    return jnp.sum((i < count) & (moved == 0) & (dm[dm_base:dm_base + n] <= thr),
+                   dtype=jnp.int32)
 
 
 def seed_rows(cfg: Config) -> int:
@@ -285,54 +304,66 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
     # frontier-sized buffer, its zeroing, a full-size seed buffer and the copy into the bfs
     # appended rows: new emitted items, new culled markers, items to expand
     appended = (jnp.zeros((3 * x_rows + ITEM_CHUNK, 2), i32), jnp.zeros(3, i32))
-    lists = [(pl.view, pl.node, pl.margin, prev["count_e"], EMIT, prev["offsets"]),
-             (pl.culled_view, pl.culled_node, pl.culled_margin, prev["count_c"], CULL,
+    lists = [(pl.view, pl.node, pl.margin, prev["count_e"], prev["offsets"]),
+             (pl.culled_view, pl.culled_node, pl.culled_margin, prev["count_c"],
               prev["culled_offsets"])]
-    kept, back = [], {}
-    n_tested = i32(0)
-    sus_over_any = jnp.bool_(False)  # (more suspects than their buffer: test every item)
-    crowded = jnp.bool_(False)  # (the next frame's suspects would not fit either)
-    for g, (lv, ln, lm, cnt, status, offs) in enumerate(lists):
+    # both lists' margins in one buffer and their moved-row bits in one array (list 1's from
+    # row / word ``*_base``): one traced settling loop serves both lists
+    dm_base = pl.view.shape[0] + ITEM_CHUNK
+    n_words = [lv.shape[0] // 32 + ITEM_CHUNK // 32 + 2 for lv, *_ in lists]
+    dm, back, sus, scnt, sus_over = scratch["dm"], {}, [], [], []
+    for g, (lv, ln, lm, cnt, _) in enumerate(lists):
         pre = ("", "culled_")[g]
-        bits = jnp.zeros(lv.shape[0] // 32 + ITEM_CHUNK // 32 + 2, jnp.uint32)
         # with certificates kept items need no test; the suspects are settled by the full rules
         # below (without, certify's loop runs no chunk and every item is settled)
-        dm, sus, n_sus, sus_over = certify(lv, ln, lm, jnp.where(certified, cnt, 0), motion,
-                                           (scratch[pre + "dm"], scratch[pre + "sus_view"],
-                                            scratch[pre + "sus_node"], scratch[pre + "sus_pos"]))
-        back.update({pre + "sus_view": sus[0], pre + "sus_node": sus[1],
-                     pre + "sus_pos": sus[2]})
-        sus_over_any |= sus_over
-        scnt = jnp.where(certified, n_sus, cnt)
-        appended, bits, dm = _outcomes(tr, va, s, (lv, ln), sus, certified, scnt, status, active,
-                                       cfg, g, appended, bits, dm, kappa)
-        back[pre + "dm"] = dm
+        dm, sus_g, n_sus, over_g = certify(lv, ln, lm, jnp.where(certified, cnt, 0), motion,
+                                           (dm, scratch[pre + "sus_view"],
+                                            scratch[pre + "sus_node"], scratch[pre + "sus_pos"]),
+                                           dm_base=g * dm_base)
+        back.update({pre + "sus_view": sus_g[0], pre + "sus_node": sus_g[1],
+                     pre + "sus_pos": sus_g[2]})
+        sus.append(sus_g)
+        sus_over.append(over_g)
+        scnt.append(jnp.where(certified, n_sus, cnt))
+    appended, bits, dm = _outcomes(tr, va, s, [x[:2] for x in lists], sus, certified, scnt,
+                                   active, cfg, appended,
+                                   jnp.zeros(sum(n_words), jnp.uint32), dm, kappa,
+                                   (dm_base, 32 * n_words[0]))
+    back["dm"] = dm
+    sus_over_any = sus_over[0] | sus_over[1]  # (more suspects than their buffer: test every item)
+    kept = []
+    crowded = jnp.bool_(False)  # (the next frame's suspects would not fit either)
+    for g, (lv, ln, _, cnt, offs) in enumerate(lists):
+        bits_g = bits[g * n_words[0]:g * n_words[0] + n_words[g]]
         # would the next frame's suspects fit, were it to move as much as this one? certified:
         # this frame's did; else count the kept items whose new margin is within this motion
         # (an uncertified update tests every item: this pass is small beside it)
-        crowded |= lax.cond(certified, lambda: sus_over,
-                            lambda: _crowded(lv, dm, bits, cnt, motion, K) > sus[0].shape[0])
+        crowded |= lax.cond(certified, lambda g=g: sus_over[g],
+                            lambda: _crowded(lv, dm, bits_g, cnt, motion, K, g * dm_base)
+                            > sus[g][0].shape[0])
         # items of each view that stay: its previous ones less the moved ones
-        moved = bits_before(bits, offs)
-        kept.append(((lv, ln, dm, cnt, offs, bits, moved),
+        moved = bits_before(bits_g, offs)
+        kept.append(((lv, ln, dm, cnt, offs, bits_g, moved),
                      (offs[1:] - offs[:-1]) - (moved[1:] - moved[:-1])))
-        n_tested += scnt
+    n_tested = scnt[0] + scnt[1]
     rows, (n_ne, n_nc, nx) = appended
     narrow = jnp.any(appended[1] > x_rows)  # (more appended items than x_rows: wider)
     over = narrow | sus_over_any
     # the items to expand, view-sorted, become the first frontier
     x_src = [(rows, 2 * x_rows, nx, 2)]
-    x_counts, x_starts = source_counts(x_src, K)
+    x_counts, x_starts = source_counts(x_src, K, **SHORT)
     x_off = jnp.concatenate([jnp.zeros(1, i32), jnp.cumsum(jnp.sum(x_counts, 0)).astype(i32)])
     seeds = place_into(jnp.zeros((x_rows + cfg.chunk, 2), i32), x_src, x_counts, x_starts,
-                       x_off[:-1], K)
+                       x_off[:-1], K, **SHORT)
     seeds = seeds.at[:, 1].set(tr.inner_rank[jnp.maximum(seeds[:, 1], 0)])
-    st = bfs(tr, va, s, seeds, nx, cfg, ws)
+    # (the expansions' passes in small chunks only: after small motion their frontiers are
+    # short, and one chunk size traces the passes' loop body half as often as the cut's two)
+    st = bfs(tr, va, s, seeds, nx, cfg, ws, small_only=True)
     over |= st.over
     # per view: the items that stay in its list, then the new items and the expansion's
     src_e = [(rows, 0, n_ne, 2)] + st.sources(cfg, culled=False)
     src_c = [(rows, x_rows, n_nc, 2)] + st.sources(cfg, culled=True)
-    (ce, se), (cc, sc) = source_counts(src_e, K), source_counts(src_c, K)
+    (ce, se), (cc, sc) = source_counts(src_e, K, **SHORT), source_counts(src_c, K, **SHORT)
     tot_e = kept[0][1] + jnp.sum(ce, 0)
     tot_c = kept[1][1] + jnp.sum(cc, 0)
     zero = jnp.zeros(1, i32)
@@ -340,9 +371,9 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
     co = jnp.concatenate([zero, jnp.cumsum(tot_c).astype(i32)])
     over |= (eo[-1] > cfg.emit_capacity) | (co[-1] > cfg.cull_capacity)
     out_e = place_into(_copy_kept(outs[0], *kept[0][0], eo[:-1]), src_e, ce, se,
-                       eo[:-1] + kept[0][1], K)
-    out_c = place_into(_copy_kept(outs[1], *kept[1][0], co[:-1]), src_c, cc, sc,
-                       co[:-1] + kept[1][1], K)
+                       eo[:-1] + kept[0][1], K, **SHORT)
+    out_c = place_into(_copy_kept(outs[1], *kept[1][0], co[:-1], dm_base), src_c, cc, sc,
+                       co[:-1] + kept[1][1], K, **SHORT)
     n_new = jnp.sum(tot_e - kept[0][1]) + jnp.sum(tot_c - kept[1][1])
     n_prev = prev["count_e"] + prev["count_c"]
     # (every previous item stays, expands, is replaced by a new item or collapses away)

@@ -200,9 +200,9 @@ def _outputs(spare: Lists | None, cfg: Config, dtype, device) -> Lists:
 def _scratch(cfg: Config, dtype, device=None) -> dict:
     """The update's capacity-sized temporaries for ``cfg`` (contents ignored): margins by row
     and the suspects' view, node and row (certified or not: one program's inputs)."""
-    specs = {}
+    # (margins by row of both lists in one buffer: the emitted items', then the culled markers')
+    specs = {"dm": (cfg.emit_capacity + cfg.cull_capacity + 2 * ITEM_CHUNK, dtype)}
     for pre, rows in (("", cfg.emit_capacity), ("culled_", cfg.cull_capacity)):
-        specs[pre + "dm"] = (rows + ITEM_CHUNK, dtype)
         n = suspect_capacity(rows)
         specs.update({pre + "sus_view": (n, jnp.int32), pre + "sus_node": (n, jnp.int32),
                       pre + "sus_pos": (n, jnp.int32)})
