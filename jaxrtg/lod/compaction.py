@@ -94,7 +94,7 @@ def chunked_lists(body, cp: int, counts, carry, tail: int = 16):
     """``carry`` through ``body(carry, g, off, cp=size)`` over the items of two lists of
     ``counts`` = (n0, n1) items: list 0's (``g`` = 0, traced int32), then list 1's (``g`` = 1),
     each in full chunks of ``cp`` and then chunks of ``cp / tail`` as :func:`chunked` (``off``:
-    the chunk's first item in its list). One loop for both lists, so the body is traced once
+    the chunk's first item in its list; ``tail=1``: chunks of ``cp`` only). One loop for both lists, so the body is traced once
     per chunk size, not once per list and size (a compiled program's size, and its compile
     time, follow its traced bodies)."""
     i32 = jnp.int32
@@ -123,6 +123,8 @@ def chunked_lists(body, cp: int, counts, carry, tail: int = 16):
         c = lax.while_loop(full, partial(step, size=cp), c)
         return lax.while_loop(lambda c: (c[0] < total) & ~full(c), partial(step, size=small), c)
 
+    if small == cp:  # (tail=1: one loop, the body traced once)
+        return lax.while_loop(lambda c: c[0] < total, partial(step, size=cp), (i32(0), carry))[1]
     return lax.while_loop(lambda c: c[0] < total, phases, (i32(0), carry))[1]
 
 
