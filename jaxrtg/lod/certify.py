@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxrtg.lod.compaction import bit_counts, chunk_of, pack_bits, select_bits
+from jaxrtg.lod.compaction import bit_counts, chunk_of, chunked_lists, pack_bits, select_bits
 
 
 __all__ = ["DROP", "ITEM_CHUNK", "KAPPA_MAX", "SELECT", "SLACK", "TILE", "certify", "choose_kappa",
@@ -85,20 +85,23 @@ SELECT = ITEM_CHUNK // 16
 TILE = 32
 
 
-def certify(views, nodes, margins, count, motion, out, dm_base=0):
-    """Split the previous items ``nodes[:count]`` (view-sorted) into kept items and suspects.
+def certify(lists, counts, motion, dm, suspects, dm_base):
+    """Split the previous items of both lists (the emitted items', then the culled markers':
+    ``lists`` = two (views, nodes, margins), ``counts`` = their item counts, view-sorted) into
+    kept items and suspects, in one loop (:func:`~jaxrtg.lod.compaction.chunked_lists`).
 
-    ``out``: buffers (contents ignored) ``dm`` (>= ``dm_base`` + len + ITEM_CHUNK rows, margin
-    dtype; written from row ``dm_base``) and the suspects' ``view``, ``node``, ``position`` (their
-    rows: the suspects' capacity).
+    ``dm`` (contents ignored, margin dtype): list g's margins go from row g * ``dm_base``
+    (>= its length + ITEM_CHUNK rows each); ``suspects``: per list the buffers (contents
+    ignored) of the suspects' ``view``, ``node``, ``position`` (their rows: its suspects'
+    capacity).
 
-    Returns (dm, suspects, n_suspects, overflow): ``dm`` the items' margins less their view's
-    motion (what the kept ones carry into the next frame), in item order; ``suspects`` =
-    (view, node, position) of the other items in item order, ``n_suspects`` of them;
-    ``overflow`` when they do not fit their buffers. The motion is read per tile of
-    :data:`TILE` items: a tile of one view (its first and last items' views are equal: views
-    are sorted) gets its view's, a tile of several views the largest of all views' (a lower
-    margin: valid, a few more suspects); reading it per item would be a gather.
+    Returns (dm, suspects, n_suspects, overflow), the last three per list: ``dm`` the items'
+    margins less their view's motion (what the kept ones carry into the next frame), in item
+    order; ``suspects`` = (view, node, position) of the other items in item order,
+    ``n_suspects`` of them; ``overflow`` when they do not fit their buffers. The motion is read
+    per tile of :data:`TILE` items: a tile of one view (its first and last items' views are
+    equal: views are sorted) gets its view's, a tile of several views the largest of all
+    views' (a lower margin: valid, a few more suspects); reading it per item would be a gather.
     Suspects are compacted without a prefix sum over the items: their flags are packed 32 to
     a word, and each suspect's row is found from the words' prefix counts
     (:func:`~jaxrtg.lod.compaction.select_bits`), :data:`SELECT` suspects per round.
@@ -106,37 +109,46 @@ def certify(views, nodes, margins, count, motion, out, dm_base=0):
     cp = ITEM_CHUNK
     nt = cp // TILE
     i32 = jnp.int32
-    dm, sus = out[0], tuple(out[1:])
-    cap = sus[0].shape[0]
-    last = nodes.shape[0] - 1
-    mo = motion.astype(margins.dtype)
+    caps = [sus[0].shape[0] for sus in suspects]
+    lasts = [x[1].shape[0] - 1 for x in lists]
+    mo = motion.astype(dm.dtype)
     top = jnp.max(mo, 0)
     t0 = TILE * jnp.arange(nt, dtype=i32)
 
-    def body(c):
-        off, dm, sus, n_sus = c
-        ok = off + jnp.arange(cp, dtype=i32) < count
+    def read(views, nodes, margins, off):
+        last = nodes.shape[0] - 1
         first, end = (views[jnp.minimum(i, last)] for i in (off + t0, off + t0 + TILE - 1))
+        return first, end, chunk_of(margins, off, cp).reshape(nt, TILE)
+
+    def body(c, g, off, cp):
+        dm, sus, n_sus = c
+        ok = off + jnp.arange(cp, dtype=i32) < jnp.where(g == 1, counts[1], counts[0])
+        first, end, m = lax.switch(g, [lambda x=x: read(*x, off) for x in lists])
         mt = jnp.where((first == end)[:, None],
                        mo[jnp.clip(first, 0, mo.shape[0] - 1)], top)  # (tiles, 2)
-        m = chunk_of(margins, off, cp).reshape(nt, TILE)
-        dm = lax.dynamic_update_slice(dm, (m - mt[:, :1]).reshape(-1), (dm_base + off,))
+        dm = lax.dynamic_update_slice(dm, (m - mt[:, :1]).reshape(-1), (g * dm_base + off,))
         words = pack_bits(ok & (m <= mt[:, 1:]).reshape(-1))
         inc = bit_counts(words)
+        n_g = jnp.where(g == 1, n_sus[1], n_sus[0])
 
         def one_round(c):
             q0, sus = c
             q = q0 + jnp.arange(SELECT, dtype=i32)
             local = jnp.minimum(select_bits(words, inc, q0, SELECT), cp - 1)
-            dest = jnp.where(q < inc[-1], n_sus + q, cap)
-            row = jnp.minimum(off + local, last)
-            sus = tuple(a.at[dest].set(x, mode="drop", unique_indices=True)
-                        for a, x in zip(sus, (views[row], nodes[row], off + local)))
+            live = q < inc[-1]
+            # (both lists' buffers, the other list's writes dropped: SELECT rows, not a chunk)
+            vals = [jnp.where(g == 1, x1, x0) for x0, x1 in
+                    zip(*[(views[jnp.minimum(off + local, lg)], nodes[jnp.minimum(off + local, lg)])
+                          for (views, nodes, _), lg in zip(lists, lasts)])] + [off + local]
+            sus = tuple(tuple(a.at[jnp.where(live & (g == k), n_g + q, cap)].set(
+                x, mode="drop", unique_indices=True) for a, x in zip(sus[k], vals))
+                for k, cap in enumerate(caps))
             return q0 + SELECT, sus
 
         _, sus = lax.while_loop(lambda c: c[0] < inc[-1], one_round, (i32(0), sus))
-        return off + cp, dm, sus, n_sus + inc[-1]
+        n_sus = (n_sus[0] + jnp.where(g == 0, inc[-1], 0), n_sus[1] + jnp.where(g == 1, inc[-1], 0))
+        return dm, sus, n_sus
 
-    _, dm, sus, n_sus = lax.while_loop(lambda c: c[0] < count, body,
-                                       (i32(0), dm, sus, i32(0)))
-    return dm, sus, n_sus, n_sus > cap
+    dm, sus, n_sus = chunked_lists(body, cp, counts, (dm, tuple(map(tuple, suspects)),
+                                                      (i32(0), i32(0))), tail=1)
+    return dm, sus, n_sus, [n > cap for n, cap in zip(n_sus, caps)]

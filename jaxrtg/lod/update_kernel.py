@@ -313,20 +313,16 @@ def update_jit(tr, va, s, prev, active, motion, kappa, certified, cfg: Config, x
     # row / word ``*_base``): one traced settling loop serves both lists
     dm_base = pl.view.shape[0] + ITEM_CHUNK
     n_words = [lv.shape[0] // 32 + ITEM_CHUNK // 32 + 2 for lv, *_ in lists]
-    dm, back, sus, scnt, sus_over = scratch["dm"], {}, [], [], []
-    for g, (lv, ln, lm, cnt, _) in enumerate(lists):
-        pre = ("", "culled_")[g]
-        # with certificates kept items need no test; the suspects are settled by the full rules
-        # below (without, certify's loop runs no chunk and every item is settled)
-        dm, sus_g, n_sus, over_g = certify(lv, ln, lm, jnp.where(certified, cnt, 0), motion,
-                                           (dm, scratch[pre + "sus_view"],
-                                            scratch[pre + "sus_node"], scratch[pre + "sus_pos"]),
-                                           dm_base=g * dm_base)
-        back.update({pre + "sus_view": sus_g[0], pre + "sus_node": sus_g[1],
-                     pre + "sus_pos": sus_g[2]})
-        sus.append(sus_g)
-        sus_over.append(over_g)
-        scnt.append(jnp.where(certified, n_sus, cnt))
+    # with certificates kept items need no test; the suspects are settled by the full rules
+    # below (without, certify's loop runs no chunk and every item is settled)
+    pre = ("", "culled_")
+    dm, sus, n_sus, sus_over = certify(
+        [x[:3] for x in lists], [jnp.where(certified, x[3], 0) for x in lists], motion,
+        scratch["dm"], [[scratch[p + k] for k in ("sus_view", "sus_node", "sus_pos")] for p in pre],
+        dm_base)
+    back = {p + k: x for p, sus_g in zip(pre, sus)
+            for k, x in zip(("sus_view", "sus_node", "sus_pos"), sus_g)}
+    scnt = [jnp.where(certified, n, x[3]) for n, x in zip(n_sus, lists)]
     appended, bits, dm = _outcomes(tr, va, s, [x[:2] for x in lists], sus, certified, scnt,
                                    active, cfg, appended,
                                    jnp.zeros(sum(n_words), jnp.uint32), dm, kappa,

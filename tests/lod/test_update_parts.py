@@ -152,3 +152,61 @@ def test_certificates_hold_for_any_kappa(tree257, monkeypatch, kappa, motion):
                             what=f"kappa {kappa} {motion} frame {frame}")
             check_partition(tree, c, k)
         assert certified > 0
+
+
+def _certify_want(views, margins, count, motion):
+    """NumPy: (margins less motion, suspect rows) of one list as certify computes them (motion
+    per tile of TILE items: its view's when the tile's first and last items share a view, else
+    the largest)."""
+    last = len(views) - 1
+    i = np.arange(count)
+    t0 = i // certify.TILE * certify.TILE
+    first, end = views[np.minimum(t0, last)], views[np.minimum(t0 + certify.TILE - 1, last)]
+    mt = np.where((first == end)[:, None], motion[np.clip(first, 0, len(motion) - 1)],
+                  motion.max(0))
+    m = margins[:count]
+    return m - mt[:, 0], np.flatnonzero(m <= mt[:, 1])
+
+
+_certify = jax.jit(certify.certify, static_argnames=("dm_base",))
+
+
+@pytest.mark.parametrize("density", [0.1, 0.6])
+def test_certify_splits_both_lists_as_numpy(density):
+    """Both lists in one loop (several chunks, a chunk with more suspects than SELECT, counts
+    short of the buffers): margins less motion in list g's rows of dm, the suspects of each list
+    in item order; at density 0.6 the longer list's suspects overflow their buffer (its first
+    rows still right) and the shorter one's do not."""
+    rng = np.random.default_rng(int(density * 10))
+    k = 5
+    motion = np.sort(rng.uniform(0.0, 1.0, (k, 2)), 1).astype(np.float32)
+    lists, counts = [], []
+    for n, count in ((40_000, 37_123), (70_000, 65_001)):
+        views = np.sort(rng.integers(0, k, n)).astype(np.int32)
+        nodes = rng.integers(0, 1 << 20, n).astype(np.int32)
+        # suspects (margin below the threshold) with the given density, a few exact ties
+        low = rng.random(n) < density
+        margins = np.where(low, rng.uniform(-1.0, 0.0, n), rng.uniform(1.0, 2.0, n))
+        margins[:50] = motion[views[:50], 1]
+        lists.append((views, nodes, margins.astype(np.float32)))
+        counts.append(count)
+    dm_base = 40_000 + ITEM_CHUNK
+    dm = jnp.zeros(dm_base + 70_000 + ITEM_CHUNK, jnp.float32)
+    cap = certify.suspect_capacity(40_000)
+    sus = [[jnp.zeros(cap, jnp.int32) for _ in range(3)] for _ in range(2)]
+    dm, sus, n_sus, over = _certify([tuple(map(jnp.asarray, x)) for x in lists],
+                                    [jnp.int32(c) for c in counts], jnp.asarray(motion), dm, sus,
+                                    dm_base=dm_base)
+    dm = np.asarray(dm)
+    for g, ((views, nodes, margins), count) in enumerate(zip(lists, counts)):
+        want_dm, rows = _certify_want(views, margins, count, motion)
+        np.testing.assert_allclose(dm[g * dm_base:g * dm_base + count], want_dm, rtol=0,
+                                   atol=1e-6, err_msg=f"list {g}")
+        assert int(n_sus[g]) == rows.size, f"list {g}"
+        assert bool(over[g]) == (rows.size > cap), f"list {g}: {rows.size} suspects, cap {cap}"
+        r = rows[:cap]
+        for got, want, what in zip(sus[g], (views[r], nodes[r], r), ("view", "node", "position")):
+            np.testing.assert_array_equal(np.asarray(got)[:r.size], want,
+                                          err_msg=f"list {g} suspects' {what}")
+    if density > 0.5:
+        assert bool(over[1]) and not bool(over[0])
