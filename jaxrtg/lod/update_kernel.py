@@ -40,8 +40,9 @@ __all__ = ["bits_before", "merge_jit", "seed_rows", "update_jit"]
 #: the expansions' output) are short after small motion, so in chunks of one size, a
 #: sixteenth of the cut's (one traced loop body per source instead of two).
 SHORT = dict(chunk=PLACE_CHUNK // 16, tail=1)
-#: Items settled per chunk (:func:`_outcomes`).
-SETTLE_CHUNK = ITEM_CHUNK // 4
+#: Items settled per chunk (:func:`_outcomes`; one size: one traced body). Smaller chunks pay
+#: a chunk's fixed cost more often where every item is settled (an uncertified update).
+SETTLE_CHUNK = ITEM_CHUNK
 
 
 def _outcomes(tr, va, s, items, suspects, certified, n_items, active, cfg: Config, appended, bits,
@@ -160,8 +161,7 @@ def _outcomes(tr, va, s, items, suspects, certified, n_items, active, cfg: Confi
                                            (i32(0), appended, bits))
         return appended, bits, dm
 
-    # chunks of a quarter (one traced body: a full chunk and quarters for the rest traced it
-    # twice; the few suspects of a short list or the tail of a long one need quarters)
+    # chunks of one size (one traced body: full chunks and quarters for the rest traced it twice)
     return chunked_lists(body, SETTLE_CHUNK, n_items, (appended, bits, dm), tail=1)
 
 
