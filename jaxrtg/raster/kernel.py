@@ -8,12 +8,15 @@ Pipeline (one jitted function per :class:`~jaxrtg.raster.plan.RasterPlan`):
 2. an exclusive prefix sum of the per-triangle counts (box pixels, or blocks) gives each
    triangle a contiguous range of slots; a scatter-max + cumulative max turns that into the
    owner triangle of every slot (no search);
-3. pass 1, chunk by chunk: test the S samples of each pixel (edge functions, top-left rule,
-   near/far) and scatter-min the row of S depths into an (H, W, S) z-buffer, one index per
-   pixel, or one (BLOCK, BLOCK, S) window per block;
-4. pass 2, same chunks recomputed: among samples whose depth equals the z-buffer,
-   scatter-min the triangle id (smallest id wins exact ties: deterministic, no 64-bit keys);
-5. barycentrics of the winning triangle, recomputed per sample.
+3. one pass, chunk by chunk: test the S samples of each pixel (edge functions, top-left rule,
+   near/far) and scatter-min a row of S 64-bit keys (float32 depth bits << 32 | triangle id)
+   into an (H, W, S) key buffer, one index per pixel, or one (BLOCK, BLOCK, S) window per
+   block: the nearest fragment wins, exact depth ties go to the smaller id (deterministic).
+   The key buffer is the only 64-bit array; it is traced under ``jax.enable_x64`` whatever the
+   global setting. Float64 depths (``jax_enable_x64`` and float64 vertices) do not fit a key:
+   they take two passes, depth first (scatter-min of depths), then the same chunks recomputed
+   to scatter-min the id among samples whose depth equals the z-buffer's;
+4. barycentrics of the winning triangle, recomputed per sample.
 """
 
 from __future__ import annotations
@@ -203,13 +206,54 @@ def id_pass(plan: RasterPlan, cls, camera, offsets, zbuf):
     return jax.lax.fori_loop(0, plan.blocks // plan.block_chunk, ids_blocks, ibuf)
 
 
+#: Key of a sample nothing covers: depth +inf and no triangle sort after every fragment.
+_NO_KEY = np.uint64(0xFFFF_FFFF_FFFF_FFFF)
+
+
+def _keys(depth, tri):
+    """uint64 keys (depth bits << 32 | triangle id) of float32 depths >= 0 (+inf: not covered,
+    _NO_KEY): their unsigned order is (depth, id) order, so one scatter-min finds the nearest
+    fragment and breaks exact ties by the smaller id. Call inside ``jax.enable_x64``."""
+    bits = jax.lax.bitcast_convert_type(depth, jnp.uint32).astype(jnp.uint64)
+    key = (bits << np.uint64(32)) | tri.astype(jnp.uint32).astype(jnp.uint64)
+    return jnp.where(depth < jnp.inf, key, _NO_KEY)
+
+
+def key_pass(plan: RasterPlan, cls, camera, offsets):
+    """Depth and id in one pass (float32 only): scatter-min of 64-bit (depth, id) keys over both
+    pair lists. Returns the z-buffer (H', W', S) (+inf where empty), the id buffer (H', W', S)
+    (_NO_TRI where empty) and the overflow flag; equal to :func:`depth_pass` + :func:`id_pass`."""
+    pixels, blocks, overflow = _fragments(plan, cls, camera, offsets)
+    with jax.enable_x64(True):
+        def keys_pixels(c, kbuf):
+            y, x, depth, tri = pixels(c.astype(jnp.int32))
+            return kbuf.at[y, x].min(_keys(depth, tri[:, None]), mode="drop")
+
+        def keys_blocks(c, kbuf):
+            by, bx, depth, tri = blocks(c.astype(jnp.int32))
+            return _window_min(kbuf, by, bx, _keys(depth, tri[:, None, None, None]))
+
+        kbuf = jnp.full(_buffer_shape(plan), _NO_KEY, jnp.uint64)
+        kbuf = jax.lax.fori_loop(0, plan.pairs // plan.chunk, keys_pixels, kbuf)
+        kbuf = jax.lax.fori_loop(0, plan.blocks // plan.block_chunk, keys_blocks, kbuf)
+        empty = kbuf == _NO_KEY
+        zbuf = jnp.where(empty, jnp.inf, jax.lax.bitcast_convert_type(
+            (kbuf >> np.uint64(32)).astype(jnp.uint32), jnp.float32))
+        ibuf = jnp.where(empty, _NO_TRI, (kbuf & np.uint64(0xFFFF_FFFF)).astype(jnp.uint32).astype(jnp.int32))
+    return zbuf, ibuf, overflow
+
+
 def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces):
-    """Rasterize for one camera: setup, depth pass, id pass, barycentrics. Returns (GBuffer, overflow)."""
+    """Rasterize for one camera: setup, the key pass (float32; depth pass + id pass in float64),
+    barycentrics. Returns (GBuffer, overflow)."""
     h, w = plan.height, plan.width
     cls = classify(vertices, faces, camera, cull_backfaces)
     offsets = jnp.asarray(offsets, cls["coef"].dtype)
-    zbuf, overflow = depth_pass(plan, cls, camera, offsets)
-    ibuf = id_pass(plan, cls, camera, offsets, zbuf)
+    if cls["coef"].dtype == jnp.float32:  # one pass; float64 depths do not fit a 64-bit key
+        zbuf, ibuf, overflow = key_pass(plan, cls, camera, offsets)
+    else:
+        zbuf, overflow = depth_pass(plan, cls, camera, offsets)
+        ibuf = id_pass(plan, cls, camera, offsets, zbuf)
     if zbuf.shape[:2] != (h, w):
         ibuf, zbuf = ibuf[:h, :w], zbuf[:h, :w]
     tri_id = jnp.where(ibuf == _NO_TRI, -1, ibuf)

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 
 import reference.raster as ref
-from jaxrtg.raster import rasterize
+from jaxrtg.raster import rasterize, sample_offsets
 from tests.raster.conftest import PAD, builtin_in_view, camera
 from tests.raster.coverage import jax_coverage, reference_coverage
 from tests.strategies import cameras_looking_at, closed_triangle_meshes, convex_hulls
@@ -145,3 +145,42 @@ def test_depth_ties_go_to_the_smaller_id():
         exact = [i for i in range(4) if order[i] in (0, 1)]
         assert not np.isin(g[hit], [max(exact)]).any(), "the larger id of an exact duplicate won a tie"
         assert not np.isin(r[r >= 0], [max(exact)]).any()
+
+
+@pytest.mark.parametrize("spp", [1, 4])
+def test_key_pass_equals_two_passes(torus_tri, spp):
+    """The float32 kernel's one pass of 64-bit (depth, id) keys gives the z-buffer and ids of the
+    two-pass form (depth scatter-min, then ids among the depth-equal fragments) bit for bit: on a
+    torus (small triangles, the per-pixel list), two large overlapping triangles (the per-block
+    list) and exact duplicates of both (every tie to the smaller id)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxrtg.raster import kernel as K
+    from jaxrtg.raster.plan import classify, pad_mesh, plan_raster
+
+    tv, tf = torus_tri
+    big = np.array([[-3.0, -3, 0.2], [3, -3, 0.2], [0, 3, 0.2], [-3, 3, -0.1], [-3, -3, -0.1], [3, 0, -0.1]])
+    v = np.concatenate([tv, big])
+    n = len(tv)
+    f = np.concatenate([tf, [[n, n + 1, n + 2], [n + 3, n + 4, n + 5], [n, n + 1, n + 2]], tf[:40]])
+    cam = camera([0.3, -0.5, 4.0])
+    plan = plan_raster(v, f, cam, spp=spp, pattern="grid", **PAD)
+    assert plan.blocks > 0
+    vp, fp = pad_mesh(v, f, plan.num_vertices, plan.num_faces)
+    off = jnp.asarray(sample_offsets(spp, pattern="grid"), jnp.float32)
+
+    @jax.jit
+    def both(v, f, cam):
+        cls = classify(v, f, cam, False)
+        z1, i1, _ = K.key_pass(plan, cls, cam, off)
+        z2, _ = K.depth_pass(plan, cls, cam, off)
+        return z1, i1, z2, K.id_pass(plan, cls, cam, off, z2)
+
+    z1, i1, z2, i2 = (np.asarray(a) for a in both(jnp.asarray(vp, jnp.float32), jnp.asarray(fp), cam))
+    assert z1.dtype == np.float32 and i1.dtype == np.int32
+    covered = i2 != K._NO_TRI
+    assert covered.mean() > 0.3 and (i2[covered] >= len(tf)).any() and (i2[covered] < len(tf)).any()
+    np.testing.assert_array_equal(i1, i2)
+    np.testing.assert_array_equal(z1.view(np.int32), z2.view(np.int32))
+    assert not np.isin(i1, np.arange(len(tf) + 2, len(f))).any(), "a duplicate (larger id) won an exact tie"
