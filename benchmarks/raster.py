@@ -74,11 +74,13 @@ def run_jaxrtg(vertices, faces, cam, spp, pattern, cull):
 
 def stages(vertices, faces, cam, spp, pattern):
     """Steady ms of each stage of the kernel, each jitted alone on the previous stage's output:
-    setup (per-triangle edge functions, boxes, sizes), depth pass, id pass, barycentrics; the depth
-    pass's (small triangle, pixel) part split into its coverage math alone and its scatter-min
-    alone; and the memory roofline of the output: an XLA program that only writes tri_id + depth +
-    bary (20 bytes per sample) into fresh buffers (as every call of the kernel does), the same into
-    donated buffers it reuses, and a NumPy copy of the same bytes."""
+    setup (per-triangle edge functions, boxes, sizes), the key pass (depth and id in one scatter-min
+    of 64-bit keys), barycentrics; the key pass's (small triangle, pixel) part split into its
+    coverage math alone and its scatter-min alone; the two-pass form it replaced (depth pass, then
+    the id pass that recomputes coverage; float64 still takes it); and the memory roofline of the
+    output: an XLA program that only writes tri_id + depth + bary (20 bytes per sample) into fresh
+    buffers (as every call of the kernel does), the same into donated buffers it reuses, and a
+    NumPy copy of the same bytes."""
     from benchmarks.harness import memory_bandwidth_copy
 
     plan = plan_raster(vertices, faces, cam, spp=spp, pattern=pattern)
@@ -88,41 +90,44 @@ def stages(vertices, faces, cam, spp, pattern):
     cull = jnp.asarray(False)
     run_setup = jax.jit(lambda v, f, c: setup(v, f, c, cull))
     cls = run_setup(v, f, cam)
+    run_keys = jax.jit(lambda cls, c: K.key_pass(plan, cls, c, off)[:2])
+    zbuf, ibuf = run_keys(cls, cam)
     run_depth = jax.jit(lambda cls, c: K.depth_pass(plan, cls, c, off)[0])
-    zbuf = run_depth(cls, cam)
     run_ids = jax.jit(lambda cls, c, z: K.id_pass(plan, cls, c, off, z))
-    ibuf = run_ids(cls, cam, zbuf)
     tri = jnp.where(ibuf == K._NO_TRI, -1, ibuf)
     run_bary = jax.jit(lambda coef, t: K.barycentrics(coef, t, off))
     out = {"setup": time_call(run_setup, v, f, cam, repeat=5).median,
-           "depth pass": time_call(run_depth, cls, cam, repeat=5).median,
-           "id pass": time_call(run_ids, cls, cam, zbuf, repeat=5).median,
+           "key pass": time_call(run_keys, cls, cam, repeat=5).median,
            "barycentrics": time_call(run_bary, cls["coef"], tri, repeat=5).median}
-    # The depth pass split in two: its (small triangle, pixel) fragments computed and reduced without
-    # any scatter (coverage math alone), and the scatter-min alone of the same fragments (same
-    # indices, same rows of S depths) into an empty z-buffer: what the pass would cost with free math.
+    # The key pass split in two: its (small triangle, pixel) fragments computed and reduced without
+    # any scatter (coverage math alone), and the scatter-min alone of the same fragments' keys (same
+    # indices, same rows of S keys) into an empty key buffer: what the pass would cost with free math.
     n_chunks = plan.pairs // plan.chunk
-
-    def all_fragments(cls, c):
-        px, _, _ = K._fragments(plan, cls, c, off)
-        y, x, d, _ = jax.lax.map(px, jnp.arange(n_chunks))
-        return y.reshape(-1), x.reshape(-1), d.reshape(-1, spp)
-
-    run_frag = jax.jit(all_fragments)
-    coverage_only = jax.jit(lambda cls, c: jax.lax.fori_loop(
-        0, n_chunks, lambda i, acc: acc + jnp.sum(jnp.where(jnp.isfinite(pixels_of(cls, c, i)[2]), 1.0, 0.0)),
-        jnp.zeros((), jnp.float32)))
 
     def pixels_of(cls, c, i):
         px, _, _ = K._fragments(plan, cls, c, off)
         return px(i)
 
-    fy, fx, fd = run_frag(cls, cam)
-    shape = K._buffer_shape(plan)
-    scatter_only = jax.jit(lambda y, x, d: jnp.full(shape, jnp.inf, d.dtype).at[y, x].min(d, mode="drop"))
-    out["depth pass: coverage math alone"] = time_call(coverage_only, cls, cam, repeat=5).median
-    out["depth pass: scatter-min alone"] = time_call(scatter_only, fy, fx, fd, repeat=5).median
-    del fy, fx, fd
+    def all_fragments(cls, c):
+        y, x, d, t = jax.lax.map(lambda i: pixels_of(cls, c, i), jnp.arange(n_chunks))
+        return y.reshape(-1), x.reshape(-1), d.reshape(-1, spp), t.reshape(-1)
+
+    coverage_only = jax.jit(lambda cls, c: jax.lax.fori_loop(
+        0, n_chunks, lambda i, acc: acc + jnp.sum(jnp.where(jnp.isfinite(pixels_of(cls, c, i)[2]), 1.0, 0.0)),
+        jnp.zeros((), jnp.float32)))
+
+    @jax.jit
+    def scatter_only(y, x, d, t):
+        with jax.enable_x64(True):
+            keys = jnp.full(K._buffer_shape(plan), K._NO_KEY, jnp.uint64)
+            return keys.at[y, x].min(K._keys(d, t[:, None]), mode="drop")
+
+    frags = jax.jit(all_fragments)(cls, cam)
+    out["key pass: coverage math alone"] = time_call(coverage_only, cls, cam, repeat=5).median
+    out["key pass: scatter-min alone"] = time_call(scatter_only, *frags, repeat=5).median
+    del frags
+    out["two-pass form: depth pass"] = time_call(run_depth, cls, cam, repeat=5).median
+    out["two-pass form: id pass"] = time_call(run_ids, cls, cam, zbuf, repeat=5).median
     out["write only (roofline)"] = time_call(write_only, tri, zbuf, repeat=5).median
     # The same writes into donated buffers of the output's shapes: XLA reuses them, so no fresh
     # (never touched) pages are faulted in. The gap to the line above is what fresh outputs cost.
@@ -240,7 +245,7 @@ def summary_markdown(rows, stage_rows, first) -> str:
             "| spp | " + " | ".join(names) + " | sum of stages | M samples/s at the write-only roofline |",
             "|---|" + "---|" * (len(names) + 2)]
     for spp, st in stage_rows:
-        total = sum(st[k] for k in ("setup", "depth pass", "id pass", "barycentrics"))
+        total = sum(st[k] for k in ("setup", "key pass", "barycentrics"))
         out.append(f"| {spp} | " + " | ".join(f"{st[k] * 1e3:.1f}" for k in names) + f" | {total * 1e3:.1f} | "
                    f"{W * H * spp / st['write only (roofline)'] / 1e6:.0f} |")
     if first:
