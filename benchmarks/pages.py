@@ -1,13 +1,17 @@
-"""Fresh XLA:CPU buffers with 4 KiB pages vs transparent huge pages (2 MiB), same workloads.
+"""Fresh XLA:CPU buffers with 4 KiB pages vs transparent huge pages (2 MiB) vs a kept heap, same workloads.
 
 XLA:CPU takes every output and temporary buffer from glibc's ``malloc``; blocks above glibc's
 mmap threshold (at most 32 MiB) are fresh ``mmap`` regions, so every call faults in its large
 outputs page by page. Where the kernel's transparent huge pages are in ``madvise`` mode (the
 common default), ``GLIBC_TUNABLES=glibc.malloc.hugetlb=1`` makes glibc ask for huge pages, and
-a fault then maps 2 MiB instead of 4 KiB. The tunable is read when the process starts, so the two
-settings cannot run in one process: each round runs one child process per setting, alternately
-(4 KiB first, then huge pages), and the table gives the medians over the rounds of each child's
-median steady-state time (compile excluded), and their ratio.
+a fault then maps 2 MiB instead of 4 KiB. The third setting, a "kept heap"
+(``glibc.malloc.mmap_max=0:glibc.malloc.arena_max=1:glibc.malloc.trim_threshold=<2^64-1>``), takes
+every block from one heap that is never given back to the kernel: a freed block's pages are reused
+by the next call's buffers, already faulted in (the process keeps its peak memory). Tunables are
+read when the process starts, so the settings cannot run in one process: each round runs one child
+process per setting, alternately (in the order of ``SETTINGS``), and the table gives the medians
+over the rounds of each child's median steady-state time (compile excluded), and their ratios to
+4 KiB pages.
 
 Workloads:
 
@@ -19,7 +23,7 @@ Workloads:
 Each child also reports ``AnonHugePages`` of ``/proc/self/smaps_rollup`` at its end (kB), the
 evidence that the setting took effect.
 
-    python -m benchmarks.pages [--rounds 3]
+    python -m benchmarks.pages [--rounds 2]
 """
 
 from __future__ import annotations
@@ -36,7 +40,10 @@ from pathlib import Path
 from benchmarks.harness import Report
 
 ROOT = Path(__file__).resolve().parents[1]
-SETTINGS = {"4 KiB pages": {}, "huge pages": {"GLIBC_TUNABLES": "glibc.malloc.hugetlb=1"}}
+#: glibc tunables of each setting; the first is the default every ratio is taken against.
+SETTINGS = {"4 KiB pages": {}, "huge pages": {"GLIBC_TUNABLES": "glibc.malloc.hugetlb=1"},
+            "kept heap": {"GLIBC_TUNABLES": "glibc.malloc.mmap_max=0:glibc.malloc.arena_max=1:"
+                                            "glibc.malloc.trim_threshold=18446744073709551615"}}
 WORKLOADS = ["write-only roofline 1280x720x16", "rasterize icosphere 1280x720x16",
              "aa.render adaptive spot 640x480 8 lights", "aa.render ssaa spot 640x480 8 lights"]
 THP = Path("/sys/kernel/mm/transparent_hugepage/enabled")
@@ -81,7 +88,7 @@ def child(repeat: int) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=3, help="child processes per setting (alternating)")
+    ap.add_argument("--rounds", type=int, default=2, help="child processes per setting (alternating)")
     ap.add_argument("--repeat", type=int, default=5, help="timed calls per workload in a child")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -98,12 +105,14 @@ def main(argv=None) -> int:
                                   cwd=ROOT, env=env, capture_output=True, text=True, check=True)
             runs[name].append(json.loads(done.stdout.strip().splitlines()[-1]))
             print(f"round {r + 1}/{args.rounds} {name}: {runs[name][-1]}", file=sys.stderr, flush=True)
-    report = Report("pages", "Fresh XLA:CPU buffers: 4 KiB pages vs transparent huge pages (glibc.malloc.hugetlb=1)",
-                    ["workload", "4 KiB pages ms", "huge pages ms", "4 KiB / huge"])
+    report = Report("pages", "Fresh XLA:CPU buffers: 4 KiB pages vs transparent huge pages (glibc.malloc.hugetlb=1) "
+                    "vs a kept heap (no mmap, no trim)",
+                    ["workload"] + [f"{name} ms" for name in SETTINGS] + [f"4 KiB / {name}" for name in list(SETTINGS)[1:]])
     med = {name: {k: statistics.median(run[k] for run in rs) for k in rs[0]} for name, rs in runs.items()}
+    base = list(SETTINGS)[0]
     for w in WORKLOADS:
-        a, b = med["4 KiB pages"][w], med["huge pages"][w]
-        report.add(workload=w, **{"4 KiB pages ms": a, "huge pages ms": b, "4 KiB / huge": a / b})
+        report.add(workload=w, **{f"{name} ms": med[name][w] for name in SETTINGS},
+                   **{f"4 KiB / {name}": med[base][w] / med[name][w] for name in list(SETTINGS)[1:]})
     report.note(f"Medians over {args.rounds} child processes per setting, run alternately; each child's figure is the "
                 f"median of {args.repeat} steady-state calls (aa.render: {max(3, args.repeat // 2)}) after a compiling call.")
     report.note(f"Transparent huge pages on this machine: `{mode}`. AnonHugePages at each child's end (kB, median): "
@@ -124,12 +133,13 @@ def _plot(med):
 
     fig, ax = plt.subplots(figsize=(9, 4.5))
     x = np.arange(len(WORKLOADS))
+    width = 0.8 / len(SETTINGS)
     for i, name in enumerate(SETTINGS):
-        ax.bar(x + (i - 0.5) * 0.38, [med[name][w] for w in WORKLOADS], 0.38, label=name)
+        ax.bar(x + (i - (len(SETTINGS) - 1) / 2) * width, [med[name][w] for w in WORKLOADS], width, label=name)
     ax.set_xticks(x, [w.replace(" 1280", "\n1280").replace(" spot", "\nspot") for w in WORKLOADS], fontsize=8)
     ax.set_ylabel("steady-state ms per call (median)")
     ax.set_yscale("log")
-    ax.set_title("Fresh XLA:CPU buffers: 4 KiB pages vs 2 MiB transparent huge pages")
+    ax.set_title("Fresh XLA:CPU buffers: 4 KiB pages vs 2 MiB transparent huge pages vs a kept heap")
     ax.legend()
     return fig
 
