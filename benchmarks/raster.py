@@ -109,18 +109,18 @@ def stages(vertices, faces, cam, spp, pattern):
         return px(i)
 
     def all_fragments(cls, c):
-        y, x, d, t = jax.lax.map(lambda i: pixels_of(cls, c, i), jnp.arange(n_chunks))
-        return y.reshape(-1), x.reshape(-1), d.reshape(-1, spp), t.reshape(-1)
+        flat, d, t = jax.lax.map(lambda i: pixels_of(cls, c, i), jnp.arange(n_chunks))
+        return flat.reshape(-1), d.reshape(-1, spp), t.reshape(-1)
 
     coverage_only = jax.jit(lambda cls, c: jax.lax.fori_loop(
-        0, n_chunks, lambda i, acc: acc + jnp.sum(jnp.where(jnp.isfinite(pixels_of(cls, c, i)[2]), 1.0, 0.0)),
+        0, n_chunks, lambda i, acc: acc + jnp.sum(jnp.where(jnp.isfinite(pixels_of(cls, c, i)[1]), 1.0, 0.0)),
         jnp.zeros((), jnp.float32)))
 
     @jax.jit
-    def scatter_only(y, x, d, t):
+    def scatter_only(flat, d, t):
         with jax.enable_x64(True):
             keys = jnp.full(K._buffer_shape(plan), K._NO_KEY, jnp.uint64)
-            return keys.at[y, x].min(K._keys(d, t[:, None]), mode="drop")
+            return K._pixel_min(keys, flat, K._keys(d, t[:, None]))
 
     frags = jax.jit(all_fragments)(cls, cam)
     out["key pass: coverage math alone"] = time_call(coverage_only, cls, cam, repeat=5).median

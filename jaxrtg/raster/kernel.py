@@ -96,8 +96,9 @@ def _coverage(cls, tri, rows, x, y, valid, camera, offsets):
 
 
 def _pixel_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
-    """Chunk ``chunk`` of the (small triangle, pixel) pairs: (y, x) (C,) pixel indices (y out of
-    bounds where nothing is covered), depth rows (C, S) (+inf where not covered), triangle ids."""
+    """Chunk ``chunk`` of the (small triangle, pixel) pairs: flat pixel indices y * W' + x (C,)
+    into the (H', W', S) buffers (out of bounds where nothing is covered), depth rows (C, S)
+    (+inf where not covered), triangle ids."""
     owner, starts, total, _ = slots
     j = chunk * plan.chunk + jnp.arange(plan.chunk, dtype=jnp.int32)
     tri = jax.lax.dynamic_slice(owner, (chunk * plan.chunk,), (plan.chunk,))
@@ -108,9 +109,11 @@ def _pixel_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
     y = ib[:, 2] + local // bw
     depth = _coverage(cls, tri, cls["ftab"][tri], x[:, None], y[:, None], (j < total)[:, None],
                       camera, offsets)[:, 0]
-    # Out of bounds (not -1: negative indices wrap around before "drop" applies).
-    y = jnp.where(jnp.any(depth < jnp.inf, axis=1), y, plan.height + BLOCK)
-    return y, x, depth, tri
+    # Out of bounds (not -1: negative indices wrap around before "drop" applies). One flat index
+    # per pair: a scatter with (y, x) index pairs first concatenates them (a copy per chunk).
+    h, w, _ = _buffer_shape(plan)
+    flat = jnp.where(jnp.any(depth < jnp.inf, axis=1), y * w + x, h * w)
+    return flat, depth, tri
 
 
 def _block_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
@@ -140,6 +143,13 @@ def _block_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
 
 _WINDOWS = jax.lax.ScatterDimensionNumbers(update_window_dims=(1, 2, 3), inserted_window_dims=(),
                                            scatter_dims_to_operand_dims=(0, 1))
+
+
+def _pixel_min(buf, flat, rows):
+    """buf (H', W', S) with rows (C, S) scatter-min'ed at flat pixel indices (C,) (out of bounds:
+    dropped); the reshapes are free (row-major)."""
+    h, w, s = buf.shape
+    return buf.reshape(h * w, s).at[flat].min(rows, mode="drop").reshape(h, w, s)
 
 
 def _window_min(buf, by, bx, values):
@@ -175,8 +185,8 @@ def depth_pass(plan: RasterPlan, cls, camera, offsets):
     pixels, blocks, overflow = _fragments(plan, cls, camera, offsets)
 
     def depth_pixels(c, zbuf):
-        y, x, depth, _ = pixels(c)
-        return zbuf.at[y, x].min(depth, mode="drop")  # y out of bounds: dropped
+        flat, depth, _ = pixels(c)
+        return _pixel_min(zbuf, flat, depth)
 
     def depth_blocks(c, zbuf):
         by, bx, depth, _ = blocks(c)
@@ -193,9 +203,10 @@ def id_pass(plan: RasterPlan, cls, camera, offsets, zbuf):
     pixels, blocks, _ = _fragments(plan, cls, camera, offsets)
 
     def ids_pixels(c, ibuf):
-        y, x, depth, tri = pixels(c)
-        win = (zbuf.at[y, x].get(mode="fill", fill_value=-jnp.inf) == depth) & (depth < jnp.inf)
-        return ibuf.at[y, x].min(jnp.where(win, tri[:, None], _NO_TRI), mode="drop")
+        flat, depth, tri = pixels(c)
+        h, w, s = zbuf.shape
+        win = (zbuf.reshape(h * w, s).at[flat].get(mode="fill", fill_value=-jnp.inf) == depth) & (depth < jnp.inf)
+        return _pixel_min(ibuf, flat, jnp.where(win, tri[:, None], _NO_TRI))
 
     def ids_blocks(c, ibuf):
         by, bx, depth, tri = blocks(c)
@@ -226,8 +237,8 @@ def key_pass(plan: RasterPlan, cls, camera, offsets):
     pixels, blocks, overflow = _fragments(plan, cls, camera, offsets)
     with jax.enable_x64(True):
         def keys_pixels(c, kbuf):
-            y, x, depth, tri = pixels(c.astype(jnp.int32))
-            return kbuf.at[y, x].min(_keys(depth, tri[:, None]), mode="drop")
+            flat, depth, tri = pixels(c.astype(jnp.int32))
+            return _pixel_min(kbuf, flat, _keys(depth, tri[:, None]))
 
         def keys_blocks(c, kbuf):
             by, bx, depth, tri = blocks(c.astype(jnp.int32))
