@@ -15,7 +15,8 @@ from jaxrtg.raster.scene_gbuffer import SceneGBuffer, gbuffer
 from jaxrtg.raster.attributes import attribute_derivatives, interpolate
 from jaxrtg.raster.patterns import MAX_SPP, PATTERNS, sample_offsets
 from jaxrtg.raster.plan import RasterPlan, pad_mesh, plan_raster
-from jaxrtg.raster.kernel import GBuffer, rasterize, rasterize_planned
+from jaxrtg.raster.kernel import GBuffer, rasterize_planned
+from jaxrtg.raster.driver import rasterize
 from jaxrtg.raster.splat import splat_points
 
 __all__ = [

@@ -28,9 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.errors import CapacityError
-from jaxrtg.raster.patterns import sample_offsets
-from jaxrtg.raster.plan import BLOCK, RasterPlan, classify, compute_dtype, pad_mesh, plan_raster
+from jaxrtg.raster.plan import BLOCK, RasterPlan, classify
 from jaxrtg.raster.setup import edge_inside, ray_norm, top_left
 
 _NO_TRI = np.iinfo(np.int32).max
@@ -305,8 +303,12 @@ def barycentrics(coef, tri_id, offsets):
     return jnp.stack([ei * inv for ei in e], axis=-1)
 
 
-@functools.partial(jax.jit, static_argnames=("plan", "batched"))
-def _raster_jit(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces, batched: bool):
+@functools.partial(jax.jit, static_argnames=("plan", "batched"), donate_argnames=("out",), keep_unused=True)
+def _raster_jit(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces, batched: bool, out=None):
+    """The kernel for ``plan``; ``out`` (a :class:`GBuffer` of the result's shapes, or None) is
+    donated: XLA writes the result into its memory. keep_unused: its values are never read, and
+    jit would otherwise prune the argument, and the donation with it."""
+    del out
     fn = functools.partial(_raster_one, plan, vertices, faces, offsets=offsets, cull_backfaces=cull_backfaces)
     if batched:
         g, overflow = jax.vmap(fn)(camera)
@@ -327,54 +329,3 @@ def rasterize_planned(plan: RasterPlan, vertices, faces, camera, offsets, *, cul
     or vertices). ``cull_backfaces`` may be a traced bool.
     """
     return _raster_one(plan, vertices, faces, camera, offsets, cull_backfaces)
-
-
-def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
-              cull_backfaces: bool = False, min_capacity: int = 0, min_faces: int = 64) -> GBuffer:
-    """Rasterize triangles into per-sample ids, depths and barycentrics.
-
-    Args:
-        vertices: (V, 3) world positions (float64 input is computed in float32 unless
-            ``jax_enable_x64`` is on).
-        faces: (F, 3) integer vertex indices; counter-clockwise on screen is front facing.
-        camera: a :class:`~jaxrtg.scene.Camera`, or cameras stacked with
-            :func:`~jaxrtg.scene.stack_cameras` (adds a leading (B,) axis to the output).
-        spp: samples per pixel (a perfect square for ``"grid"`` and ``"rotated"``).
-        pattern: ``"grid"``, ``"rotated"`` or ``"halton"`` (see :mod:`jaxrtg.raster.patterns`).
-        cull_backfaces: ignore triangles that are clockwise on screen.
-        min_capacity, min_faces: lower bounds for the pair-list capacity and for the padded
-            mesh size (see :func:`~jaxrtg.raster.plan_raster`): many small inputs then share
-            one compiled kernel.
-
-    Returns:
-        :class:`GBuffer`. A sample is covered when it lies strictly inside a triangle or on an
-        edge that the top-left rule gives to it, and its depth is in [near, far] (the part of a
-        triangle in front of ``near`` is clipped away exactly, per sample). The nearest triangle
-        wins; exact depth ties go to the smaller triangle index.
-
-    Raises:
-        InputError: bad shapes, NaN/inf vertices, out-of-range faces, unsupported spp/pattern.
-
-    Example:
-        >>> import numpy as np
-        >>> from jaxrtg.scene import Camera
-        >>> cam = Camera.look_at([0, 0, 3], [0, 0, 0], [0, 1, 0], 60.0, 32, 24)
-        >>> g = rasterize(np.array([[-1., -1, 0], [1, -1, 0], [0, 1, 0]]), [[0, 1, 2]], cam, spp=4)
-        >>> g.tri_id.shape, int(g.tri_id[12, 16, 0])
-        ((24, 32, 4), 0)
-    """
-    plan = plan_raster(vertices, faces, camera, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces,
-                       min_capacity=min_capacity, min_faces=min_faces)
-    v = np.asarray(vertices)
-    vp, fp = pad_mesh(v, np.asarray(faces, np.int32), plan.num_vertices, plan.num_faces)
-    dtype = compute_dtype(v)
-    batched = np.ndim(camera.eye) == 2
-    vj, fj = jnp.asarray(vp, dtype), jnp.asarray(fp)
-    offsets = jnp.asarray(sample_offsets(plan.spp, pattern=pattern), dtype)
-    for _ in range(4):
-        g, overflow = _raster_jit(plan, vj, fj, camera, offsets, jnp.asarray(bool(cull_backfaces)),
-                                  batched=batched)
-        if not bool(overflow):
-            return g
-        plan = plan.grown()  # only reachable if the plan's count differs from the kernel's
-    raise CapacityError(f"rasterizer pair lists overflowed after 4 retries (plan {plan})")

@@ -12,7 +12,7 @@ import numpy as np
 from jaxrtg.errors import InputError
 from jaxrtg.raster.attributes import _planar
 from jaxrtg.raster.plan import compute_dtype
-from jaxrtg.raster.kernel import rasterize
+from jaxrtg.raster.driver import rasterize
 from jaxrtg.scene.camera import Camera
 from jaxrtg.scene.scene import Scene
 

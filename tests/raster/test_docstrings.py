@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-MODULES = ["patterns", "plan", "kernel", "attributes", "scene_gbuffer", "splat"]
+MODULES = ["patterns", "plan", "driver", "attributes", "scene_gbuffer", "splat"]
 
 
 @pytest.mark.parametrize("name", MODULES)
