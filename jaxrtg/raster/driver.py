@@ -10,26 +10,27 @@ import numpy as np
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.raster.kernel import GBuffer, _raster_jit
 from jaxrtg.raster.patterns import sample_offsets
-from jaxrtg.raster.plan import RasterPlan, compute_dtype, pad_mesh, plan_raster
+from jaxrtg.raster.plan import check_inputs, compute_dtype, pad_mesh, plan_raster
 
 
-def _check_out(out, plan: RasterPlan, batch: tuple, dtype) -> None:
-    """``out`` must be a live, concrete GBuffer of exactly the shapes this call returns."""
+def _check_out(out, image: tuple, batch: tuple, dtype) -> None:
+    """``out`` must be a live, concrete GBuffer of exactly the shapes this call returns: ``image``
+    (H, W, S), ``batch`` () or (B,) of stacked cameras, ``dtype`` of depth and bary."""
     if not isinstance(out, GBuffer):
         raise InputError(f"out must be a jaxrtg.raster.GBuffer (a previous result), got {type(out).__name__}")
-    hws = batch + (plan.height, plan.width, plan.spp)
+    hws = tuple(batch) + tuple(image)
     want = {"tri_id": (hws, jnp.int32), "depth": (hws, dtype), "bary": (hws + (3,), dtype),
-            "sample_offsets": ((plan.spp, 2), jnp.float32)}
-    for name, (shape, dtype) in want.items():
+            "sample_offsets": ((image[2], 2), jnp.float32)}
+    for name, (shape, kind) in want.items():
         a = getattr(out, name)
         if not isinstance(a, jax.Array) or isinstance(a, jax.core.Tracer):
             raise InputError(f"out.{name} must be a concrete jax.Array (out= donates memory, which a traced "
                              f"call cannot), got {type(a).__name__}")
         if a.is_deleted():
             raise InputError(f"out.{name} has been deleted (donated to an earlier call?): pass the latest result")
-        if tuple(a.shape) != shape or a.dtype != dtype:
+        if tuple(a.shape) != shape or a.dtype != kind:
             raise InputError(f"out.{name} is {tuple(a.shape)} {a.dtype}, but this call returns {shape} "
-                             f"{jnp.dtype(dtype)}")
+                             f"{jnp.dtype(kind)}")
 
 
 def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
@@ -75,14 +76,16 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
         >>> g.tri_id.shape, int(g.tri_id[12, 16, 0])
         ((24, 32, 4), 0)
     """
+    if out is not None:  # refused before the plan's jitted pass, let alone the kernel
+        v, _, n, batched = check_inputs(vertices, faces, camera, spp, pattern, cull_backfaces)
+        _check_out(out, (int(camera.height), int(camera.width), n), np.shape(camera.eye)[:1] if batched else (),
+                   compute_dtype(v))
     plan = plan_raster(vertices, faces, camera, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces,
                        min_capacity=min_capacity, min_faces=min_faces)
     v = np.asarray(vertices)
     vp, fp = pad_mesh(v, np.asarray(faces, np.int32), plan.num_vertices, plan.num_faces)
     dtype = compute_dtype(v)
     batched = np.ndim(camera.eye) == 2
-    if out is not None:
-        _check_out(out, plan, tuple(np.shape(camera.eye)[:1]) if batched else (), dtype)
     vj, fj = jnp.asarray(vp, dtype), jnp.asarray(fp)
     offsets = jnp.asarray(sample_offsets(plan.spp, pattern=pattern), dtype)
     for _ in range(4):

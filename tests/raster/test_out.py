@@ -85,6 +85,7 @@ def test_a_consumed_out_is_refused(torus_tri):
 def test_traced_out_is_refused(torus_tri):
     """A traced out cannot be donated (and rasterize plans on the host: no jit around it)."""
     v, f = torus_tri
-    g = rasterize(v, f, camera(EYES[0]), spp=1, **PAD)
+    g, cam = rasterize(v, f, camera(EYES[0]), spp=1, **PAD), camera(EYES[1])
     with pytest.raises(jaxrtg.InputError, match="out.tri_id must be a concrete jax.Array"):
-        jax.jit(lambda out: rasterize(v, f, camera(EYES[1]), spp=1, out=out, **PAD))(g)
+        jax.jit(lambda out: rasterize(v, f, cam, spp=1, out=out, **PAD))(g)
+    assert not g.tri_id.is_deleted()
