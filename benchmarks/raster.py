@@ -4,7 +4,8 @@ Scenes: an icosphere (trimesh, subdivisions=6: 81,920 small triangles, half of t
 faces) and the built-in Cornell box (32 large triangles: the case that would blow up a
 fixed per-triangle fragment budget). For each spp: host plan (validation + the jitted
 box-area count + host sum), compile (``lower().compile()`` alone), steady state (median of the
-compiled call), with and without back-face culling. The NumPy reference loops over
+compiled call), with and without back-face culling, and with the previous result donated
+(``rasterize(out=previous)``: no fresh output memory). The NumPy reference loops over
 triangles in Python; on the icosphere it is run on every 8th triangle and its time scaled
 by 8 (its cost is linear in the triangle count), on the Cornell box on the full scene.
 
@@ -69,7 +70,17 @@ def run_jaxrtg(vertices, faces, cam, spp, pattern, cull):
     compile_s, steady = time_jit(kernel, *args, repeat=5)
     g, overflow = kernel(*args)
     assert not bool(overflow)
-    return plan, host_s, host.median, compile_s, steady.median, np.asarray(g.tri_id)
+    ids = np.asarray(g.tri_id)
+    # rasterize(out=previous): the same kernel writing into the previous result's donated memory.
+    state = [g]
+
+    def donated():
+        state[0], overflow = K._raster_jit(plan, *args, batched=False, out=state[0])
+        return state[0], overflow
+
+    steady_donated = time_call(donated, repeat=5)
+    assert np.array_equal(np.asarray(state[0].tri_id), ids)
+    return plan, host_s, host.median, compile_s, steady.median, steady_donated.median, ids
 
 
 def stages(vertices, faces, cam, spp, pattern):
@@ -153,13 +164,14 @@ def main(argv=None):
     args = ap.parse_args(argv)
     report = Report("raster", "Rasterizer: jaxrtg.raster vs reference.raster at 1280x720",
                     ["scene", "triangles", "spp", "pairs", "blocks", "host_ms", "compile_s", "steady_ms", "Msamples_s",
-                     "culled_ms", "Msamples_s_culled", "reference_s", "speedup"])
+                     "culled_ms", "Msamples_s_culled", "donated_ms", "Msamples_s_donated", "culled_donated_ms", "Msamples_s_culled_donated", "reference_s",
+                     "speedup"])
     rows, stage_rows = [], []
     for name, v, f, cam, subset in scenes():
         for spp in progress(SPPS, desc=name):
             pattern = "grid" if spp == 1 else "rotated"
-            plan, first_host, host, compile_s, steady, ids = run_jaxrtg(v, f, cam, spp, pattern, False)
-            _, _, _, _, steady_cull, _ = run_jaxrtg(v, f, cam, spp, pattern, True)
+            plan, first_host, host, compile_s, steady, steady_out, ids = run_jaxrtg(v, f, cam, spp, pattern, False)
+            steady_cull, steady_cull_out = run_jaxrtg(v, f, cam, spp, pattern, True)[4:6]
             t0 = time.perf_counter()
             r = ref.rasterize(v, f[::subset], cam, spp=spp, pattern=pattern)
             ref_s = (time.perf_counter() - t0) * subset
@@ -172,7 +184,11 @@ def main(argv=None):
             rows.append(report.add(
                 scene=name, triangles=len(f), spp=spp, pairs=plan.pairs, blocks=plan.blocks, host_ms=host * 1e3, compile_s=compile_s,
                 steady_ms=steady * 1e3, Msamples_s=samples / steady / 1e6, culled_ms=steady_cull * 1e3,
-                Msamples_s_culled=samples / steady_cull / 1e6, reference_s=ref_s, speedup=ref_s / steady))
+                Msamples_s_culled=samples / steady_cull / 1e6, donated_ms=steady_out * 1e3,
+                Msamples_s_donated=samples / steady_out / 1e6, culled_donated_ms=steady_cull_out * 1e3,
+                Msamples_s_culled_donated=samples / steady_cull_out / 1e6, reference_s=ref_s, speedup=ref_s / steady))
+    report.note("donated_ms: the same kernel called as rasterize(out=previous) does, writing into the previous "
+                "result's donated buffers (the same ids, checked).")
     report.note("steady_ms: median of 5 calls of the compiled kernel (host plan excluded); host_ms: median "
                 "plan_raster (validation, jitted box-area count, host sum) after its first compile; "
                 "compile_s: lower().compile() of the kernel alone.")
@@ -205,6 +221,8 @@ def main(argv=None):
         sel = [r for r in rows if r["scene"] == name]
         ax.plot([r["spp"] for r in sel], [r["Msamples_s"] for r in sel], "o-", label=f"jaxrtg {name}")
         ax.plot([r["spp"] for r in sel], [r["Msamples_s_culled"] for r in sel], "o--", label=f"jaxrtg {name}, culled")
+        ax.plot([r["spp"] for r in sel], [r["Msamples_s_donated"] for r in sel], "s-.",
+                label=f"jaxrtg {name}, out= donated")
         ax.plot([r["spp"] for r in sel], [W * H * r["spp"] / r["reference_s"] / 1e6 for r in sel], "x:",
                 label=f"reference {name}")
     ax.set_xscale("log", base=2)
@@ -232,11 +250,14 @@ def summary_markdown(rows, stage_rows, first) -> str:
     out = ["# Rasterizer: the last benchmark run", "",
            f"`python -m benchmarks.raster`, {info['date']}, {info['cores']} cores, JAX {info['jax']} on "
            f"{', '.join(info['devices'])}; 1280x720. Full rows in `raster.md` / `raster.json`.", "",
-           "## Throughput", "", "| scene | triangles | spp | steady ms | M samples/s | culled ms | NumPy reference s | "
-           "speed-up |", "|---|---|---|---|---|---|---|---|"]
+           "## Throughput", "", "| scene | triangles | spp | steady ms | M samples/s | culled ms | out= donated ms | "
+           "M samples/s donated | culled + donated ms | M samples/s culled + donated | NumPy reference s | speed-up |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['scene']} | {r['triangles']} | {r['spp']} | {r['steady_ms']:.1f} | {r['Msamples_s']:.1f} | "
-                   f"{r['culled_ms']:.1f} | {r['reference_s']:.3g} | {r['speedup']:.0f}x |")
+                   f"{r['culled_ms']:.1f} | {r['donated_ms']:.1f} | {r['Msamples_s_donated']:.1f} | "
+                   f"{r['culled_donated_ms']:.1f} | {r['Msamples_s_culled_donated']:.1f} | "
+                   f"{r['reference_s']:.3g} | {r['speedup']:.0f}x |")
     names = list(stage_rows[0][1]) if stage_rows else []
     out += ["", "## Stages (icosphere, ms)", "",
             "Each stage jitted alone on the previous one's output; the last two columns are the memory roofline "
