@@ -4,7 +4,8 @@ Scenes: an icosphere (trimesh, subdivisions=6: 81,920 small triangles, half of t
 faces) and the built-in Cornell box (32 large triangles: the case that would blow up a
 fixed per-triangle fragment budget). For each spp: host plan (validation + the jitted
 box-area count + host sum), compile (``lower().compile()`` alone), steady state (median of the
-compiled call), with and without back-face culling. The NumPy reference loops over
+compiled call), with and without back-face culling, and with the previous result donated
+(``rasterize(out=previous)``: no fresh output memory). The NumPy reference loops over
 triangles in Python; on the icosphere it is run on every 8th triangle and its time scaled
 by 8 (its cost is linear in the triangle count), on the Cornell box on the full scene.
 
@@ -69,16 +70,28 @@ def run_jaxrtg(vertices, faces, cam, spp, pattern, cull):
     compile_s, steady = time_jit(kernel, *args, repeat=5)
     g, overflow = kernel(*args)
     assert not bool(overflow)
-    return plan, host_s, host.median, compile_s, steady.median, np.asarray(g.tri_id)
+    ids = np.asarray(g.tri_id)
+    # rasterize(out=previous): the same kernel writing into the previous result's donated memory.
+    state = [g]
+
+    def donated():
+        state[0], overflow = K._raster_jit(plan, *args, batched=False, out=state[0])
+        return state[0], overflow
+
+    steady_donated = time_call(donated, repeat=5)
+    assert np.array_equal(np.asarray(state[0].tri_id), ids)
+    return plan, host_s, host.median, compile_s, steady.median, steady_donated.median, ids
 
 
 def stages(vertices, faces, cam, spp, pattern):
     """Steady ms of each stage of the kernel, each jitted alone on the previous stage's output:
-    setup (per-triangle edge functions, boxes, sizes), depth pass, id pass, barycentrics; the depth
-    pass's (small triangle, pixel) part split into its coverage math alone and its scatter-min
-    alone; and the memory roofline of the output: an XLA program that only writes tri_id + depth +
-    bary (20 bytes per sample) into fresh buffers (as every call of the kernel does), the same into
-    donated buffers it reuses, and a NumPy copy of the same bytes."""
+    setup (per-triangle edge functions, boxes, sizes), the key pass (depth and id in one scatter-min
+    of 64-bit keys), barycentrics; the key pass's (small triangle, pixel) part split into its
+    coverage math alone and its scatter-min alone; the two-pass form it replaced (depth pass, then
+    the id pass that recomputes coverage; float64 still takes it); and the memory roofline of the
+    output: an XLA program that only writes tri_id + depth + bary (20 bytes per sample) into fresh
+    buffers (as every call of the kernel does), the same into donated buffers it reuses, and a
+    NumPy copy of the same bytes."""
     from benchmarks.harness import memory_bandwidth_copy
 
     plan = plan_raster(vertices, faces, cam, spp=spp, pattern=pattern)
@@ -88,41 +101,44 @@ def stages(vertices, faces, cam, spp, pattern):
     cull = jnp.asarray(False)
     run_setup = jax.jit(lambda v, f, c: setup(v, f, c, cull))
     cls = run_setup(v, f, cam)
+    run_keys = jax.jit(lambda cls, c: K.key_pass(plan, cls, c, off)[:2])
+    zbuf, ibuf = run_keys(cls, cam)
     run_depth = jax.jit(lambda cls, c: K.depth_pass(plan, cls, c, off)[0])
-    zbuf = run_depth(cls, cam)
     run_ids = jax.jit(lambda cls, c, z: K.id_pass(plan, cls, c, off, z))
-    ibuf = run_ids(cls, cam, zbuf)
     tri = jnp.where(ibuf == K._NO_TRI, -1, ibuf)
     run_bary = jax.jit(lambda coef, t: K.barycentrics(coef, t, off))
     out = {"setup": time_call(run_setup, v, f, cam, repeat=5).median,
-           "depth pass": time_call(run_depth, cls, cam, repeat=5).median,
-           "id pass": time_call(run_ids, cls, cam, zbuf, repeat=5).median,
+           "key pass": time_call(run_keys, cls, cam, repeat=5).median,
            "barycentrics": time_call(run_bary, cls["coef"], tri, repeat=5).median}
-    # The depth pass split in two: its (small triangle, pixel) fragments computed and reduced without
-    # any scatter (coverage math alone), and the scatter-min alone of the same fragments (same
-    # indices, same rows of S depths) into an empty z-buffer: what the pass would cost with free math.
+    # The key pass split in two: its (small triangle, pixel) fragments computed and reduced without
+    # any scatter (coverage math alone), and the scatter-min alone of the same fragments' keys (same
+    # indices, same rows of S keys) into an empty key buffer: what the pass would cost with free math.
     n_chunks = plan.pairs // plan.chunk
-
-    def all_fragments(cls, c):
-        px, _, _ = K._fragments(plan, cls, c, off)
-        y, x, d, _ = jax.lax.map(px, jnp.arange(n_chunks))
-        return y.reshape(-1), x.reshape(-1), d.reshape(-1, spp)
-
-    run_frag = jax.jit(all_fragments)
-    coverage_only = jax.jit(lambda cls, c: jax.lax.fori_loop(
-        0, n_chunks, lambda i, acc: acc + jnp.sum(jnp.where(jnp.isfinite(pixels_of(cls, c, i)[2]), 1.0, 0.0)),
-        jnp.zeros((), jnp.float32)))
 
     def pixels_of(cls, c, i):
         px, _, _ = K._fragments(plan, cls, c, off)
         return px(i)
 
-    fy, fx, fd = run_frag(cls, cam)
-    shape = K._buffer_shape(plan)
-    scatter_only = jax.jit(lambda y, x, d: jnp.full(shape, jnp.inf, d.dtype).at[y, x].min(d, mode="drop"))
-    out["depth pass: coverage math alone"] = time_call(coverage_only, cls, cam, repeat=5).median
-    out["depth pass: scatter-min alone"] = time_call(scatter_only, fy, fx, fd, repeat=5).median
-    del fy, fx, fd
+    def all_fragments(cls, c):
+        flat, d, t = jax.lax.map(lambda i: pixels_of(cls, c, i), jnp.arange(n_chunks))
+        return flat.reshape(-1), d.reshape(-1, spp), t.reshape(-1)
+
+    coverage_only = jax.jit(lambda cls, c: jax.lax.fori_loop(
+        0, n_chunks, lambda i, acc: acc + jnp.sum(jnp.where(jnp.isfinite(pixels_of(cls, c, i)[1]), 1.0, 0.0)),
+        jnp.zeros((), jnp.float32)))
+
+    @jax.jit
+    def scatter_only(flat, d, t):
+        with jax.enable_x64(True):
+            keys = jnp.full(K._buffer_shape(plan), K._NO_KEY, jnp.uint64)
+            return K._pixel_min(keys, flat, K._keys(d, t[:, None]))
+
+    frags = jax.jit(all_fragments)(cls, cam)
+    out["key pass: coverage math alone"] = time_call(coverage_only, cls, cam, repeat=5).median
+    out["key pass: scatter-min alone"] = time_call(scatter_only, *frags, repeat=5).median
+    del frags
+    out["two-pass form: depth pass"] = time_call(run_depth, cls, cam, repeat=5).median
+    out["two-pass form: id pass"] = time_call(run_ids, cls, cam, zbuf, repeat=5).median
     out["write only (roofline)"] = time_call(write_only, tri, zbuf, repeat=5).median
     # The same writes into donated buffers of the output's shapes: XLA reuses them, so no fresh
     # (never touched) pages are faulted in. The gap to the line above is what fresh outputs cost.
@@ -148,13 +164,14 @@ def main(argv=None):
     args = ap.parse_args(argv)
     report = Report("raster", "Rasterizer: jaxrtg.raster vs reference.raster at 1280x720",
                     ["scene", "triangles", "spp", "pairs", "blocks", "host_ms", "compile_s", "steady_ms", "Msamples_s",
-                     "culled_ms", "Msamples_s_culled", "reference_s", "speedup"])
+                     "culled_ms", "Msamples_s_culled", "donated_ms", "Msamples_s_donated", "culled_donated_ms", "Msamples_s_culled_donated", "reference_s",
+                     "speedup"])
     rows, stage_rows = [], []
     for name, v, f, cam, subset in scenes():
         for spp in progress(SPPS, desc=name):
             pattern = "grid" if spp == 1 else "rotated"
-            plan, first_host, host, compile_s, steady, ids = run_jaxrtg(v, f, cam, spp, pattern, False)
-            _, _, _, _, steady_cull, _ = run_jaxrtg(v, f, cam, spp, pattern, True)
+            plan, first_host, host, compile_s, steady, steady_out, ids = run_jaxrtg(v, f, cam, spp, pattern, False)
+            steady_cull, steady_cull_out = run_jaxrtg(v, f, cam, spp, pattern, True)[4:6]
             t0 = time.perf_counter()
             r = ref.rasterize(v, f[::subset], cam, spp=spp, pattern=pattern)
             ref_s = (time.perf_counter() - t0) * subset
@@ -167,7 +184,11 @@ def main(argv=None):
             rows.append(report.add(
                 scene=name, triangles=len(f), spp=spp, pairs=plan.pairs, blocks=plan.blocks, host_ms=host * 1e3, compile_s=compile_s,
                 steady_ms=steady * 1e3, Msamples_s=samples / steady / 1e6, culled_ms=steady_cull * 1e3,
-                Msamples_s_culled=samples / steady_cull / 1e6, reference_s=ref_s, speedup=ref_s / steady))
+                Msamples_s_culled=samples / steady_cull / 1e6, donated_ms=steady_out * 1e3,
+                Msamples_s_donated=samples / steady_out / 1e6, culled_donated_ms=steady_cull_out * 1e3,
+                Msamples_s_culled_donated=samples / steady_cull_out / 1e6, reference_s=ref_s, speedup=ref_s / steady))
+    report.note("donated_ms: the same kernel called as rasterize(out=previous) does, writing into the previous "
+                "result's donated buffers (the same ids, checked).")
     report.note("steady_ms: median of 5 calls of the compiled kernel (host plan excluded); host_ms: median "
                 "plan_raster (validation, jitted box-area count, host sum) after its first compile; "
                 "compile_s: lower().compile() of the kernel alone.")
@@ -200,6 +221,8 @@ def main(argv=None):
         sel = [r for r in rows if r["scene"] == name]
         ax.plot([r["spp"] for r in sel], [r["Msamples_s"] for r in sel], "o-", label=f"jaxrtg {name}")
         ax.plot([r["spp"] for r in sel], [r["Msamples_s_culled"] for r in sel], "o--", label=f"jaxrtg {name}, culled")
+        ax.plot([r["spp"] for r in sel], [r["Msamples_s_donated"] for r in sel], "s-.",
+                label=f"jaxrtg {name}, out= donated")
         ax.plot([r["spp"] for r in sel], [W * H * r["spp"] / r["reference_s"] / 1e6 for r in sel], "x:",
                 label=f"reference {name}")
     ax.set_xscale("log", base=2)
@@ -227,11 +250,14 @@ def summary_markdown(rows, stage_rows, first) -> str:
     out = ["# Rasterizer: the last benchmark run", "",
            f"`python -m benchmarks.raster`, {info['date']}, {info['cores']} cores, JAX {info['jax']} on "
            f"{', '.join(info['devices'])}; 1280x720. Full rows in `raster.md` / `raster.json`.", "",
-           "## Throughput", "", "| scene | triangles | spp | steady ms | M samples/s | culled ms | NumPy reference s | "
-           "speed-up |", "|---|---|---|---|---|---|---|---|"]
+           "## Throughput", "", "| scene | triangles | spp | steady ms | M samples/s | culled ms | out= donated ms | "
+           "M samples/s donated | culled + donated ms | M samples/s culled + donated | NumPy reference s | speed-up |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['scene']} | {r['triangles']} | {r['spp']} | {r['steady_ms']:.1f} | {r['Msamples_s']:.1f} | "
-                   f"{r['culled_ms']:.1f} | {r['reference_s']:.3g} | {r['speedup']:.0f}x |")
+                   f"{r['culled_ms']:.1f} | {r['donated_ms']:.1f} | {r['Msamples_s_donated']:.1f} | "
+                   f"{r['culled_donated_ms']:.1f} | {r['Msamples_s_culled_donated']:.1f} | "
+                   f"{r['reference_s']:.3g} | {r['speedup']:.0f}x |")
     names = list(stage_rows[0][1]) if stage_rows else []
     out += ["", "## Stages (icosphere, ms)", "",
             "Each stage jitted alone on the previous one's output; the last two columns are the memory roofline "
@@ -240,7 +266,7 @@ def summary_markdown(rows, stage_rows, first) -> str:
             "| spp | " + " | ".join(names) + " | sum of stages | M samples/s at the write-only roofline |",
             "|---|" + "---|" * (len(names) + 2)]
     for spp, st in stage_rows:
-        total = sum(st[k] for k in ("setup", "depth pass", "id pass", "barycentrics"))
+        total = sum(st[k] for k in ("setup", "key pass", "barycentrics"))
         out.append(f"| {spp} | " + " | ".join(f"{st[k] * 1e3:.1f}" for k in names) + f" | {total * 1e3:.1f} | "
                    f"{W * H * spp / st['write only (roofline)'] / 1e6:.0f} |")
     if first:

@@ -8,12 +8,15 @@ Pipeline (one jitted function per :class:`~jaxrtg.raster.plan.RasterPlan`):
 2. an exclusive prefix sum of the per-triangle counts (box pixels, or blocks) gives each
    triangle a contiguous range of slots; a scatter-max + cumulative max turns that into the
    owner triangle of every slot (no search);
-3. pass 1, chunk by chunk: test the S samples of each pixel (edge functions, top-left rule,
-   near/far) and scatter-min the row of S depths into an (H, W, S) z-buffer, one index per
-   pixel, or one (BLOCK, BLOCK, S) window per block;
-4. pass 2, same chunks recomputed: among samples whose depth equals the z-buffer,
-   scatter-min the triangle id (smallest id wins exact ties: deterministic, no 64-bit keys);
-5. barycentrics of the winning triangle, recomputed per sample.
+3. one pass, chunk by chunk: test the S samples of each pixel (edge functions, top-left rule,
+   near/far) and scatter-min a row of S 64-bit keys (float32 depth bits << 32 | triangle id)
+   into an (H, W, S) key buffer, one index per pixel, or one (BLOCK, BLOCK, S) window per
+   block: the nearest fragment wins, exact depth ties go to the smaller id (deterministic).
+   The key buffer is the only 64-bit array; it is traced under ``jax.enable_x64`` whatever the
+   global setting. Float64 depths (``jax_enable_x64`` and float64 vertices) do not fit a key:
+   they take two passes, depth first (scatter-min of depths), then the same chunks recomputed
+   to scatter-min the id among samples whose depth equals the z-buffer's;
+4. barycentrics of the winning triangle, recomputed per sample.
 """
 
 from __future__ import annotations
@@ -25,9 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrtg.errors import CapacityError
-from jaxrtg.raster.patterns import sample_offsets
-from jaxrtg.raster.plan import BLOCK, RasterPlan, classify, compute_dtype, pad_mesh, plan_raster
+from jaxrtg.raster.plan import BLOCK, RasterPlan, classify
 from jaxrtg.raster.setup import edge_inside, ray_norm, top_left
 
 _NO_TRI = np.iinfo(np.int32).max
@@ -93,8 +94,9 @@ def _coverage(cls, tri, rows, x, y, valid, camera, offsets):
 
 
 def _pixel_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
-    """Chunk ``chunk`` of the (small triangle, pixel) pairs: (y, x) (C,) pixel indices (y out of
-    bounds where nothing is covered), depth rows (C, S) (+inf where not covered), triangle ids."""
+    """Chunk ``chunk`` of the (small triangle, pixel) pairs: flat pixel indices y * W' + x (C,)
+    into the (H', W', S) buffers (out of bounds where nothing is covered), depth rows (C, S)
+    (+inf where not covered), triangle ids."""
     owner, starts, total, _ = slots
     j = chunk * plan.chunk + jnp.arange(plan.chunk, dtype=jnp.int32)
     tri = jax.lax.dynamic_slice(owner, (chunk * plan.chunk,), (plan.chunk,))
@@ -105,9 +107,11 @@ def _pixel_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
     y = ib[:, 2] + local // bw
     depth = _coverage(cls, tri, cls["ftab"][tri], x[:, None], y[:, None], (j < total)[:, None],
                       camera, offsets)[:, 0]
-    # Out of bounds (not -1: negative indices wrap around before "drop" applies).
-    y = jnp.where(jnp.any(depth < jnp.inf, axis=1), y, plan.height + BLOCK)
-    return y, x, depth, tri
+    # Out of bounds (not -1: negative indices wrap around before "drop" applies). One flat index
+    # per pair: a scatter with (y, x) index pairs first concatenates them (a copy per chunk).
+    h, w, _ = _buffer_shape(plan)
+    flat = jnp.where(jnp.any(depth < jnp.inf, axis=1), y * w + x, h * w)
+    return flat, depth, tri
 
 
 def _block_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
@@ -137,6 +141,13 @@ def _block_fragments(plan: RasterPlan, cls, slots, chunk, camera, offsets):
 
 _WINDOWS = jax.lax.ScatterDimensionNumbers(update_window_dims=(1, 2, 3), inserted_window_dims=(),
                                            scatter_dims_to_operand_dims=(0, 1))
+
+
+def _pixel_min(buf, flat, rows):
+    """buf (H', W', S) with rows (C, S) scatter-min'ed at flat pixel indices (C,) (out of bounds:
+    dropped); the reshapes are free (row-major)."""
+    h, w, s = buf.shape
+    return buf.reshape(h * w, s).at[flat].min(rows, mode="drop").reshape(h, w, s)
 
 
 def _window_min(buf, by, bx, values):
@@ -172,8 +183,8 @@ def depth_pass(plan: RasterPlan, cls, camera, offsets):
     pixels, blocks, overflow = _fragments(plan, cls, camera, offsets)
 
     def depth_pixels(c, zbuf):
-        y, x, depth, _ = pixels(c)
-        return zbuf.at[y, x].min(depth, mode="drop")  # y out of bounds: dropped
+        flat, depth, _ = pixels(c)
+        return _pixel_min(zbuf, flat, depth)
 
     def depth_blocks(c, zbuf):
         by, bx, depth, _ = blocks(c)
@@ -190,9 +201,10 @@ def id_pass(plan: RasterPlan, cls, camera, offsets, zbuf):
     pixels, blocks, _ = _fragments(plan, cls, camera, offsets)
 
     def ids_pixels(c, ibuf):
-        y, x, depth, tri = pixels(c)
-        win = (zbuf.at[y, x].get(mode="fill", fill_value=-jnp.inf) == depth) & (depth < jnp.inf)
-        return ibuf.at[y, x].min(jnp.where(win, tri[:, None], _NO_TRI), mode="drop")
+        flat, depth, tri = pixels(c)
+        h, w, s = zbuf.shape
+        win = (zbuf.reshape(h * w, s).at[flat].get(mode="fill", fill_value=-jnp.inf) == depth) & (depth < jnp.inf)
+        return _pixel_min(ibuf, flat, jnp.where(win, tri[:, None], _NO_TRI))
 
     def ids_blocks(c, ibuf):
         by, bx, depth, tri = blocks(c)
@@ -203,13 +215,54 @@ def id_pass(plan: RasterPlan, cls, camera, offsets, zbuf):
     return jax.lax.fori_loop(0, plan.blocks // plan.block_chunk, ids_blocks, ibuf)
 
 
+#: Key of a sample nothing covers: depth +inf and no triangle sort after every fragment.
+_NO_KEY = np.uint64(0xFFFF_FFFF_FFFF_FFFF)
+
+
+def _keys(depth, tri):
+    """uint64 keys (depth bits << 32 | triangle id) of float32 depths >= 0 (+inf: not covered,
+    _NO_KEY): their unsigned order is (depth, id) order, so one scatter-min finds the nearest
+    fragment and breaks exact ties by the smaller id. Call inside ``jax.enable_x64``."""
+    bits = jax.lax.bitcast_convert_type(depth, jnp.uint32).astype(jnp.uint64)
+    key = (bits << np.uint64(32)) | tri.astype(jnp.uint32).astype(jnp.uint64)
+    return jnp.where(depth < jnp.inf, key, _NO_KEY)
+
+
+def key_pass(plan: RasterPlan, cls, camera, offsets):
+    """Depth and id in one pass (float32 only): scatter-min of 64-bit (depth, id) keys over both
+    pair lists. Returns the z-buffer (H', W', S) (+inf where empty), the id buffer (H', W', S)
+    (_NO_TRI where empty) and the overflow flag; equal to :func:`depth_pass` + :func:`id_pass`."""
+    pixels, blocks, overflow = _fragments(plan, cls, camera, offsets)
+    with jax.enable_x64(True):
+        def keys_pixels(c, kbuf):
+            flat, depth, tri = pixels(c.astype(jnp.int32))
+            return _pixel_min(kbuf, flat, _keys(depth, tri[:, None]))
+
+        def keys_blocks(c, kbuf):
+            by, bx, depth, tri = blocks(c.astype(jnp.int32))
+            return _window_min(kbuf, by, bx, _keys(depth, tri[:, None, None, None]))
+
+        kbuf = jnp.full(_buffer_shape(plan), _NO_KEY, jnp.uint64)
+        kbuf = jax.lax.fori_loop(0, plan.pairs // plan.chunk, keys_pixels, kbuf)
+        kbuf = jax.lax.fori_loop(0, plan.blocks // plan.block_chunk, keys_blocks, kbuf)
+        empty = kbuf == _NO_KEY
+        zbuf = jnp.where(empty, jnp.inf, jax.lax.bitcast_convert_type(
+            (kbuf >> np.uint64(32)).astype(jnp.uint32), jnp.float32))
+        ibuf = jnp.where(empty, _NO_TRI, (kbuf & np.uint64(0xFFFF_FFFF)).astype(jnp.uint32).astype(jnp.int32))
+    return zbuf, ibuf, overflow
+
+
 def _raster_one(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces):
-    """Rasterize for one camera: setup, depth pass, id pass, barycentrics. Returns (GBuffer, overflow)."""
+    """Rasterize for one camera: setup, the key pass (float32; depth pass + id pass in float64),
+    barycentrics. Returns (GBuffer, overflow)."""
     h, w = plan.height, plan.width
     cls = classify(vertices, faces, camera, cull_backfaces)
     offsets = jnp.asarray(offsets, cls["coef"].dtype)
-    zbuf, overflow = depth_pass(plan, cls, camera, offsets)
-    ibuf = id_pass(plan, cls, camera, offsets, zbuf)
+    if cls["coef"].dtype == jnp.float32:  # one pass; float64 depths do not fit a 64-bit key
+        zbuf, ibuf, overflow = key_pass(plan, cls, camera, offsets)
+    else:
+        zbuf, overflow = depth_pass(plan, cls, camera, offsets)
+        ibuf = id_pass(plan, cls, camera, offsets, zbuf)
     if zbuf.shape[:2] != (h, w):
         ibuf, zbuf = ibuf[:h, :w], zbuf[:h, :w]
     tri_id = jnp.where(ibuf == _NO_TRI, -1, ibuf)
@@ -250,8 +303,12 @@ def barycentrics(coef, tri_id, offsets):
     return jnp.stack([ei * inv for ei in e], axis=-1)
 
 
-@functools.partial(jax.jit, static_argnames=("plan", "batched"))
-def _raster_jit(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces, batched: bool):
+@functools.partial(jax.jit, static_argnames=("plan", "batched"), donate_argnames=("out",), keep_unused=True)
+def _raster_jit(plan: RasterPlan, vertices, faces, camera, offsets, cull_backfaces, batched: bool, out=None):
+    """The kernel for ``plan``; ``out`` (a :class:`GBuffer` of the result's shapes, or None) is
+    donated: XLA writes the result into its memory. keep_unused: its values are never read, and
+    jit would otherwise prune the argument, and the donation with it."""
+    del out
     fn = functools.partial(_raster_one, plan, vertices, faces, offsets=offsets, cull_backfaces=cull_backfaces)
     if batched:
         g, overflow = jax.vmap(fn)(camera)
@@ -272,54 +329,3 @@ def rasterize_planned(plan: RasterPlan, vertices, faces, camera, offsets, *, cul
     or vertices). ``cull_backfaces`` may be a traced bool.
     """
     return _raster_one(plan, vertices, faces, camera, offsets, cull_backfaces)
-
-
-def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
-              cull_backfaces: bool = False, min_capacity: int = 0, min_faces: int = 64) -> GBuffer:
-    """Rasterize triangles into per-sample ids, depths and barycentrics.
-
-    Args:
-        vertices: (V, 3) world positions (float64 input is computed in float32 unless
-            ``jax_enable_x64`` is on).
-        faces: (F, 3) integer vertex indices; counter-clockwise on screen is front facing.
-        camera: a :class:`~jaxrtg.scene.Camera`, or cameras stacked with
-            :func:`~jaxrtg.scene.stack_cameras` (adds a leading (B,) axis to the output).
-        spp: samples per pixel (a perfect square for ``"grid"`` and ``"rotated"``).
-        pattern: ``"grid"``, ``"rotated"`` or ``"halton"`` (see :mod:`jaxrtg.raster.patterns`).
-        cull_backfaces: ignore triangles that are clockwise on screen.
-        min_capacity, min_faces: lower bounds for the pair-list capacity and for the padded
-            mesh size (see :func:`~jaxrtg.raster.plan_raster`): many small inputs then share
-            one compiled kernel.
-
-    Returns:
-        :class:`GBuffer`. A sample is covered when it lies strictly inside a triangle or on an
-        edge that the top-left rule gives to it, and its depth is in [near, far] (the part of a
-        triangle in front of ``near`` is clipped away exactly, per sample). The nearest triangle
-        wins; exact depth ties go to the smaller triangle index.
-
-    Raises:
-        InputError: bad shapes, NaN/inf vertices, out-of-range faces, unsupported spp/pattern.
-
-    Example:
-        >>> import numpy as np
-        >>> from jaxrtg.scene import Camera
-        >>> cam = Camera.look_at([0, 0, 3], [0, 0, 0], [0, 1, 0], 60.0, 32, 24)
-        >>> g = rasterize(np.array([[-1., -1, 0], [1, -1, 0], [0, 1, 0]]), [[0, 1, 2]], cam, spp=4)
-        >>> g.tri_id.shape, int(g.tri_id[12, 16, 0])
-        ((24, 32, 4), 0)
-    """
-    plan = plan_raster(vertices, faces, camera, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces,
-                       min_capacity=min_capacity, min_faces=min_faces)
-    v = np.asarray(vertices)
-    vp, fp = pad_mesh(v, np.asarray(faces, np.int32), plan.num_vertices, plan.num_faces)
-    dtype = compute_dtype(v)
-    batched = np.ndim(camera.eye) == 2
-    vj, fj = jnp.asarray(vp, dtype), jnp.asarray(fp)
-    offsets = jnp.asarray(sample_offsets(plan.spp, pattern=pattern), dtype)
-    for _ in range(4):
-        g, overflow = _raster_jit(plan, vj, fj, camera, offsets, jnp.asarray(bool(cull_backfaces)),
-                                  batched=batched)
-        if not bool(overflow):
-            return g
-        plan = plan.grown()  # only reachable if the plan's count differs from the kernel's
-    raise CapacityError(f"rasterizer pair lists overflowed after 4 retries (plan {plan})")
