@@ -10,7 +10,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import jaxrtg
@@ -24,11 +24,18 @@ from tests.strategies import cameras_looking_at, closed_triangle_meshes
 SPP_PATTERNS = [(4, "grid"), (4, "rotated"), (4, "halton")]
 
 
-def check_against_oracle(vertices, faces, cam, spp, pattern, *, cull_backfaces=False, max_ambiguous=0.1):
-    """Assert jaxrtg (float32 and float64) and the reference agree with ray casting."""
+def check_against_oracle(vertices, faces, cam, spp, pattern, *, cull_backfaces=False, max_ambiguous=0.1,
+                         drawn=False):
+    """Assert jaxrtg (float32 and float64) and the reference agree with ray casting.
+
+    More than ``max_ambiguous`` of the samples too near an edge or a depth tie for the oracle to
+    decide makes a weak check: a fixed input then fails, a ``drawn`` (hypothesis) one is
+    discarded (``assume``; hypothesis's health check fails if it has to discard too many)."""
     oracle = raycast(vertices, faces, cam, sample_offsets(spp, pattern=pattern), cull_backfaces=cull_backfaces,
                      depth_rtol=1e-4)
     ok = ~oracle.ambiguous
+    if drawn:
+        assume(ok.mean() >= 1 - max_ambiguous)
     assert ok.mean() >= 1 - max_ambiguous, f"too many ambiguous samples ({1 - ok.mean():.1%}): test is weak"
     g = rasterize(vertices, faces, cam, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces, **PAD)
     r = ref.rasterize(vertices, faces, cam, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces)
@@ -65,7 +72,7 @@ def check_against_oracle(vertices, faces, cam, spp, pattern, *, cull_backfaces=F
 @given(cameras_looking_at(closed_triangle_meshes()), st.sampled_from(SPP_PATTERNS), st.booleans())
 def test_closed_meshes_agree_with_raycast(mesh_cam, spp_pattern, cull):
     mesh, cam = mesh_cam
-    check_against_oracle(mesh.vertices, mesh.faces, cam, *spp_pattern, cull_backfaces=cull)
+    check_against_oracle(mesh.vertices, mesh.faces, cam, *spp_pattern, cull_backfaces=cull, drawn=True)
 
 
 @st.composite
@@ -91,7 +98,7 @@ def triangle_soups(draw):
 @given(triangle_soups(), st.sampled_from(SPP_PATTERNS))
 def test_triangle_soups_agree_with_raycast(soup, spp_pattern):
     v, f, cam = soup
-    check_against_oracle(v, f, cam, *spp_pattern)
+    check_against_oracle(v, f, cam, *spp_pattern, drawn=True)
 
 
 @pytest.mark.parametrize("name", ["icosahedron", "torus", "irregular", "cube"])
