@@ -54,7 +54,7 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
             **donated**: the new G-buffer is written into its memory and ``out`` is consumed
             (its arrays are deleted; use the returned one). A frame loop
             ``g = rasterize(..., out=g)`` then touches no fresh output memory (at 1280x720,
-            16 spp, 295 MB a call, whose page faults cost more than a third of the kernel's time
+            16 spp, 295 MB a call, whose page faults cost about a third of the kernel's time
             on CPU: ``benchmarks/raster.py``). Checked before any work; the same compiled kernel
             is not shared with ``out=None`` calls (one more compile).
 
