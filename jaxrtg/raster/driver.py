@@ -10,7 +10,7 @@ import numpy as np
 from jaxrtg.errors import CapacityError, InputError
 from jaxrtg.raster.kernel import GBuffer, _raster_jit
 from jaxrtg.raster.patterns import sample_offsets
-from jaxrtg.raster.plan import check_inputs, compute_dtype, pad_mesh, plan_raster
+from jaxrtg.raster.plan import check_inputs, compute_dtype, plan_checked
 
 
 def _check_out(out, image: tuple, batch: tuple, dtype) -> None:
@@ -76,16 +76,11 @@ def rasterize(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
         >>> g.tri_id.shape, int(g.tri_id[12, 16, 0])
         ((24, 32, 4), 0)
     """
+    v, f, n, batched = check_inputs(vertices, faces, camera, spp, pattern, cull_backfaces)
     if out is not None:  # refused before the plan's jitted pass, let alone the kernel
-        v, _, n, batched = check_inputs(vertices, faces, camera, spp, pattern, cull_backfaces)
         _check_out(out, (int(camera.height), int(camera.width), n), np.shape(camera.eye)[:1] if batched else (),
                    compute_dtype(v))
-    plan = plan_raster(vertices, faces, camera, spp=spp, pattern=pattern, cull_backfaces=cull_backfaces,
-                       min_capacity=min_capacity, min_faces=min_faces)
-    v = np.asarray(vertices)
-    vp, fp = pad_mesh(v, np.asarray(faces, np.int32), plan.num_vertices, plan.num_faces)
-    dtype = compute_dtype(v)
-    batched = np.ndim(camera.eye) == 2
+    plan, vp, fp, dtype = plan_checked(v, f, camera, n, batched, cull_backfaces, min_capacity, min_faces)
     vj, fj = jnp.asarray(vp, dtype), jnp.asarray(fp)
     offsets = jnp.asarray(sample_offsets(plan.spp, pattern=pattern), dtype)
     for _ in range(4):

@@ -224,6 +224,13 @@ def plan_raster(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
         (4, 32)
     """
     v, f, spp, batched = check_inputs(vertices, faces, camera, spp, pattern, cull_backfaces)
+    return plan_checked(v, f, camera, spp, batched, cull_backfaces, min_capacity, min_faces)[0]
+
+
+def plan_checked(v, f, camera, spp: int, batched: bool, cull_backfaces, min_capacity, min_faces):
+    """:func:`plan_raster` of inputs that passed :func:`check_inputs` (its outputs ``v, f, spp,
+    batched``); returns (plan, padded vertices, padded faces, compute dtype), so that the caller
+    neither validates nor pads twice."""
     for name, value in (("min_capacity", min_capacity), ("min_faces", min_faces)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
             raise InputError(f"{name} must be a non-negative int, got {value!r}")
@@ -241,7 +248,8 @@ def plan_raster(vertices, faces, camera, *, spp: int = 1, pattern: str = "grid",
     if max(pairs, blocks * BLOCK * BLOCK) > MAX_PAIRS:
         raise InputError(f"{pairs} (triangle, pixel) pairs and {blocks} blocks exceed the kernel's int32 "
                          f"limit {MAX_PAIRS}; split the mesh or lower the resolution")
-    return RasterPlan(width=int(camera.width), height=int(camera.height), spp=spp, num_faces=nf,
+    plan = RasterPlan(width=int(camera.width), height=int(camera.height), spp=spp, num_faces=nf,
                       num_vertices=nv, **_capacity(max(pairs, int(min_capacity)), CHUNK, "pairs", "chunk"),
                       **_capacity(max(blocks, int(min_capacity) // (BLOCK * BLOCK)), BLOCK_CHUNK,
                                   "blocks", "block_chunk"))
+    return plan, vp, fp, dtype
